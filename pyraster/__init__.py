@@ -1,0 +1,17 @@
+"""pyraster: a software rasterizer whose shaders are Python functions compiled by Numba.
+
+Start reading at ``pipeline.py`` (``draw``), which calls the stages in order. The public API is
+re-exported here; the modules themselves are the implementation.
+"""
+from __future__ import annotations
+
+from . import glsl
+from .compiler import ShaderError, cache_dir
+from .framebuffer import Framebuffer
+from .glsl import *  # noqa: F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
+from .pipeline import DrawStats, Program, draw, fragment, vertex
+
+__version__ = "0.1.0"
+
+__all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
+           "cache_dir", "glsl"] + list(glsl.__all__)

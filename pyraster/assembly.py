@@ -1,0 +1,371 @@
+"""Primitive assembly: projection, homogeneous clipping, culling and triangle setup.
+
+Stage: between the vertex shader and binning. Fixed compiled code; calls no user code.
+
+Inputs (from the vertex stage)
+    pos_clip : (n, 4) float64   clip-space positions (x, y, z, w)
+    var      : (n, k) float64   the varyings the fragment shader reads, flattened
+    indices  : (m, 3) int64     triangles, already validated to lie in [0, n)
+Outputs
+    win      : (n', 4) float64  window x, y (pixels, y down, row 0 at the top), window z in [0, 1], 1/w
+    fix      : (n', 2) int64    window x, y snapped to 1/256 pixel
+    var      : (n', k) float64  varyings; n' >= n, as clipping appends new vertices
+    tri      : (T, 3) int32     vertex ids into the above, ordered so the signed area is positive
+    tbox     : (T, 4) int32     pixel bounding box x0, y0, x1, y1 (inclusive, inside the framebuffer)
+
+Clipping runs only for triangles that cross a plane: near (z >= -w), far (z <= w), w > 0, and four
+guard-band planes well outside the framebuffer, so that x/y clipping is almost never needed and
+snapped coordinates always fit the rasterizer's exact 64-bit edge functions. A polygon that comes
+out of clipping is split into a fan that keeps the first vertex.
+
+Not here: binning (``binning.py``), coverage and interpolation (``raster.py``).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from . import parallel
+
+SUBPIXEL_BITS = 8  # as OpenGL implementations (llvmpipe's FIXED_ORDER); exact edges at 1/256 px
+SUBPIXEL = 1 << SUBPIXEL_BITS
+GUARD_BAND = 65536.0  # px beyond each framebuffer edge before x/y are clipped: |fixed coord| < 2^25
+W_EPSILON = 1e-30  # clip w must exceed this, so the perspective divide is finite
+
+# Bits of a vertex's outcode: the clip plane it lies outside of.
+NEAR, FAR, LEFT, RIGHT, BOTTOM, TOP, WPOS = 1, 2, 4, 8, 16, 32, 64
+NUM_PLANES = 7
+MAX_POLY = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex polygon
+
+# Statistics slots filled per triangle by setup.
+ST_OK, ST_CULLED, ST_DEGENERATE, ST_NONFINITE, ST_OUTSIDE, ST_CLIPPED = 0, 1, 2, 3, 4, 5
+
+CULL_NONE, CULL_BACK, CULL_FRONT = 0, 1, 2
+
+
+@njit(cache=True, nogil=True)
+def _plane_distance(p, x, y, z, w, gx, gy):
+    """Signed distance (scaled) of a clip-space point to plane p; inside where >= 0."""
+    if p == 0:
+        return z + w
+    if p == 1:
+        return w - z
+    if p == 2:
+        return x + gx * w
+    if p == 3:
+        return gx * w - x
+    if p == 4:
+        return y + gy * w
+    if p == 5:
+        return gy * w - y
+    return w - W_EPSILON
+
+
+@njit(cache=True, nogil=True)
+def _outcode(x, y, z, w, gx, gy):
+    c = 0
+    for p in range(NUM_PLANES):
+        if not (_plane_distance(p, x, y, z, w, gx, gy) >= 0.0):  # NaN counts as outside
+            c |= 1 << p
+    return c
+
+
+@njit(cache=True, nogil=True)
+def _project(x, y, z, w, width, height):
+    """Clip coordinates to window x, y (y down), z in [0, 1] and 1/w; glDepthRange(0, 1)."""
+    iw = 1.0 / w
+    xw = (x * iw + 1.0) * (0.5 * width)
+    yw = (1.0 - y * iw) * (0.5 * height)
+    zw = min(max(z * iw * 0.5 + 0.5, 0.0), 1.0)  # clipping leaves only rounding outside [0, 1]
+    return xw, yw, zw, iw
+
+
+@njit(cache=True, nogil=True)
+def _snap(v):
+    return np.int64(np.floor(v * SUBPIXEL + 0.5))
+
+
+@njit(cache=True, nogil=True)
+def _part(n, part, nparts):
+    """The contiguous share [lo, hi) of n items that part ``part`` of ``nparts`` handles."""
+    return n * part // nparts, n * (part + 1) // nparts
+
+
+@njit(cache=True, nogil=True)
+def project_vertices(part, nparts, pos_clip, width, height, gx, gy, win, fix, code):
+    """Window coordinates, snapped coordinates and outcodes for every vertex."""
+    lo, hi = _part(pos_clip.shape[0], part, nparts)
+    for i in range(lo, hi):
+        x, y, z, w = pos_clip[i, 0], pos_clip[i, 1], pos_clip[i, 2], pos_clip[i, 3]
+        c = _outcode(x, y, z, w, gx, gy)
+        code[i] = c
+        if c == 0:
+            xw, yw, zw, iw = _project(x, y, z, w, width, height)
+            win[i, 0] = xw
+            win[i, 1] = yw
+            win[i, 2] = zw
+            win[i, 3] = iw
+            fix[i, 0] = _snap(xw)
+            fix[i, 1] = _snap(yw)
+        else:  # never read: a triangle using this vertex is clipped or rejected
+            win[i, 0] = 0.0
+            win[i, 1] = 0.0
+            win[i, 2] = 0.0
+            win[i, 3] = 0.0
+            fix[i, 0] = 0
+            fix[i, 1] = 0
+
+
+@njit(cache=True, nogil=True)
+def _area2(X0, Y0, X1, Y1, X2, Y2):
+    """Twice the signed area in snapped window units (y down): > 0 means clockwise on screen."""
+    return (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
+
+
+@njit(cache=True, nogil=True)
+def _keep(area2, cull, front_ccw):
+    """Culling by the sign of the area. Counter-clockwise in GL's y-up window is area2 < 0 here."""
+    if area2 == 0:
+        return False
+    front = (area2 < 0) == front_ccw
+    if cull == CULL_BACK:
+        return front
+    if cull == CULL_FRONT:
+        return not front
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height):
+    """Pixels whose centre (px + 0.5, py + 0.5) can lie inside: x0, y0, x1, y1, clipped to the frame."""
+    half = SUBPIXEL // 2
+    xmin = min(X0, min(X1, X2))
+    xmax = max(X0, max(X1, X2))
+    ymin = min(Y0, min(Y1, Y2))
+    ymax = max(Y0, max(Y1, Y2))
+    bx0 = max(-((half - xmin) // SUBPIXEL), 0)  # ceil((xmin - half) / SUBPIXEL)
+    by0 = max(-((half - ymin) // SUBPIXEL), 0)
+    bx1 = min((xmax - half) // SUBPIXEL, width - 1)
+    by1 = min((ymax - half) // SUBPIXEL, height - 1)
+    return bx0, by0, bx1, by1
+
+
+@njit(cache=True, nogil=True)
+def _clip_polygon(pos_clip, var, i0, i1, i2, gx, gy, mask):
+    """Sutherland-Hodgman against the planes in ``mask``; rows are x, y, z, w, varyings...
+
+    Each new vertex is interpolated from the inside endpoint towards the outside one, so two
+    triangles sharing an edge get bit-identical intersection points (watertight after clipping).
+    """
+    k = var.shape[1]
+    nc = 4 + k
+    poly = np.empty((MAX_POLY, nc))
+    tmp = np.empty((MAX_POLY, nc))
+    ids = (i0, i1, i2)
+    for j in range(3):
+        for c in range(4):
+            poly[j, c] = pos_clip[ids[j], c]
+        for c in range(k):
+            poly[j, 4 + c] = var[ids[j], c]
+    n = 3
+    for p in range(NUM_PLANES):
+        if not (mask >> p) & 1 or n == 0:
+            continue
+        m = 0
+        for j in range(n):
+            jn = j + 1 if j + 1 < n else 0
+            da = _plane_distance(p, poly[j, 0], poly[j, 1], poly[j, 2], poly[j, 3], gx, gy)
+            db = _plane_distance(p, poly[jn, 0], poly[jn, 1], poly[jn, 2], poly[jn, 3], gx, gy)
+            ina = da >= 0.0
+            inb = db >= 0.0
+            if ina:
+                for c in range(nc):
+                    tmp[m, c] = poly[j, c]
+                m += 1
+            if ina != inb:
+                if ina:
+                    t = da / (da - db)
+                    for c in range(nc):
+                        tmp[m, c] = poly[j, c] + t * (poly[jn, c] - poly[j, c])
+                else:
+                    t = db / (db - da)
+                    for c in range(nc):
+                        tmp[m, c] = poly[jn, c] + t * (poly[j, c] - poly[jn, c])
+                m += 1
+        poly, tmp = tmp, poly
+        n = m
+    return poly, n
+
+
+@njit(cache=True, nogil=True)
+def _classify(pos_clip, code, fix, i0, i1, i2, cull, front_ccw, width, height):
+    """Status of an unclipped triangle: ST_OK, ST_CULLED, ST_DEGENERATE or ST_OUTSIDE."""
+    X0, Y0 = fix[i0, 0], fix[i0, 1]
+    X1, Y1 = fix[i1, 0], fix[i1, 1]
+    X2, Y2 = fix[i2, 0], fix[i2, 1]
+    a = _area2(X0, Y0, X1, Y1, X2, Y2)
+    if a == 0:
+        return ST_DEGENERATE
+    if not _keep(a, cull, front_ccw):
+        return ST_CULLED
+    bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height)
+    if bx0 > bx1 or by0 > by1:
+        return ST_OUTSIDE
+    return ST_OK
+
+
+@njit(cache=True, nogil=True)
+def _nonfinite(pos_clip, var, i):
+    for c in range(4):
+        if not np.isfinite(pos_clip[i, c]):
+            return True
+    for c in range(var.shape[1]):
+        if not np.isfinite(var[i, c]):
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width, height,
+                 out_win, out_fix, out_var, out_tri, out_box, vbase, tbase, write):
+    """Clip one triangle and emit its surviving fan triangles; returns (new vertices, triangles).
+
+    With ``write`` False nothing is stored (the counting pass); the same arithmetic runs in both
+    passes so the counts agree exactly.
+    """
+    poly, n = _clip_polygon(pos_clip, var, i0, i1, i2, gx, gy, mask)
+    if n < 3:
+        return 0, 0
+    k = var.shape[1]
+    P = np.empty((n, 6), np.float64)
+    F = np.empty((n, 2), np.int64)
+    for j in range(n):
+        xw, yw, zw, iw = _project(poly[j, 0], poly[j, 1], poly[j, 2], poly[j, 3], width, height)
+        P[j, 0] = xw
+        P[j, 1] = yw
+        P[j, 2] = zw
+        P[j, 3] = iw
+        F[j, 0] = _snap(xw)
+        F[j, 1] = _snap(yw)
+    nt = 0
+    for j in range(1, n - 1):
+        a = _area2(F[0, 0], F[0, 1], F[j, 0], F[j, 1], F[j + 1, 0], F[j + 1, 1])
+        if not _keep(a, cull, front_ccw):
+            continue
+        bx0, by0, bx1, by1 = _pixel_box(F[0, 0], F[0, 1], F[j, 0], F[j, 1], F[j + 1, 0], F[j + 1, 1],
+                                        width, height)
+        if bx0 > bx1 or by0 > by1:
+            continue
+        if write:
+            t = tbase + nt
+            if a > 0:
+                out_tri[t, 0], out_tri[t, 1], out_tri[t, 2] = vbase, vbase + j, vbase + j + 1
+            else:
+                out_tri[t, 0], out_tri[t, 1], out_tri[t, 2] = vbase, vbase + j + 1, vbase + j
+            out_box[t, 0], out_box[t, 1], out_box[t, 2], out_box[t, 3] = bx0, by0, bx1, by1
+        nt += 1
+    if nt > 0 and write:
+        for j in range(n):
+            for c in range(4):
+                out_win[vbase + j, c] = P[j, c]
+            out_fix[vbase + j, 0] = F[j, 0]
+            out_fix[vbase + j, 1] = F[j, 1]
+            for c in range(k):
+                out_var[vbase + j, c] = poly[j, 4 + c]
+    return (n if nt > 0 else 0), nt
+
+
+@njit(cache=True, nogil=True)
+def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
+                ntri, nvert, status):
+    """Pass 1: for each input triangle, how many triangles and new vertices it will produce."""
+    dummy_f = np.empty((0, 4))
+    dummy_i = np.empty((0, 2), np.int64)
+    dummy_v = np.empty((0, var.shape[1]))
+    dummy_t = np.empty((0, 3), np.int32)
+    dummy_b = np.empty((0, 4), np.int32)
+    lo, hi = _part(indices.shape[0], part, nparts)
+    for t in range(lo, hi):
+        i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
+        ntri[t] = 0
+        nvert[t] = 0
+        if _nonfinite(pos_clip, var, i0) or _nonfinite(pos_clip, var, i1) or _nonfinite(pos_clip, var, i2):
+            status[t] = ST_NONFINITE
+            continue
+        c0, c1, c2 = code[i0], code[i1], code[i2]
+        if c0 & c1 & c2:
+            status[t] = ST_OUTSIDE
+            continue
+        if (c0 | c1 | c2) == 0:
+            s = _classify(pos_clip, code, fix, i0, i1, i2, cull, front_ccw, width, height)
+            status[t] = s
+            if s == ST_OK:
+                ntri[t] = 1
+            continue
+        nv, nt = _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c0 | c1 | c2, cull, front_ccw,
+                              width, height, dummy_f, dummy_i, dummy_v, dummy_t, dummy_b, 0, 0, False)
+        status[t] = ST_CLIPPED
+        ntri[t] = nt
+        nvert[t] = nv
+
+
+@njit(cache=True, nogil=True)
+def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
+                ntri, nvert, tri_off, vert_off, nbase, win_all, fix_all, var_all, tri, tbox):
+    """Pass 2: write triangle records (and clipped vertices after the first ``nbase``)."""
+    lo, hi = _part(indices.shape[0], part, nparts)
+    for t in range(lo, hi):
+        if ntri[t] == 0:
+            continue
+        i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
+        o = tri_off[t]
+        if nvert[t] == 0:
+            X0, Y0 = fix[i0, 0], fix[i0, 1]
+            X1, Y1 = fix[i1, 0], fix[i1, 1]
+            X2, Y2 = fix[i2, 0], fix[i2, 1]
+            if _area2(X0, Y0, X1, Y1, X2, Y2) > 0:
+                tri[o, 0], tri[o, 1], tri[o, 2] = i0, i1, i2
+            else:
+                tri[o, 0], tri[o, 1], tri[o, 2] = i0, i2, i1
+            bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height)
+            tbox[o, 0], tbox[o, 1], tbox[o, 2], tbox[o, 3] = bx0, by0, bx1, by1
+        else:
+            c = code[i0] | code[i1] | code[i2]
+            _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c, cull, front_ccw, width, height,
+                         win_all, fix_all, var_all, tri, tbox, nbase + vert_off[t], o, True)
+
+
+def guard_band_factors(width: int, height: int) -> tuple[float, float]:
+    """NDC extent of the guard band per axis: |x_ndc| <= gx keeps x within GUARD_BAND px of the frame."""
+    return 1.0 + 2.0 * GUARD_BAND / width, 1.0 + 2.0 * GUARD_BAND / height
+
+
+def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
+             cull: int, front_ccw: bool):
+    """Run projection, clipping, culling and setup. Returns (win, fix, var, tri, tbox, status)."""
+    n = pos_clip.shape[0]
+    gx, gy = guard_band_factors(width, height)
+    win = np.empty((n, 4))
+    fix = np.empty((n, 2), np.int64)
+    code = np.empty(n, np.uint8)
+    parallel.run(project_vertices, pos_clip, width, height, gx, gy, win, fix, code)
+    m = indices.shape[0]
+    ntri = np.empty(m, np.int64)
+    nvert = np.empty(m, np.int64)
+    status = np.empty(m, np.uint8)
+    parallel.run(setup_count, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
+                ntri, nvert, status)
+    tri_off = np.cumsum(ntri) - ntri
+    vert_off = np.cumsum(nvert) - nvert
+    T = int(ntri.sum())
+    extra = int(nvert.sum())
+    if extra:
+        win = np.concatenate([win, np.empty((extra, 4))])
+        fix = np.concatenate([fix, np.empty((extra, 2), np.int64)])
+        var = np.concatenate([var, np.empty((extra, var.shape[1]))])
+    tri = np.empty((T, 3), np.int32)
+    tbox = np.empty((T, 4), np.int32)
+    if T:
+        parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
+                    ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox)
+    return win, fix, var, tri, tbox, status

@@ -1,0 +1,639 @@
+"""Shader compilation: user functions to specialised, cached kernels.
+
+Stage: none at draw time; this is the "driver" that builds the two stages that call user code.
+Everything about specialisation lives here, and nothing else knows how it works:
+
+1. *Analysis* (Python ``ast``): which attributes and uniforms the shaders read, which varyings the
+   fragment shader reads (only those are stored and interpolated), which globals they use.
+2. *Typing* (Numba): the vertex shader is typed on the attribute and uniform types to learn the
+   structure of its varyings; the fragment shader on those, to learn its colour type and whether it
+   can discard (it returns ``None``). Errors here name the user's function and line.
+3. *Code generation*: a Python module per variant, keyed by a hash of the shaders' source, their
+   globals, the input types and the fixed-function state that reaches per-pixel code, written to
+   the cache folder and imported. Its kernels use ``cache=True``, so a new process loads the machine
+   code from disk instead of compiling (Numba does not cache closures over user functions; a
+   generated module with top-level functions is what its cache supports).
+"""
+from __future__ import annotations
+
+import ast
+import builtins
+import collections
+import dataclasses
+import hashlib
+import importlib.util
+import inspect
+import os
+import re
+import sys
+import textwrap
+import threading
+import types as pytypes
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import numba
+import numpy as np
+from numba import types as nbtypes
+from numba.core.dispatcher import Dispatcher
+
+from . import parallel, raster
+
+__all__ = ["ShaderError", "Variant", "compile_variant", "cache_dir"]
+
+
+class ShaderError(Exception):
+    """A shader that cannot be compiled, or that does not follow the shader contract."""
+
+
+def cache_dir() -> Path:
+    """Folder of generated kernel modules: ``$PYRASTER_CACHE_DIR``, else ``~/.cache/pyraster``."""
+    env = os.environ.get("PYRASTER_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "pyraster"
+
+
+def _package_fingerprint() -> str:
+    """Hash of pyraster's own sources: a generated module is stale once any of them changes."""
+    h = hashlib.sha256()
+    root = Path(__file__).parent
+    for p in sorted(root.glob("*.py")):
+        h.update(p.name.encode())
+        h.update(p.read_bytes())
+    h.update(numba.__version__.encode())
+    h.update(np.__version__.encode())
+    return h.hexdigest()[:16]
+
+
+_FINGERPRINT = _package_fingerprint()
+
+# ----------------------------------------------------------------------------------------------
+# 1. Analysis
+
+
+@dataclasses.dataclass
+class _Source:
+    """How a user function reaches the generated module: imported, or its source copied."""
+    fn: Callable
+    name: str  # the shader's name in the generated module
+    import_line: Optional[str]  # "from mod import f as name" when importable
+    code: str  # copied source (with dependencies) when not importable
+    text: str  # what identifies it in the cache key
+
+
+def _pyfunc(f):
+    return f.py_func if isinstance(f, Dispatcher) else f
+
+
+def _where(f) -> str:
+    f = _pyfunc(f)
+    code = getattr(f, "__code__", None)
+    if code is None:
+        return "?"
+    return f"{code.co_filename}:{code.co_firstlineno}"
+
+
+def _function_ast(f) -> ast.FunctionDef:
+    f = _pyfunc(f)
+    try:
+        src = textwrap.dedent(inspect.getsource(f))
+    except (OSError, TypeError) as e:
+        raise ShaderError(f"cannot read the source of {f.__qualname__!r} ({_where(f)}): {e}. "
+                          "Shaders must be defined in a file or a notebook cell.") from None
+    tree = ast.parse(src)
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            return node
+    raise ShaderError(f"{f.__qualname__!r} ({_where(f)}) is not a def function; lambdas are not supported")
+
+
+def _importable(f) -> Optional[str]:
+    """'module:qualname' when ``f`` can be imported by name from a real file, else None."""
+    f0 = f
+    pf = _pyfunc(f)
+    mod = getattr(pf, "__module__", None)
+    if not mod or mod == "__main__" or "<" in pf.__qualname__:
+        return None
+    m = sys.modules.get(mod)
+    if m is None or not getattr(m, "__file__", None) or getattr(m, pf.__name__, None) is not f0:
+        return None
+    return f"{mod}:{pf.__name__}"
+
+
+def _attribute_uses(fdef: ast.FunctionDef, param: str) -> tuple[set[str], bool]:
+    """Names read as ``param.NAME``, and whether ``param`` is also used in another way."""
+    names: set[str] = set()
+    other = False
+    parents: dict[int, ast.AST] = {}
+    for node in ast.walk(fdef):
+        for ch in ast.iter_child_nodes(node):
+            parents[id(ch)] = node
+    for node in ast.walk(fdef):
+        if isinstance(node, ast.Name) and node.id == param:
+            p = parents.get(id(node))
+            if isinstance(p, ast.Attribute) and p.value is node:
+                names.add(p.attr)
+            else:
+                other = True
+    return names, other
+
+
+def _subscript_uses(fdef: ast.FunctionDef, param: str) -> Optional[set[int]]:
+    """Constant indices ``param[i]`` read; None when ``param`` is used whole."""
+    used: set[int] = set()
+    parents: dict[int, ast.AST] = {}
+    for node in ast.walk(fdef):
+        for ch in ast.iter_child_nodes(node):
+            parents[id(ch)] = node
+    for node in ast.walk(fdef):
+        if isinstance(node, ast.Name) and node.id == param:
+            p = parents.get(id(node))
+            if (isinstance(p, ast.Subscript) and p.value is node and isinstance(p.slice, ast.Constant)
+                    and isinstance(p.slice.value, int) and not isinstance(p.slice.value, bool)):
+                used.add(p.slice.value)
+            else:
+                return None
+    return used
+
+
+def _params(fdef: ast.FunctionDef) -> list[str]:
+    a = fdef.args
+    if a.vararg or a.kwarg or a.kwonlyargs or a.posonlyargs:
+        raise ShaderError(f"shader {fdef.name!r} must take plain positional parameters")
+    return [x.arg for x in a.args]
+
+
+def _code_names(code) -> set[str]:
+    names = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, pytypes.CodeType):
+            names |= _code_names(c)
+    return names
+
+
+_LITERALS = (bool, int, float, complex)
+
+
+def _literal(v) -> Optional[str]:
+    if isinstance(v, _LITERALS) or isinstance(v, np.number):
+        return repr(v.item() if isinstance(v, np.number) else v)
+    if isinstance(v, tuple) and all(_literal(x) is not None for x in v):
+        return "(" + "".join(_literal(x) + ", " for x in v) + ")"
+    return None
+
+
+class _Collector:
+    """Gathers the source and globals a copied shader needs, resolving them recursively."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.bound: dict[str, str] = {}  # global name -> what it was bound to (to detect clashes)
+        self.done: set[int] = set()
+
+    def bind(self, name: str, what: str, line: str) -> None:
+        if name in self.bound:
+            if self.bound[name] != what:
+                raise ShaderError(f"the global name {name!r} means different things in the shaders "
+                                  f"({self.bound[name]} and {what}); rename one of them")
+            return
+        self.bound[name] = what
+        self.lines.append(line)
+
+    def add_function(self, f, as_name: Optional[str] = None) -> None:
+        pf = _pyfunc(f)
+        fdef = _function_ast(pf)
+        fdef.decorator_list = []
+        own = as_name or pf.__name__
+        fdef.name = own + "_py" if as_name else own + "_py"
+        env = dict(pf.__globals__)
+        if pf.__closure__:
+            env.update(zip(pf.__code__.co_freevars, (c.cell_contents for c in pf.__closure__)))
+        for name in sorted(_code_names(pf.__code__) | set(pf.__code__.co_freevars)):
+            if name not in env:
+                continue  # attribute names and builtins also appear in co_names
+            self.add_global(name, env[name], pf)
+        self.lines.append(ast.unparse(fdef))
+        self.lines.append(f"{own} = _pr_njit({fdef.name})")
+
+    def add_global(self, name: str, v, user) -> None:
+        lit = _literal(v)
+        if lit is not None:
+            self.bind(name, lit, f"{name} = {lit}")
+        elif isinstance(v, pytypes.ModuleType):
+            self.bind(name, v.__name__, f"import {v.__name__} as {name}")
+        elif callable(v) and (isinstance(v, Dispatcher) or inspect.isfunction(v) or inspect.isbuiltin(v)):
+            ref = _importable(v) if not inspect.isbuiltin(v) else None
+            if inspect.isbuiltin(v) and getattr(v, "__module__", None):
+                ref = f"{v.__module__}:{v.__name__}"
+            pf = _pyfunc(v)
+            is_ours = (getattr(pf, "__module__", "") or "").startswith("pyraster")
+            if ref and (isinstance(v, Dispatcher) or is_ours or inspect.isbuiltin(v)):
+                mod, attr = ref.split(":")
+                self.bind(name, ref, f"from {mod} import {attr} as {name}")
+            else:
+                key = f"function {pf.__module__}.{pf.__qualname__}"
+                if name in self.bound:
+                    self.bind(name, key, "")
+                    return
+                self.bound[name] = key
+                self.add_function(v, name)
+        else:
+            raise ShaderError(
+                f"{_pyfunc(user).__qualname__!r} ({_where(user)}) uses the global {name!r} of type "
+                f"{type(v).__name__}; compiled shaders freeze globals, so pass it as a uniform instead")
+
+
+_sources: dict[tuple[Any, str], _Source] = {}
+
+
+def _source_for(f, role: str) -> _Source:
+    """How ``f`` enters the generated module; memoised, as a function object's source is fixed."""
+    got = _sources.get((f, role))
+    if got is None:
+        got = _sources[(f, role)] = _make_source(f, role)
+    return got
+
+
+def _make_source(f, role: str) -> _Source:
+    name = f"_pr_{role}"
+    ref = _importable(f)
+    if ref is not None:
+        mod, attr = ref.split(":")
+        pf = _pyfunc(f)
+        try:
+            text = inspect.getsource(pf)
+        except OSError:
+            text = ref
+        # A plain function imported from a module is wrapped here; a Dispatcher is used as it is.
+        line = (f"from {mod} import {attr} as {name}" if isinstance(f, Dispatcher)
+                else f"from {mod} import {attr} as {name}_py\n{name} = _pr_njit({name}_py)")
+        return _Source(f, name, line, "", ref + "\n" + text + _deps_text(pf))
+    col = _Collector()
+    col.add_function(f, name)
+    code = "\n".join(x for x in col.lines if x)
+    return _Source(f, name, None, code, code)
+
+
+def _deps_text(pf) -> str:
+    """Source of the pure-Python functions an imported shader calls, so edits to them change the key."""
+    out = []
+    for name in sorted(_code_names(pf.__code__)):
+        v = pf.__globals__.get(name)
+        if inspect.isfunction(v) and not (v.__module__ or "").startswith("pyraster"):
+            try:
+                out.append(inspect.getsource(v))
+            except OSError:
+                pass
+        elif _literal(v) is not None:
+            out.append(f"{name}={_literal(v)}")
+    return "\n".join(out)
+
+
+# ----------------------------------------------------------------------------------------------
+# 2. Typing
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+
+
+def _clean_numba_message(msg: str) -> str:
+    msg = _ANSI.sub("", msg)
+    keep = []
+    for line in msg.splitlines():
+        s = line.strip()
+        if not s or s.startswith("During:") or s.startswith("Failed in nopython mode"):
+            continue
+        if "site-packages/numba" in s or "numba/core" in s:
+            continue
+        keep.append(line.rstrip())
+    return "\n".join(keep[:30])
+
+
+def _type_function(f, argtypes: tuple, stage: str):
+    """Compile ``f`` on ``argtypes`` and return its Numba return type, or raise ShaderError."""
+    disp = f if isinstance(f, Dispatcher) else numba.njit(f)
+    try:
+        disp.compile(argtypes)
+        sig = [s for s in disp.nopython_signatures if tuple(s.args) == tuple(argtypes)]
+        return (sig[0] if sig else disp.nopython_signatures[-1]).return_type
+    except numba.core.errors.NumbaError as e:
+        pf = _pyfunc(f)
+        raise ShaderError(
+            f"{stage} shader {pf.__qualname__!r} ({_where(f)}) does not compile:\n"
+            f"{_clean_numba_message(str(e))}") from None
+
+
+# A varying structure: None for a scalar, or a list of children for a tuple.
+Struct = Any
+
+
+def _struct_of(t, what: str) -> Struct:
+    if isinstance(t, (nbtypes.Number, nbtypes.Boolean)):
+        return None
+    if isinstance(t, nbtypes.BaseTuple):
+        return [_struct_of(e, what) for e in t]
+    raise ShaderError(f"{what} must be numbers or (nested) tuples of numbers, got {t}")
+
+
+def _width(s: Struct) -> int:
+    return 1 if s is None else sum(_width(c) for c in s)
+
+
+def _float_type(s: Struct):
+    if s is None:
+        return nbtypes.float64
+    if len(s) and all(c is None for c in s):
+        return nbtypes.UniTuple(nbtypes.float64, len(s))
+    return nbtypes.Tuple([_float_type(c) for c in s])
+
+
+def _is_vec_of(t, n: int) -> bool:
+    return (isinstance(t, nbtypes.BaseTuple) and len(t) == n
+            and all(isinstance(e, (nbtypes.Number, nbtypes.Boolean)) for e in t))
+
+
+# ----------------------------------------------------------------------------------------------
+# 3. Code generation
+
+
+@dataclasses.dataclass(frozen=True)
+class State:
+    """Fixed-function state that reaches per-pixel code (part of the variant key)."""
+    depth_func: Optional[str]  # None: no depth test
+    depth_write: bool
+    depth_format: Optional[str]
+    color_format: str
+    color_mask: tuple[bool, bool, bool, bool]
+    interpolation: str  # "perspective" | "affine"
+
+
+DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
+               "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
+               "always": "True"}
+_DEPTH_ENCODE = {"float32": "np.float32({z})",
+                 "depth24": "np.uint32(int({z} * 16777215.0 + 0.5))",
+                 "depth16": "np.uint16(int({z} * 65535.0 + 0.5))"}
+
+
+@dataclasses.dataclass
+class Variant:
+    """A compiled program variant: the generated module's kernels and what drives them."""
+    module: Any
+    key: str
+    path: Path
+    attributes: tuple[tuple[str, int], ...]  # (name, width; 0 for a scalar attribute)
+    uniform_names: tuple[str, ...]
+    nvar: int  # stored varying floats per vertex
+    can_discard: bool
+    compiled_now: bool
+
+    def vertex(self, *args) -> None:
+        parallel.run(self.module._pr_vertex, *args)
+
+    def raster(self, *args) -> None:
+        parallel.run(self.module._pr_raster, *args)
+
+    def uniforms(self, values: dict):
+        return self.module._PrUniforms(**{k: values[k] for k in self.uniform_names})
+
+
+def _indent(code: str, n: int) -> str:
+    return textwrap.indent(code, " " * n)
+
+
+def _vertex_code(attrs, pos_only: bool, vstruct: Struct, used_groups: set[int]) -> tuple[str, int]:
+    params = ", ".join(f"A_{n}" for n, _ in attrs)
+    fields = []
+    for n, w in attrs:
+        if w == 0:
+            fields.append(f"A_{n}[i]")
+        else:
+            fields.append("(" + "".join(f"A_{n}[i, {c}], " for c in range(w)) + ")")
+    lines = [f"a = _PrAttributes({', '.join(fields)})", "out = _pr_vs(a, u)"]
+    if pos_only:
+        lines.append("p = out")
+    else:
+        lines += ["p = out[0]", "vv = out[1]"]
+    lines += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
+    col = 0
+    if vstruct is not None and not pos_only:
+        for g in sorted(used_groups):
+            for path in _leaf_paths(vstruct[g], f"vv[{g}]"):
+                lines.append(f"var_out[i, {col}] = float({path})")
+                col += 1
+    elif vstruct is None and not pos_only and 0 in used_groups:
+        lines.append(f"var_out[i, 0] = float(vv)")
+        col = 1
+    body = _indent("\n".join(lines), 8)
+    return (f"@_pr_njit(cache=True, nogil=True)\n"
+            f"def _pr_vertex(part, nparts, n, {params + ', ' if params else ''}u, pos_out, var_out):\n"
+            f"    lo = n * part // nparts\n"
+            f"    hi = n * (part + 1) // nparts\n"
+            f"    for i in range(lo, hi):\n{body}\n"), col
+
+
+def _leaf_paths(s: Struct, base: str) -> list[str]:
+    if s is None:
+        return [base]
+    out = []
+    for j, c in enumerate(s):
+        out += _leaf_paths(c, f"{base}[{j}]")
+    return out
+
+
+def _varying_expr(s: Struct, names: list[str]) -> str:
+    """Rebuild the structure from flat interpolated names (consumed in order)."""
+    if s is None:
+        return names.pop(0)
+    return "(" + "".join(_varying_expr(c, names) + ", " for c in s) + ")"
+
+
+def _zeros_expr(s: Struct) -> str:
+    if s is None:
+        return "0.0"
+    return "(" + "".join(_zeros_expr(c) + ", " for c in s) + ")"
+
+
+def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: int, fs_arity: int,
+                 fs_ret_len: int, can_discard: bool, st: State) -> str:
+    I24 = " " * 24
+    load = "\n".join(f"            t{j}_0 = var[i0, {j}]\n            t{j}_1 = var[i1, {j}]\n"
+                     f"            t{j}_2 = var[i2, {j}]" for j in range(nvar)) or "            pass"
+    weights = (
+        f"{I24}w0 = l0 * q0\n{I24}w1 = l1 * q1\n{I24}w2 = l2 * q2\n{I24}ws = w0 + w1 + w2\n"
+        f"{I24}iw = 1.0 / ws\n")
+    if st.interpolation == "perspective":
+        weights += f"{I24}b0 = w0 * iw\n{I24}b1 = w1 * iw\n{I24}b2 = w2 * iw"
+    else:
+        weights += f"{I24}b0 = l0\n{I24}b1 = l1\n{I24}b2 = l2"
+    interp = [f"{I24}f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2" for j in range(nvar)]
+    flat = [f"f{j}" for j in range(nvar)]
+    if pos_only:
+        vexpr = "()"
+    elif vstruct is None:
+        vexpr = flat[0] if 0 in used_groups else "0.0"
+    else:
+        parts = []
+        for g, child in enumerate(vstruct):
+            parts.append(_varying_expr(child, flat) if g in used_groups else _zeros_expr(child))
+        vexpr = "(" + "".join(p + ", " for p in parts) + ")"
+    interp.append(f"{I24}v = {vexpr}")
+
+    depth_test = depth_write = ""
+    if st.depth_func is not None:
+        cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d="depth[py, px]")
+        enc = _DEPTH_ENCODE[st.depth_format].format(z="z")
+        depth_test = f"{I24}zb = {enc}\n{I24}if not ({cond}):\n{I24}    continue"
+        if st.depth_write:
+            depth_write = f"{I24}depth[py, px] = zb"
+    early = late = ""
+    if not can_discard:
+        early = "\n".join(x for x in (depth_test, depth_write) if x)
+    else:
+        late = "\n".join(x for x in (depth_test, depth_write) if x)
+
+    args = "v, u" + (", (px + 0.5, fy, z, ws)" if fs_arity == 3 else "")
+    shade = [f"{I24}res = _pr_fs({args})"]
+    if can_discard:
+        shade.append(f"{I24}if res is None:\n{I24}    continue")
+    if late:
+        shade.append(late)
+    comps = [f"res[{c}]" for c in range(fs_ret_len)] + (["1.0"] if fs_ret_len == 3 else [])
+    for c in range(4):
+        if not st.color_mask[c]:
+            continue
+        if st.color_format == "rgba8":
+            shade.append(f"{I24}ch{c} = float({comps[c]})\n"
+                         f"{I24}ch{c} = ch{c} if ch{c} > 0.0 else 0.0\n"  # NaN becomes 0
+                         f"{I24}ch{c} = ch{c} if ch{c} < 1.0 else 1.0\n"
+                         f"{I24}color[py, px, {c}] = np.uint8(int(ch{c} * 255.0 + 0.5))")
+        else:
+            shade.append(f"{I24}color[py, px, {c}] = np.float32({comps[c]})")
+    return raster.RASTER_TEMPLATE.format(load=load, weights=weights, interp="\n".join(interp),
+                                         early=early or f"{I24}pass", shade="\n".join(shade))
+
+
+_HEADER = '''"""Generated by pyraster: one compiled program variant. Do not edit; delete to recompile.
+
+vertex shader:   {vs}
+fragment shader: {fs}
+"""
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit as _pr_njit
+
+from pyraster.raster import edge_setup, row_span
+
+njit = _pr_njit
+'''
+
+
+_lock = threading.Lock()
+_loaded: dict[str, Variant] = {}
+
+
+def _uniform_type_text(ut) -> str:
+    return str(ut)
+
+
+_uniform_classes: dict[tuple[str, ...], type] = {}
+
+
+def _uniform_class(names: tuple[str, ...]) -> type:
+    """One namedtuple class per set of names: a new class per draw would defeat numba.typeof's cache."""
+    cls = _uniform_classes.get(names)
+    if cls is None:
+        cls = _uniform_classes[names] = collections.namedtuple("_PrUniforms", names)
+    return cls
+
+
+def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_values: dict,
+                    state: State) -> Variant:
+    """The compiled variant for these shaders, inputs and state: from memory, disk, or compiled now.
+
+    ``attr_spec`` lists (name, width) of the attributes the vertex shader reads; ``uniform_values``
+    holds the converted uniforms (the ones the shaders read).
+    """
+    uniform_names = tuple(sorted(uniform_values))
+    utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
+    vsrc = _source_for(vs, "vs")
+    fsrc = _source_for(fs, "fs")
+    key_text = "\n".join([_FINGERPRINT, vsrc.text, fsrc.text, repr(attr_spec), repr(uniform_names),
+                          _uniform_type_text(utype), repr(state)])
+    key = hashlib.sha256(key_text.encode()).hexdigest()[:20]
+    with _lock:
+        if key in _loaded:
+            return dataclasses.replace(_loaded[key], compiled_now=False)
+        modname = f"pyraster_k{key}"
+        folder = cache_dir()
+        path = folder / f"{modname}.py"
+        compiled_now = False
+        if not path.exists():
+            src = _generate(vs, fs, vsrc, fsrc, attr_spec, uniform_names, utype, state)
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            tmp.write_text(src)
+            os.replace(tmp, path)  # atomic: concurrent processes never import a half-written file
+            compiled_now = True
+        spec = importlib.util.spec_from_file_location(modname, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[modname] = mod  # Numba's cache unpickles the namedtuple types by module name
+        spec.loader.exec_module(mod)
+        meta = mod._PR_META
+        var = Variant(mod, key, path, attr_spec, uniform_names, meta["nvar"], meta["can_discard"],
+                      compiled_now)
+        _loaded[key] = var
+        return var
+
+
+def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_names, utype, state) -> str:
+    # Typing: vertex shader on the attribute and uniform types.
+    AT = collections.namedtuple("_PrAttributes", [n for n, _ in attr_spec])
+    atype = numba.typeof(AT(*[0.0 if w == 0 else (0.0,) * w for _, w in attr_spec]))
+    vret = _type_function(vs, (atype, utype), "vertex")
+    if _is_vec_of(vret, 4):
+        pos_only, vstruct = True, []
+    elif isinstance(vret, nbtypes.BaseTuple) and len(vret) == 2 and _is_vec_of(vret[0], 4):
+        pos_only = False
+        vstruct = _struct_of(vret[1], "varyings")
+    else:
+        raise ShaderError(f"vertex shader {_pyfunc(vs).__qualname__!r} ({_where(vs)}) must return a "
+                          f"clip-space position (x, y, z, w), or (position, varyings); it returns {vret}")
+    # Which varyings the fragment shader reads.
+    fdef = _function_ast(fs)
+    fparams = _params(fdef)
+    if len(fparams) not in (2, 3):
+        raise ShaderError(f"fragment shader {fdef.name!r} ({_where(fs)}) must take (varyings, uniforms) "
+                          "or (varyings, uniforms, frag_coord)")
+    ngroups = 1 if vstruct is None else len(vstruct)
+    used = _subscript_uses(fdef, fparams[0]) if vstruct is not None else None
+    used_groups = set(range(ngroups)) if used is None else {g for g in used if 0 <= g < ngroups}
+    if pos_only:
+        used_groups = set()
+    vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
+    ftypes = [vstruct_t, utype] + ([nbtypes.UniTuple(nbtypes.float64, 4)] if len(fparams) == 3 else [])
+    fret = _type_function(fs, tuple(ftypes), "fragment")
+    can_discard = isinstance(fret, nbtypes.Optional)
+    base = fret.type if can_discard else fret
+    if not (_is_vec_of(base, 4) or _is_vec_of(base, 3)):
+        raise ShaderError(f"fragment shader {fdef.name!r} ({_where(fs)}) must return an RGBA (or RGB) "
+                          f"tuple of numbers, or None to discard; it returns {fret}")
+    vcode, nvar = _vertex_code(attr_spec, pos_only, vstruct, used_groups)
+    rcode = _raster_code(vstruct, pos_only, used_groups, nvar, len(fparams), len(base), can_discard,
+                         state)
+    meta = {"nvar": nvar, "can_discard": can_discard, "varyings": str(vstruct_t),
+            "used_groups": sorted(used_groups)}
+    parts = [
+        _HEADER.format(vs=_where(vs), fs=_where(fs)),
+        vsrc.import_line or vsrc.code,
+        fsrc.import_line or fsrc.code,
+        f"_PrAttributes = namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
+        f"_PrUniforms = namedtuple('_PrUniforms', {list(uniform_names)!r})",
+        f"_PR_META = {meta!r}",
+        vcode,
+        rcode,
+    ]
+    return "\n\n".join(parts) + "\n"

@@ -1,0 +1,44 @@
+"""Running the generated kernels on several threads.
+
+Stage: none (infrastructure). Every kernel of the pipeline is a plain ``nogil`` Numba
+function taking ``(part, nparts, ...)``; this module calls one per thread at once. They are not
+``prange`` loops: Numba's parfor lowering rejects nested tuples (matrix uniforms) as loop
+arguments, adds seconds of compile time per shader, and its launch cost measured here (workqueue
+layer, 2 cores) was about 8 ms per kernel, against tens of microseconds for this pool. Each part
+writes a disjoint set of pixels, vertices or bin slots, so the result does not depend on the
+thread count.
+"""
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable
+
+import numba
+
+_pool: ThreadPoolExecutor | None = None
+_pool_size = 0
+_lock = threading.Lock()
+
+
+def num_threads() -> int:
+    """Threads used per draw: Numba's setting (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``)."""
+    return numba.get_num_threads()
+
+
+def run(kernel: Callable, *args) -> None:
+    """Call ``kernel(part, nparts, *args)`` for every part, in parallel, and wait for all of them."""
+    n = num_threads()
+    if n <= 1:
+        kernel(0, 1, *args)
+        return
+    global _pool, _pool_size
+    with _lock:
+        if _pool is None or _pool_size < n:
+            _pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="pyraster")
+            _pool_size = n
+        pool = _pool
+    futures = [pool.submit(kernel, p, n, *args) for p in range(1, n)]
+    kernel(0, n, *args)  # the calling thread does part 0
+    for f in futures:
+        f.result()

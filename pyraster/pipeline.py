@@ -1,0 +1,297 @@
+"""The draw call: validation, then the stages in order.
+
+Stage: orchestration ("start reading here"). ``draw`` checks every input that will reach compiled
+code, fetches the program variant from ``compiler.py``, then runs
+
+    vertex shader (generated) -> assembly.py (clip, cull, set up) -> binning.py -> raster.py
+    (generated: coverage, interpolation, fragment shader, depth test, colour write)
+
+Nothing is written to the framebuffer unless validation and compilation succeed.
+"""
+from __future__ import annotations
+
+import dataclasses
+import keyword
+from typing import Any, Callable, Mapping, Optional, Sequence
+
+import numpy as np
+
+from . import assembly, binning, compiler
+from .compiler import ShaderError, State
+from .framebuffer import Framebuffer
+
+__all__ = ["Program", "DrawStats", "draw", "vertex", "fragment"]
+
+MAX_ATTRIBUTE_WIDTH = 16
+CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
+
+
+def vertex(fn: Callable) -> Callable:
+    """Mark ``fn(attributes, uniforms) -> (position_clip, varyings)`` as a vertex shader.
+
+    The function is returned unchanged (it stays callable from Python, for testing); the mark only
+    documents intent and lets ``Program`` check that the stages are not swapped.
+
+    >>> @vertex
+    ... def vs(a, u):
+    ...     return (a.position[0], a.position[1], 0.0, 1.0), (a.color,)
+    """
+    fn.__pyraster_stage__ = "vertex"
+    return fn
+
+
+def fragment(fn: Callable) -> Callable:
+    """Mark ``fn(varyings, uniforms[, frag_coord]) -> (r, g, b, a)`` as a fragment shader.
+
+    Returning ``None`` discards the fragment. ``frag_coord`` is GLSL's ``gl_FragCoord``:
+    (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row.
+
+    >>> @fragment
+    ... def fs(v, u):
+    ...     return (v[0][0], v[0][1], v[0][2], 1.0)
+    """
+    fn.__pyraster_stage__ = "fragment"
+    return fn
+
+
+class Program:
+    """A vertex and a fragment shader, compiled on first draw for each input layout and state.
+
+    Parameters
+    ----------
+    vertex_shader, fragment_shader : callable
+        Plain Python functions (see ``vertex`` and ``fragment``) or Numba dispatchers.
+    interpolation : {"perspective", "affine"}
+        How varyings are interpolated: perspective-correct (as OpenGL's ``smooth``) or linearly
+        in screen space (``noperspective``), for comparison.
+    """
+
+    def __init__(self, vertex_shader: Callable, fragment_shader: Callable,
+                 interpolation: str = "perspective") -> None:
+        for fn, want in ((vertex_shader, "vertex"), (fragment_shader, "fragment")):
+            if not callable(fn):
+                raise TypeError(f"{want} shader must be a function, got {type(fn).__name__}")
+            got = getattr(compiler._pyfunc(fn), "__pyraster_stage__", want)
+            if got != want:
+                raise ShaderError(f"{fn.__name__!r} is marked as a {got} shader but was given as the {want} shader")
+        if interpolation not in ("perspective", "affine"):
+            raise ValueError(f"interpolation must be 'perspective' or 'affine', got {interpolation!r}")
+        self.vertex_shader = vertex_shader
+        self.fragment_shader = fragment_shader
+        self.interpolation = interpolation
+        vdef = compiler._function_ast(vertex_shader)
+        fdef = compiler._function_ast(fragment_shader)
+        vp = compiler._params(vdef)
+        fp = compiler._params(fdef)
+        if len(vp) != 2:
+            raise ShaderError(f"vertex shader {vdef.name!r} ({compiler._where(vertex_shader)}) must "
+                              f"take (attributes, uniforms); it takes {tuple(vp)}")
+        if len(fp) not in (2, 3):
+            raise ShaderError(f"fragment shader {fdef.name!r} ({compiler._where(fragment_shader)}) must "
+                              f"take (varyings, uniforms[, frag_coord]); it takes {tuple(fp)}")
+        self._attrs_read, self._attrs_all = compiler._attribute_uses(vdef, vp[0])
+        vu, vu_all = compiler._attribute_uses(vdef, vp[1])
+        fu, fu_all = compiler._attribute_uses(fdef, fp[1])
+        self._uniforms_read = vu | fu
+        self._uniforms_all = vu_all or fu_all
+
+    def __repr__(self) -> str:
+        return (f"Program({self.vertex_shader.__name__}, {self.fragment_shader.__name__}, "
+                f"interpolation={self.interpolation!r})")
+
+
+@dataclasses.dataclass
+class DrawStats:
+    """What one draw did. Every input triangle is counted in exactly one of the first six fields
+    after ``triangles``, except that clipped ones may also produce zero to several triangles."""
+    triangles: int = 0  # input triangles
+    drawn: int = 0  # triangles sent to the rasterizer (clipping may split one into several)
+    clipped: int = 0  # input triangles that crossed a clip plane
+    culled: int = 0
+    degenerate: int = 0  # zero area after snapping
+    nonfinite: int = 0  # dropped: NaN or inf in a position or varying
+    outside: int = 0  # entirely outside the view volume or the framebuffer
+    fragments: int = 0  # fragments that passed every test and were written
+    compiled: bool = False  # this draw generated and compiled a new variant
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation
+
+def _as_attribute(name: str, value: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(value)
+    except Exception as e:  # noqa: BLE001 - anything numpy cannot convert
+        raise TypeError(f"attribute {name!r} is not array-like: {e}") from None
+    if arr.dtype.kind not in "fiub":
+        raise TypeError(f"attribute {name!r} must be numeric, got dtype {arr.dtype}")
+    if arr.ndim not in (1, 2):
+        raise ValueError(f"attribute {name!r} must have shape (n,) or (n, c), got {arr.shape}")
+    if arr.ndim == 2 and not 1 <= arr.shape[1] <= MAX_ATTRIBUTE_WIDTH:
+        raise ValueError(f"attribute {name!r} must have 1 to {MAX_ATTRIBUTE_WIDTH} components, got {arr.shape[1]}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def _as_uniform(name: str, value: Any):
+    """Uniform values as shaders see them: numbers, vector tuples, matrices as tuples of rows,
+    larger arrays as float64 (or int64) arrays."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value)
+    if isinstance(value, (tuple, list, np.ndarray)):
+        try:
+            arr = np.asarray(value)
+        except Exception as e:  # noqa: BLE001
+            raise TypeError(f"uniform {name!r} cannot be converted to an array: {e}") from None
+        if arr.dtype.kind not in "fiub" or arr.size == 0:
+            raise TypeError(f"uniform {name!r} must be numeric and non-empty, got {arr.dtype} {arr.shape}")
+        if arr.ndim == 0:
+            return _as_uniform(name, arr.item())
+        if arr.ndim == 1 and arr.shape[0] <= 4:
+            return tuple(float(x) for x in arr)
+        if arr.ndim == 2 and arr.shape[0] <= 4 and arr.shape[1] <= 4:
+            return tuple(tuple(float(x) for x in row) for row in arr)
+        if arr.dtype.kind in "iu":
+            return np.ascontiguousarray(arr, dtype=np.int64)
+        return np.ascontiguousarray(arr, dtype=np.float64)
+    raise TypeError(f"uniform {name!r} has unsupported type {type(value).__name__}: use numbers, "
+                    "tuples or numpy arrays")
+
+
+def _check_name(kind: str, name: str) -> None:
+    if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name) or name.startswith("_"):
+        raise ValueError(f"{kind} name {name!r} must be a Python identifier not starting with '_'")
+
+
+def _as_indices(indices: Any, n: int) -> np.ndarray:
+    if indices is None:
+        if n % 3:
+            raise ValueError(f"without indices the vertex count must be a multiple of 3, got {n}")
+        return np.arange(n, dtype=np.int64).reshape(-1, 3)
+    arr = np.asarray(indices)
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"indices must be integers, got dtype {arr.dtype}")
+    if arr.ndim == 1:
+        if arr.shape[0] % 3:
+            raise ValueError(f"flat indices must have a multiple of 3 entries, got {arr.shape[0]}")
+        arr = arr.reshape(-1, 3)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"indices must have shape (m, 3) or (3m,), got {np.shape(indices)}")
+    if arr.size:
+        lo, hi = int(arr.min()), int(arr.max())
+        if lo < 0 or hi >= n:
+            bad = lo if lo < 0 else hi
+            raise ValueError(f"indices must lie in [0, {n}) for {n} vertices; found {bad}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, Any],
+         indices: Any = None, uniforms: Optional[Mapping[str, Any]] = None, *,
+         cull: str = "none", front_face: str = "ccw", depth_func: Optional[str] = "less",
+         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True)) -> DrawStats:
+    """Draw triangles into ``framebuffer``.
+
+    Parameters
+    ----------
+    framebuffer : Framebuffer
+    program : Program
+    attributes : mapping of str to array, each (n,) or (n, c)
+        Per-vertex inputs; the vertex shader reads ``a.NAME`` (a float, or a c-tuple).
+    indices : (m, 3) or (3m,) int array, optional
+        Triangles as vertex indices; None draws vertices (0, 1, 2), (3, 4, 5), ...
+    uniforms : mapping of str to value, optional
+        Read by shaders as ``u.NAME``: numbers, tuples, matrices (arrays up to 4x4, passed as tuples
+        of rows) or larger arrays.
+    cull : {"none", "back", "front"}
+    front_face : {"ccw", "cw"}
+        Winding of front faces in OpenGL's window coordinates (y up), as ``glFrontFace``.
+    depth_func : {"less", "lequal", "greater", "gequal", "equal", "notequal", "always", "never"} or None
+        Depth comparison (incoming vs stored); None disables the depth test and depth writes.
+    depth_write : bool
+    color_mask : four bools
+        Which of R, G, B, A are written.
+
+    Returns
+    -------
+    DrawStats
+    """
+    if not isinstance(framebuffer, Framebuffer):
+        raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
+    if not isinstance(program, Program):
+        raise TypeError(f"program must be a pyraster.Program, got {type(program).__name__}")
+    if cull not in CULL_MODES:
+        raise ValueError(f"cull must be one of {sorted(CULL_MODES)}, got {cull!r}")
+    if front_face not in ("ccw", "cw"):
+        raise ValueError(f"front_face must be 'ccw' or 'cw', got {front_face!r}")
+    if depth_func is not None and depth_func not in compiler.DEPTH_FUNCS:
+        raise ValueError(f"depth_func must be one of {sorted(compiler.DEPTH_FUNCS)} or None, got {depth_func!r}")
+    if depth_func is not None and framebuffer.depth is None:
+        raise ValueError("depth_func is set but the framebuffer has no depth attachment; pass depth_func=None")
+    mask = tuple(bool(m) for m in color_mask)
+    if len(mask) != 4:
+        raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
+    if not isinstance(attributes, Mapping) or not attributes:
+        raise TypeError("attributes must be a non-empty mapping of name to per-vertex array")
+    uniforms = {} if uniforms is None else uniforms
+    if not isinstance(uniforms, Mapping):
+        raise TypeError(f"uniforms must be a mapping of name to value, got {type(uniforms).__name__}")
+
+    for name in attributes:
+        _check_name("attribute", name)
+    for name in uniforms:
+        _check_name("uniform", name)
+    want_attrs = sorted(attributes) if program._attrs_all else sorted(program._attrs_read)
+    missing = [a for a in want_attrs if a not in attributes]
+    if missing:
+        raise KeyError(f"the vertex shader reads attribute(s) {missing} that were not given; "
+                       f"given: {sorted(attributes)}")
+    want_unif = sorted(uniforms) if program._uniforms_all else sorted(program._uniforms_read)
+    missing = [a for a in want_unif if a not in uniforms]
+    if missing:
+        raise KeyError(f"the shaders read uniform(s) {missing} that were not given; given: {sorted(uniforms)}")
+
+    arrays = {name: _as_attribute(name, attributes[name]) for name in attributes}
+    lengths = {name: a.shape[0] for name, a in arrays.items()}
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"attributes have different vertex counts: {lengths}")
+    n = next(iter(lengths.values()))
+    tris = _as_indices(indices, n)
+    uvals = {name: _as_uniform(name, uniforms[name]) for name in want_unif}
+
+    spec = tuple((name, 0 if arrays[name].ndim == 1 else arrays[name].shape[1]) for name in want_attrs)
+    state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
+                  depth_format=framebuffer.depth_format if depth_func is not None else None,
+                  color_format=framebuffer.color_format, color_mask=mask,
+                  interpolation=program.interpolation)
+    variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, spec, uvals, state)
+    stats = DrawStats(triangles=tris.shape[0], compiled=variant.compiled_now)
+    if tris.shape[0] == 0:
+        return stats
+
+    u = variant.uniforms(uvals)
+    W, H = framebuffer.width, framebuffer.height
+    pos = np.empty((n, 4))
+    var = np.empty((n, variant.nvar))
+    variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
+    win, fix, var, tri, tbox, status = assembly.assemble(
+        pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw")
+    counts = np.bincount(status, minlength=8)
+    stats.clipped = int(counts[assembly.ST_CLIPPED])
+    stats.culled = int(counts[assembly.ST_CULLED])
+    stats.degenerate = int(counts[assembly.ST_DEGENERATE])
+    stats.nonfinite = int(counts[assembly.ST_NONFINITE])
+    stats.outside = int(counts[assembly.ST_OUTSIDE])
+    stats.drawn = int(tri.shape[0])
+    if tri.shape[0] == 0:
+        return stats
+    bin_start, items = binning.bin_triangles(tbox, W, H)
+    ntx, nty = binning.tile_grid(W, H)
+    frags = np.zeros(ntx * nty, np.int64)
+    depth = framebuffer.depth if state.depth_func is not None else np.zeros((1, 1), np.float32)
+    variant.raster(binning.TILE_SIZE, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
+                   framebuffer.color, depth, frags)
+    stats.fragments = int(frags.sum())
+    return stats

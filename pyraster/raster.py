@@ -1,0 +1,149 @@
+"""Rasterization, interpolation, fragment stage and output merger, per screen tile.
+
+Stage: after binning. This file holds the fixed helpers (edge functions, row spans) and the
+template of the tile kernel; ``compiler.py`` fills the template with the program's fragment shader,
+its varyings and the depth/colour state, and compiles it. Tiles run in parallel (each thread of
+``parallel.py`` takes every n-th tile); within a tile, triangles run in submission order, so output
+bytes do not depend on the thread count.
+
+Rules (as OpenGL implementations, llvmpipe among them):
+- vertices are snapped to 1/256 pixel (``SUBPIXEL_BITS``) and edge functions are exact int64;
+- a pixel is sampled at its centre (px + 0.5, py + 0.5);
+- a centre exactly on an edge belongs to the triangle only if the edge is a top or a left edge
+  (top-left rule, image coordinates, y down), so a pixel on a shared edge is drawn exactly once;
+- within each tile row, the covered span is solved from the three edge functions (no per-pixel
+  inside test);
+- depth is affine in screen space (window z interpolated with screen barycentrics); varyings are
+  perspective-correct (weights l_i / w_i, renormalised) unless the program asks for "affine".
+
+Inputs (from ``assembly.py`` and ``binning.py``): tri (T, 3), tbox (T, 4), fix (n, 2), win (n, 4),
+var (n, k), bin_start, bin_items. Outputs: the framebuffer's colour (H, W, 4) and depth (H, W),
+and per-tile fragment counts. Not here: clipping, culling, binning.
+"""
+from __future__ import annotations
+
+from numba import njit
+
+from .assembly import SUBPIXEL, SUBPIXEL_BITS
+
+__all__ = ["SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE"]
+
+
+@njit(cache=True, nogil=True)
+def _top_left(dx, dy):
+    """Top edge (horizontal, interior below) or left edge (interior to the right), y down."""
+    return dy < 0 or (dy == 0 and dx > 0)
+
+
+@njit(cache=True, nogil=True)
+def edge_setup(AX, AY, BX, BY, py0):
+    """Edge A->B as ``E(px, py) = a*px + b*(py - py0) + c`` at pixel centres, in 1/256^2 px units.
+
+    Returns (a, b, c, bias): ``c`` already has the fill-rule bias subtracted (0 for a top-left edge,
+    1 otherwise), so a centre is covered by this edge iff ``a*px + c_row >= 0``; add ``bias`` back to
+    get the true edge value.
+    """
+    dx = BX - AX
+    dy = BY - AY
+    half = SUBPIXEL // 2
+    bias = 0 if _top_left(dx, dy) else 1
+    c = dx * (py0 * SUBPIXEL + half - AY) - dy * (half - AX) - bias
+    return -dy * SUBPIXEL, dx * SUBPIXEL, c, bias
+
+
+@njit(cache=True, nogil=True)
+def _edge_range(a, c, lo, hi):
+    """Narrow [lo, hi] to the px with ``a*px + c >= 0`` (exact integer arithmetic)."""
+    if a > 0:
+        lo = max(lo, -(c // a))  # ceil(-c / a)
+    elif a < 0:
+        hi = min(hi, c // (-a))  # floor(c / -a)
+    elif c < 0:
+        hi = lo - 1
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
+    """The covered pixels [xl, xr] of one row inside [lo, hi]; empty when xl > xr."""
+    lo, hi = _edge_range(a0, c0, lo, hi)
+    lo, hi = _edge_range(a1, c1, lo, hi)
+    lo, hi = _edge_range(a2, c2, lo, hi)
+    return lo, hi
+
+
+# The tile kernel. Placeholders are filled by compiler.py:
+#   {load}     per-triangle loads of the varyings the fragment shader reads
+#   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
+#   {interp}   the interpolated varyings and the tuple ``v`` passed to the fragment shader
+#   {early}    depth test before shading (when the fragment shader cannot discard)
+#   {shade}    the fragment shader call, discard, late depth test and the colour write
+RASTER_TEMPLATE = '''
+@njit(cache=True, nogil=True)
+def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
+               var, u, color, depth, frags):
+    for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
+        ty = t // ntx
+        tx = t - ty * ntx
+        tx0 = tx * tile
+        ty0 = ty * tile
+        tx1 = min(tx0 + tile, width) - 1
+        ty1 = min(ty0 + tile, height) - 1
+        nfrag = 0
+        for k in range(bin_start[t], bin_start[t + 1]):
+            ti = bin_items[k]
+            bx0 = max(tbox[ti, 0], tx0)
+            by0 = max(tbox[ti, 1], ty0)
+            bx1 = min(tbox[ti, 2], tx1)
+            by1 = min(tbox[ti, 3], ty1)
+            if bx0 > bx1 or by0 > by1:
+                continue
+            i0 = tri[ti, 0]
+            i1 = tri[ti, 1]
+            i2 = tri[ti, 2]
+            X0 = fix[i0, 0]
+            Y0 = fix[i0, 1]
+            X1 = fix[i1, 0]
+            Y1 = fix[i1, 1]
+            X2 = fix[i2, 0]
+            Y2 = fix[i2, 1]
+            # edge k is opposite vertex k, so its value is vertex k's screen-space weight
+            a0, d0, c0, s0 = edge_setup(X1, Y1, X2, Y2, by0)
+            a1, d1, c1, s1 = edge_setup(X2, Y2, X0, Y0, by0)
+            a2, d2, c2, s2 = edge_setup(X0, Y0, X1, Y1, by0)
+            inv_area = 1.0 / float((X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0))
+            fa0 = a0 * inv_area
+            fa1 = a1 * inv_area
+            fa2 = a2 * inv_area
+            z0 = win[i0, 2]
+            z1 = win[i1, 2]
+            z2 = win[i2, 2]
+            q0 = win[i0, 3]
+            q1 = win[i1, 3]
+            q2 = win[i2, 3]
+{load}
+            for py in range(by0, by1 + 1):
+                xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)
+                if xl <= xr:
+                    # exact integer edge values at xl, then float steps (screen barycentrics)
+                    l0s = (a0 * xl + c0 + s0) * inv_area
+                    l1s = (a1 * xl + c1 + s1) * inv_area
+                    l2s = (a2 * xl + c2 + s2) * inv_area
+                    fy = py + 0.5
+                    for px in range(xl, xr + 1):
+                        o = px - xl
+                        l0 = l0s + fa0 * o
+                        l1 = l1s + fa1 * o
+                        l2 = l2s + fa2 * o
+                        z = l0 * z0 + l1 * z1 + l2 * z2
+                        z = min(max(z, 0.0), 1.0)
+{early}
+{weights}
+{interp}
+{shade}
+                        nfrag += 1
+                c0 += d0
+                c1 += d1
+                c2 += d2
+        frags[t] = nfrag
+'''
