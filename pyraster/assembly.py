@@ -35,6 +35,7 @@ W_EPSILON = 1e-30  # clip w must exceed this, so the perspective divide is finit
 # Bits of a vertex's outcode: the clip plane it lies outside of.
 NEAR, FAR, LEFT, RIGHT, BOTTOM, TOP, WPOS = 1, 2, 4, 8, 16, 32, 64
 NUM_PLANES = 7
+NONFINITE = 128  # not a plane: a NaN or inf in the vertex's position or varyings
 MAX_POLY = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex polygon
 
 # Statistics slots filled per triangle by setup.
@@ -43,7 +44,7 @@ ST_OK, ST_CULLED, ST_DEGENERATE, ST_NONFINITE, ST_OUTSIDE, ST_CLIPPED = 0, 1, 2,
 CULL_NONE, CULL_BACK, CULL_FRONT = 0, 1, 2
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _plane_distance(p, x, y, z, w, gx, gy):
     """Signed distance (scaled) of a clip-space point to plane p; inside where >= 0."""
     if p == 0:
@@ -61,16 +62,28 @@ def _plane_distance(p, x, y, z, w, gx, gy):
     return w - W_EPSILON
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _outcode(x, y, z, w, gx, gy):
+    """Bit p set when the point is outside plane p (straight-line: this runs for every vertex)."""
     c = 0
-    for p in range(NUM_PLANES):
-        if not (_plane_distance(p, x, y, z, w, gx, gy) >= 0.0):  # NaN counts as outside
-            c |= 1 << p
+    if not z + w >= 0.0:  # written as "not >=" so that NaN counts as outside
+        c |= NEAR
+    if not w - z >= 0.0:
+        c |= FAR
+    if not x + gx * w >= 0.0:
+        c |= LEFT
+    if not gx * w - x >= 0.0:
+        c |= RIGHT
+    if not y + gy * w >= 0.0:
+        c |= BOTTOM
+    if not gy * w - y >= 0.0:
+        c |= TOP
+    if not w - W_EPSILON >= 0.0:
+        c |= WPOS
     return c
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _project(x, y, z, w, width, height):
     """Clip coordinates to window x, y (y down), z in [0, 1] and 1/w; glDepthRange(0, 1)."""
     iw = 1.0 / w
@@ -80,24 +93,37 @@ def _project(x, y, z, w, width, height):
     return xw, yw, zw, iw
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _snap(v):
     return np.int64(np.floor(v * SUBPIXEL + 0.5))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _part(n, part, nparts):
     """The contiguous share [lo, hi) of n items that part ``part`` of ``nparts`` handles."""
     return n * part // nparts, n * (part + 1) // nparts
 
 
-@njit(cache=True, nogil=True)
-def project_vertices(part, nparts, pos_clip, width, height, gx, gy, win, fix, code):
+@njit(cache=True, nogil=True, error_model="numpy")
+def _nonfinite(pos_clip, var, i):
+    """NaN or inf anywhere in vertex i: v - v is 0 for every finite v and NaN otherwise."""
+    t = 0.0
+    for c in range(4):
+        t += pos_clip[i, c] - pos_clip[i, c]
+    for c in range(var.shape[1]):
+        t += var[i, c] - var[i, c]
+    return t != 0.0
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def project_vertices(part, nparts, pos_clip, var, width, height, gx, gy, win, fix, code):
     """Window coordinates, snapped coordinates and outcodes for every vertex."""
     lo, hi = _part(pos_clip.shape[0], part, nparts)
     for i in range(lo, hi):
         x, y, z, w = pos_clip[i, 0], pos_clip[i, 1], pos_clip[i, 2], pos_clip[i, 3]
         c = _outcode(x, y, z, w, gx, gy)
+        if _nonfinite(pos_clip, var, i):
+            c = NONFINITE
         code[i] = c
         if c == 0:
             xw, yw, zw, iw = _project(x, y, z, w, width, height)
@@ -116,13 +142,13 @@ def project_vertices(part, nparts, pos_clip, width, height, gx, gy, win, fix, co
             fix[i, 1] = 0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _area2(X0, Y0, X1, Y1, X2, Y2):
     """Twice the signed area in snapped window units (y down): > 0 means clockwise on screen."""
     return (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _keep(area2, cull, front_ccw):
     """Culling by the sign of the area. Counter-clockwise in GL's y-up window is area2 < 0 here."""
     if area2 == 0:
@@ -135,7 +161,7 @@ def _keep(area2, cull, front_ccw):
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height):
     """Pixels whose centre (px + 0.5, py + 0.5) can lie inside: x0, y0, x1, y1, clipped to the frame."""
     half = SUBPIXEL // 2
@@ -150,7 +176,7 @@ def _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height):
     return bx0, by0, bx1, by1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _clip_polygon(pos_clip, var, i0, i1, i2, gx, gy, mask):
     """Sutherland-Hodgman against the planes in ``mask``; rows are x, y, z, w, varyings...
 
@@ -197,8 +223,8 @@ def _clip_polygon(pos_clip, var, i0, i1, i2, gx, gy, mask):
     return poly, n
 
 
-@njit(cache=True, nogil=True)
-def _classify(pos_clip, code, fix, i0, i1, i2, cull, front_ccw, width, height):
+@njit(cache=True, nogil=True, error_model="numpy")
+def _classify(fix, i0, i1, i2, cull, front_ccw, width, height):
     """Status of an unclipped triangle: ST_OK, ST_CULLED, ST_DEGENERATE or ST_OUTSIDE."""
     X0, Y0 = fix[i0, 0], fix[i0, 1]
     X1, Y1 = fix[i1, 0], fix[i1, 1]
@@ -214,18 +240,7 @@ def _classify(pos_clip, code, fix, i0, i1, i2, cull, front_ccw, width, height):
     return ST_OK
 
 
-@njit(cache=True, nogil=True)
-def _nonfinite(pos_clip, var, i):
-    for c in range(4):
-        if not np.isfinite(pos_clip[i, c]):
-            return True
-    for c in range(var.shape[1]):
-        if not np.isfinite(var[i, c]):
-            return True
-    return False
-
-
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width, height,
                  out_win, out_fix, out_var, out_tri, out_box, vbase, tbase, write):
     """Clip one triangle and emit its surviving fan triangles; returns (new vertices, triangles).
@@ -275,7 +290,7 @@ def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width
     return (n if nt > 0 else 0), nt
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
                 ntri, nvert, status):
     """Pass 1: for each input triangle, how many triangles and new vertices it will produce."""
@@ -289,15 +304,15 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
         i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
         ntri[t] = 0
         nvert[t] = 0
-        if _nonfinite(pos_clip, var, i0) or _nonfinite(pos_clip, var, i1) or _nonfinite(pos_clip, var, i2):
+        c0, c1, c2 = code[i0], code[i1], code[i2]
+        if (c0 | c1 | c2) & NONFINITE:
             status[t] = ST_NONFINITE
             continue
-        c0, c1, c2 = code[i0], code[i1], code[i2]
         if c0 & c1 & c2:
             status[t] = ST_OUTSIDE
             continue
         if (c0 | c1 | c2) == 0:
-            s = _classify(pos_clip, code, fix, i0, i1, i2, cull, front_ccw, width, height)
+            s = _classify(fix, i0, i1, i2, cull, front_ccw, width, height)
             status[t] = s
             if s == ST_OK:
                 ntri[t] = 1
@@ -309,7 +324,7 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
         nvert[t] = nv
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
                 ntri, nvert, tri_off, vert_off, nbase, win_all, fix_all, var_all, tri, tbox):
     """Pass 2: write triangle records (and clipped vertices after the first ``nbase``)."""
@@ -348,7 +363,7 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     win = np.empty((n, 4))
     fix = np.empty((n, 2), np.int64)
     code = np.empty(n, np.uint8)
-    parallel.run(project_vertices, pos_clip, width, height, gx, gy, win, fix, code)
+    parallel.run(project_vertices, pos_clip, var, width, height, gx, gy, win, fix, code)
     m = indices.shape[0]
     ntri = np.empty(m, np.int64)
     nvert = np.empty(m, np.int64)

@@ -455,6 +455,11 @@ def _zeros_expr(s: Struct) -> str:
     return "(" + "".join(_zeros_expr(c) + ", " for c in s) + ")"
 
 
+def packed_color(st: State) -> bool:
+    """Whether the kernel writes whole RGBA8 pixels through a uint32 view of the colour buffer."""
+    return st.color_format == "rgba8" and all(st.color_mask) and sys.byteorder == "little"
+
+
 def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: int, fs_arity: int,
                  fs_ret_len: int, can_discard: bool, st: State) -> str:
     I24 = " " * 24
@@ -500,8 +505,16 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
     if late:
         shade.append(late)
     comps = [f"res[{c}]" for c in range(fs_ret_len)] + (["1.0"] if fs_ret_len == 3 else [])
+    if packed_color(st):
+        # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
+        for c in range(4):
+            shade.append(f"{I24}ch{c} = float({comps[c]})\n"
+                         f"{I24}ch{c} = ch{c} if ch{c} > 0.0 else 0.0\n"  # NaN becomes 0
+                         f"{I24}ch{c} = ch{c} if ch{c} < 1.0 else 1.0")
+        packed = " | ".join(f"(np.uint32(int(ch{c} * 255.0 + 0.5)) << np.uint32({8 * c}))" for c in range(4))
+        shade.append(f"{I24}color[py, px] = {packed}")
     for c in range(4):
-        if not st.color_mask[c]:
+        if packed_color(st) or not st.color_mask[c]:
             continue
         if st.color_format == "rgba8":
             shade.append(f"{I24}ch{c} = float({comps[c]})\n"
@@ -523,9 +536,16 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit as _pr_njit
+from numba import njit as _numba_njit
 
 from pyraster.raster import edge_setup, row_span
+
+
+def _pr_njit(fn=None, **options):
+    # GLSL semantics, and 5x faster spans: x / 0 gives inf instead of a checked ZeroDivisionError.
+    options.setdefault("error_model", "numpy")
+    return _numba_njit(fn, **options) if fn is not None else _numba_njit(**options)
+
 
 njit = _pr_njit
 '''

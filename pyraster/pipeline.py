@@ -291,7 +291,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     ntx, nty = binning.tile_grid(W, H)
     frags = np.zeros(ntx * nty, np.int64)
     depth = framebuffer.depth if state.depth_func is not None else np.zeros((1, 1), np.float32)
+    color = framebuffer.color
+    if compiler.packed_color(state):
+        color = color.view(np.uint32).reshape(H, W)
     variant.raster(binning.TILE_SIZE, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
-                   framebuffer.color, depth, frags)
+                   color, depth, frags)
     stats.fragments = int(frags.sum())
     return stats

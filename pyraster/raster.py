@@ -22,6 +22,9 @@ and per-tile fragment counts. Not here: clipping, culling, binning.
 """
 from __future__ import annotations
 
+import math
+
+import numpy as np
 from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
@@ -29,13 +32,13 @@ from .assembly import SUBPIXEL, SUBPIXEL_BITS
 __all__ = ["SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE"]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _top_left(dx, dy):
     """Top edge (horizontal, interior below) or left edge (interior to the right), y down."""
     return dy < 0 or (dy == 0 and dx > 0)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def edge_setup(AX, AY, BX, BY, py0):
     """Edge A->B as ``E(px, py) = a*px + b*(py - py0) + c`` at pixel centres, in 1/256^2 px units.
 
@@ -51,19 +54,36 @@ def edge_setup(AX, AY, BX, BY, py0):
     return -dy * SUBPIXEL, dx * SUBPIXEL, c, bias
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _edge_range(a, c, lo, hi):
-    """Narrow [lo, hi] to the px with ``a*px + c >= 0`` (exact integer arithmetic)."""
-    if a > 0:
-        lo = max(lo, -(c // a))  # ceil(-c / a)
-    elif a < 0:
-        hi = min(hi, c // (-a))  # floor(c / -a)
+    """Narrow [lo, hi] to the px with ``a*px + c >= 0``, exactly.
+
+    The bound comes from a float division (int64 division costs ~10x more, per row and edge) and
+    is then corrected with exact integer tests: with |c| < 2^57 and |a| >= 256 the float quotient
+    is off by less than one pixel, and clamping to [lo, hi] first keeps the products in range.
+    """
+    if a > 0:  # px >= -c / a
+        e = math.ceil(-c / a)
+        e = lo if e < lo else (hi + 1 if e > hi + 1 else np.int64(e))
+        if e > lo and a * (e - 1) + c >= 0:
+            e -= 1
+        elif e <= hi and a * e + c < 0:
+            e += 1
+        lo = e
+    elif a < 0:  # px <= c / -a
+        e = math.floor(c / -a)
+        e = hi if e > hi else (lo - 1 if e < lo - 1 else np.int64(e))
+        if e < hi and a * (e + 1) + c >= 0:
+            e += 1
+        elif e >= lo and a * e + c < 0:
+            e -= 1
+        hi = e
     elif c < 0:
         hi = lo - 1
     return lo, hi
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
     """The covered pixels [xl, xr] of one row inside [lo, hi]; empty when xl > xr."""
     lo, hi = _edge_range(a0, c0, lo, hi)
@@ -79,7 +99,7 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {early}    depth test before shading (when the fragment shader cannot discard)
 #   {shade}    the fragment shader call, discard, late depth test and the colour write
 RASTER_TEMPLATE = '''
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags):
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
