@@ -25,7 +25,7 @@ TILE_SIZE = 64  # px; 256 tiles at 1024x1024: enough to balance 2-16 threads, fe
 CHUNK = 4096  # triangles per binning chunk
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _count(part, nparts, tbox, tile, ntx, nchunks, counts):
     for c in range(part, nchunks, nparts):
         lo = c * CHUNK
@@ -36,7 +36,7 @@ def _count(part, nparts, tbox, tile, ntx, nchunks, counts):
                     counts[ty * ntx + tx, c] += 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _fill(part, nparts, tbox, tile, ntx, nchunks, cursor, items):
     for c in range(part, nchunks, nparts):
         lo = c * CHUNK
