@@ -55,11 +55,15 @@ def cache_dir() -> Path:
     return Path(base) / "pyraster"
 
 
+# The modules whose code or constants end up inside generated kernels.
+_KERNEL_SOURCES = ("compiler.py", "raster.py", "glsl.py", "assembly.py", "parallel.py")
+
+
 def _package_fingerprint() -> str:
-    """Hash of pyraster's own sources: a generated module is stale once any of them changes."""
+    """Hash of the sources generated kernels depend on: a generated module is stale once any changes."""
     h = hashlib.sha256()
     root = Path(__file__).parent
-    for p in sorted(root.glob("*.py")):
+    for p in (root / name for name in _KERNEL_SOURCES):
         h.update(p.name.encode())
         h.update(p.read_bytes())
     h.update(numba.__version__.encode())

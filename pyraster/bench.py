@@ -1,0 +1,530 @@
+"""Benchmark: pyraster against Mesa llvmpipe (OpenGL through moderngl + EGL), in one process.
+
+What is measured
+----------------
+For each scene, one *frame* = clear colour + depth, the scene's draw call(s), and the colour
+image available in numpy (pyraster: ``fb.color`` already is; llvmpipe: ``glReadPixels`` into a
+preallocated numpy array, seen row 0 at the top through a flipped view, no copy). Geometry is
+prepared once, outside the timed loop, for both renderers (numpy arrays; VBOs + VAO). After a
+warm-up (pyraster's first draw generates/loads and compiles its kernels; llvmpipe's first draw
+compiles its shaders), ``--repeat`` frames are timed for each renderer, alternating the two
+frame by frame so both see the same machine noise; the table gives the median ms per frame and
+the ratio pyraster / llvmpipe (< 1: pyraster faster).
+
+Scenes (1024x1024 by default)
+    small-tris  100,000 random triangles a few pixels wide (vertices within +-4 px of a random
+                centre), random clip-space depth, w = 1; depth test less; unlit flat colour.
+    fill-8x     one full-screen quad (2 triangles) drawn by 8 draw calls in one frame, depth test
+                off, flat colour: fill rate.
+    mesh        a closed ~80k-triangle mesh (icosphere(6), or ``--mesh PATH``), per-fragment
+                Lambert (``pyraster.shaders.diffuse``), depth test less, back faces culled.
+
+Pixel agreement per scene: the fraction of pixels whose coverage (alpha > 0 over a transparent
+clear) is the same in both images, and the fraction of colour channels within 2/255.
+
+Compile-cost rows: the first diffuse image in a fresh ``python`` process with an empty
+``PYRASTER_CACHE_DIR`` (generate + compile) and again with that folder (load from disk), and
+the first draw of a second ``Program`` built from the same shader functions in this process
+(must compile nothing: ``stats.compiled`` is False).
+
+Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--quick]
+[--threads N] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shlex
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+
+CLEAR = (0.0, 0.0, 0.0, 0.0)  # transparent: coverage = alpha > 0 (every shader writes alpha 1)
+LIGHT_DIR = tuple(np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8]))
+
+UNLIT_VS = """#version 330
+uniform mat4 mvp;
+in vec3 in_position;
+in vec3 in_color;
+out vec4 v_color;
+void main() {
+    gl_Position = mvp * vec4(in_position, 1.0);
+    v_color = vec4(in_color, 1.0);
+}
+"""
+UNLIT_FS = """#version 330
+in vec4 v_color;
+out vec4 f_color;
+void main() { f_color = v_color; }
+"""
+DIFFUSE_VS = """#version 330
+uniform mat4 mvp;
+uniform mat3 normal_matrix;
+in vec3 in_position;
+in vec3 in_normal;
+out vec3 v_normal;
+void main() {
+    gl_Position = mvp * vec4(in_position, 1.0);
+    v_normal = normal_matrix * in_normal;
+}
+"""
+DIFFUSE_FS = """#version 330
+uniform vec3 light_dir;
+uniform vec3 color;
+uniform float ambient;
+in vec3 v_normal;
+out vec4 f_color;
+void main() {
+    vec3 n = normalize(v_normal);
+    float lambert = max(dot(n, light_dir), 0.0);
+    f_color = vec4(color * (ambient + lambert), 1.0);
+}
+"""
+
+# Run in a fresh interpreter for the compile-cost rows; prints one JSON line.
+_FRESH_SCRIPT = r"""
+import json, time
+t0 = time.perf_counter()
+import numpy as np
+import pyraster as pr
+from pyraster import scene
+from pyraster.shaders import diffuse
+t1 = time.perf_counter()
+v, f = scene.icosphere(3)
+view, proj = scene.fit_camera(v)
+fb = pr.Framebuffer(128, 128)
+s = pr.draw(fb, diffuse.program, {"position": v, "normal": v}, f,
+            {"mvp": proj @ view, "normal_matrix": scene.normal_matrix(view),
+             "light_dir": (0.0, 0.0, 1.0), "color": (0.9, 0.75, 0.55), "ambient": 0.1}, cull="back")
+t2 = time.perf_counter()
+print(json.dumps({"import": t1 - t0, "draw": t2 - t1, "compiled": s.compiled, "fragments": s.fragments}))
+"""
+
+
+# ----------------------------------------------------------------------------------------------
+# Scene description shared by both renderers
+
+@dataclass
+class DrawSpec:
+    """One draw call: pyraster inputs plus the GL attribute names for the same arrays.
+
+    Attributes are rounded to float32 values (kept as float64 for pyraster) so that both
+    renderers get exactly the same numbers.
+    """
+    attributes: dict[str, np.ndarray]  # pyraster name -> (n, c) float64 holding float32 values
+    indices: Optional[np.ndarray]  # (m, 3) or None
+    uniforms: dict[str, Any]
+    gl_names: dict[str, str]  # pyraster attribute name -> GLSL attribute name
+
+    def __post_init__(self) -> None:
+        self.attributes = {k: np.asarray(a, np.float32).astype(np.float64)
+                           for k, a in self.attributes.items()}
+
+
+@dataclass
+class SceneSpec:
+    """Geometry, shaders and fixed-function state of one benchmark scene."""
+    name: str
+    triangles: int  # per frame, over all draw calls
+    program: Any  # pyraster.Program
+    glsl: tuple[str, str]
+    draws: list[DrawSpec]
+    cull: str = "none"
+    depth_func: Optional[str] = "less"
+
+
+@dataclass
+class Row:
+    """Results of one scene."""
+    name: str
+    triangles: int
+    pr_ms: Optional[float] = None
+    gl_ms: Optional[float] = None
+    coverage: Optional[float] = None
+    channels: Optional[float] = None
+    pr_first_ms: Optional[float] = None  # warm-up draw, including kernel load / compile
+    fragments: Optional[int] = None
+    error: Optional[str] = None
+    notes: list[str] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------------------------
+# Scenes
+
+def small_tris(size: int, count: int, seed: int = 1) -> SceneSpec:
+    """``count`` random triangles within +-4 px of random centres, random depth, flat colours."""
+    from .shaders import unlit
+
+    rng = np.random.default_rng(seed)
+    centre = rng.uniform(-1.0, 1.0, (count, 1, 2))
+    offset = rng.uniform(-4.0, 4.0, (count, 3, 2)) * (2.0 / size)  # px -> NDC
+    xy = centre + offset
+    z = rng.uniform(-0.9, 0.9, (count, 1, 1)) + rng.uniform(-0.05, 0.05, (count, 3, 1))
+    pos = np.concatenate([xy, z], axis=2).reshape(-1, 3)
+    col = np.repeat(rng.uniform(0.05, 1.0, (count, 1, 3)), 3, axis=1).reshape(-1, 3)
+    d = DrawSpec({"position": pos, "color": col}, None, {"mvp": np.eye(4)},
+                 {"position": "in_position", "color": "in_color"})
+    return SceneSpec("small-tris", count, unlit.program, (UNLIT_VS, UNLIT_FS), [d], "none", "less")
+
+
+def fill_8x(copies: int = 8) -> SceneSpec:
+    """A full-screen quad (2 triangles) drawn ``copies`` times, depth test off, one flat colour."""
+    from .shaders import unlit
+
+    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
+    col = np.tile([0.2, 0.6, 0.9], (4, 1)).astype(np.float64)
+    idx = np.array([[0, 1, 2], [0, 2, 3]], np.int64)
+    d = DrawSpec({"position": pos, "color": col}, idx, {"mvp": np.eye(4)},
+                 {"position": "in_position", "color": "in_color"})
+    return SceneSpec("fill-8x", 2 * copies, unlit.program, (UNLIT_VS, UNLIT_FS), [d] * copies,
+                     "none", None)
+
+
+def load_mesh(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(vertices scaled into [-1, 1]^3 around the bounding-box centre, faces, vertex normals)."""
+    import trimesh
+
+    mesh = trimesh.load(path, force="mesh")
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"{path}: no triangles found")
+    v = np.asarray(mesh.vertices, np.float64)
+    lo, hi = v.min(0), v.max(0)
+    v = (v - (lo + hi) / 2.0) * (2.0 / max(float((hi - lo).max()), 1e-30))
+    return v, np.asarray(mesh.faces, np.int64), np.asarray(mesh.vertex_normals, np.float64)
+
+
+def mesh_scene(size: int, subdivisions: int, path: Optional[str] = None) -> SceneSpec:
+    """A closed mesh with the built-in diffuse shader, back faces culled, framed by fit_camera."""
+    from . import scene
+    from .shaders import diffuse
+
+    if path is None:
+        v, f = scene.icosphere(subdivisions)
+        n = v.copy()
+    else:
+        v, f, n = load_mesh(path)
+    view, proj = scene.fit_camera(v, aspect=1.0)
+    uniforms = {"mvp": proj @ view, "normal_matrix": scene.normal_matrix(view),
+                "light_dir": LIGHT_DIR, "color": (0.9, 0.75, 0.55), "ambient": 0.12}
+    d = DrawSpec({"position": v, "normal": n}, f, uniforms,
+                 {"position": "in_position", "normal": "in_normal"})
+    return SceneSpec("mesh", int(f.shape[0]), diffuse.program, (DIFFUSE_VS, DIFFUSE_FS), [d],
+                     "back", "less")
+
+
+# ----------------------------------------------------------------------------------------------
+# Renderers: a frame function per scene, returning the (H, W, 4) uint8 image, row 0 at the top
+
+def pyraster_frame(spec: SceneSpec, fb: Any, program: Any = None) -> Callable[[], np.ndarray]:
+    """Clear + draw(s) into ``fb``; returns ``fb.color``. Stats of the last frame in ``.stats``."""
+    import pyraster as pr
+
+    prog = spec.program if program is None else program
+
+    def frame() -> np.ndarray:
+        fb.clear(CLEAR, 1.0)
+        frame.stats = [pr.draw(fb, prog, d.attributes, d.indices, d.uniforms, cull=spec.cull,
+                               depth_func=spec.depth_func) for d in spec.draws]
+        return fb.color
+
+    frame.stats = []
+    return frame
+
+
+class GLBench:
+    """llvmpipe side: one GLRenderer (context + offscreen framebuffer) shared by every scene."""
+
+    def __init__(self, size: int) -> None:
+        from . import gl_reference
+
+        self.size = size
+        self.renderer = gl_reference.GLRenderer(size, size, depth=True)
+        self.name: str = self.renderer.ctx.info["GL_RENDERER"]
+        self.version: str = self.renderer.ctx.info["GL_VERSION"]
+        self._out = np.empty((size, size, 4), np.uint8)
+        self._handles: list = []
+
+    def frame(self, spec: SceneSpec) -> Callable[[], np.ndarray]:
+        """Upload the scene once (VBOs, VAO, uniforms); the returned function draws one frame."""
+        import moderngl
+
+        r = self.renderer
+        prog = r.program(*spec.glsl)
+        handles = {}
+        for d in spec.draws:  # repeated draws of one DrawSpec share one VAO
+            if id(d) not in handles:
+                bufs = {d.gl_names[k]: np.asarray(a, np.float32) for k, a in d.attributes.items()}
+                handles[id(d)] = r.prepare(prog, bufs, d.indices)
+                self._handles.append(handles[id(d)])
+        r.set_uniforms(prog, spec.draws[0].uniforms)  # one program: uniforms shared by the draws
+        seq = [handles[id(d)] for d in spec.draws]
+        ctx, fbo, out, s = r.ctx, r.fbo, self._out, self.size
+
+        def frame() -> np.ndarray:
+            fbo.use()
+            ctx.disable(moderngl.BLEND)
+            if spec.cull == "none":
+                ctx.disable(moderngl.CULL_FACE)
+            else:
+                ctx.enable(moderngl.CULL_FACE)
+                ctx.cull_face = spec.cull
+            ctx.front_face = "ccw"
+            fbo.depth_mask = True
+            fbo.clear(*CLEAR, depth=1.0)
+            if spec.depth_func is None:
+                ctx.disable(moderngl.DEPTH_TEST)
+            else:
+                ctx.enable(moderngl.DEPTH_TEST)
+                ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
+            for h in seq:
+                h.vao.render(moderngl.TRIANGLES, vertices=h.vertices)
+            fbo.read_into(out, viewport=(0, 0, s, s), components=4, alignment=1)
+            return out[::-1]  # a view: row 0 at the top
+
+        return frame
+
+    def release(self) -> None:
+        """Free buffers and the context."""
+        for h in self._handles:
+            h.release()
+        self.renderer.release()
+
+
+def gl_unavailable_reason() -> Optional[str]:
+    """None if llvmpipe can be used, else why not."""
+    try:
+        from . import gl_reference
+    except Exception as e:  # noqa: BLE001 - any import problem means "no reference"
+        return f"pyraster.gl_reference failed to import: {e}"
+    try:
+        import moderngl  # noqa: F401
+    except ImportError:
+        return "moderngl is not installed (pip install moderngl)"
+    if not gl_reference.available():
+        return "no headless EGL context could be created"
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# Measurement
+
+def agreement(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """(fraction of pixels with the same coverage, fraction of channels within 2/255)."""
+    cov = float(np.mean((a[..., 3] > 0) == (b[..., 3] > 0)))
+    close = float(np.mean(np.abs(a.astype(np.int16) - b.astype(np.int16)) <= 2))
+    return cov, close
+
+
+def time_frames(frames: Sequence[Callable[[], Any]], repeat: int) -> list[list[float]]:
+    """Run the frame functions in turn, ``repeat`` rounds (order rotating); seconds per call."""
+    times: list[list[float]] = [[] for _ in frames]
+    k = len(frames)
+    for i in range(repeat):
+        for j in range(k):
+            which = (i + j) % k
+            t = time.perf_counter()
+            frames[which]()
+            times[which].append(time.perf_counter() - t)
+    return times
+
+
+def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) -> Row:
+    """Warm up, time alternating frames, compare the images."""
+    import pyraster as pr
+
+    row = Row(spec.name, spec.triangles)
+    frames: list[Callable[[], np.ndarray]] = []
+    try:
+        fb = pr.Framebuffer(size, size, depth="depth24")  # GL's depth buffer is 24-bit
+        prf = pyraster_frame(spec, fb)
+        t = time.perf_counter()
+        pr_img = prf().copy()
+        row.pr_first_ms = (time.perf_counter() - t) * 1e3
+        if any(s.compiled for s in prf.stats):
+            row.notes.append("compiled on first draw")
+        prf()
+        row.fragments = sum(s.fragments for s in prf.stats)
+        frames.append(prf)
+    except Exception as e:  # noqa: BLE001 - report and go on with the other scenes
+        row.error = f"pyraster: {type(e).__name__}: {e}"
+        return row
+    if gl is not None:
+        try:
+            glf = gl.frame(spec)
+            gl_img = glf().copy()
+            glf()
+            frames.append(glf)
+            row.coverage, row.channels = agreement(pr_img, gl_img)
+        except Exception as e:  # noqa: BLE001
+            row.notes.append(f"llvmpipe failed: {type(e).__name__}: {e}")
+    times = time_frames(frames, repeat)
+    row.pr_ms = statistics.median(times[0]) * 1e3
+    if len(times) > 1:
+        row.gl_ms = statistics.median(times[1]) * 1e3
+    return row
+
+
+def second_program(spec: SceneSpec, size: int) -> tuple[Optional[float], Optional[bool], Optional[str]]:
+    """First draw of a new Program from ``spec.program``'s shader functions: (ms, compiled, error)."""
+    import pyraster as pr
+
+    try:
+        p = pr.Program(spec.program.vertex_shader, spec.program.fragment_shader,
+                       interpolation=spec.program.interpolation)
+        f = pyraster_frame(spec, pr.Framebuffer(size, size, depth="depth24"), p)
+        t = time.perf_counter()
+        f()
+        ms = (time.perf_counter() - t) * 1e3
+        return ms, any(s.compiled for s in f.stats), None
+    except Exception as e:  # noqa: BLE001
+        return None, None, f"{type(e).__name__}: {e}"
+
+
+def fresh_process(cache: str, threads: Optional[int]) -> dict[str, Any]:
+    """Run the first-image script in a new interpreter with ``PYRASTER_CACHE_DIR=cache``."""
+    env = dict(os.environ, PYRASTER_CACHE_DIR=cache)
+    if threads:
+        env["NUMBA_NUM_THREADS"] = str(threads)
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", _FRESH_SCRIPT], env=env, capture_output=True,
+                       text=True, timeout=600)
+    wall = time.perf_counter() - t
+    if p.returncode != 0:
+        tail = (p.stderr or p.stdout).strip().splitlines()[-1:] or ["?"]
+        return {"error": f"exit {p.returncode}: {tail[0]}", "wall": wall}
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    out["wall"] = wall
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Report
+
+def cpu_model() -> str:
+    """CPU model name from /proc/cpuinfo, else platform.processor()."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown CPU"
+
+
+def table(header: list[str], rows: list[list[str]], markdown: bool) -> str:
+    """A plain (aligned) or Markdown table."""
+    if markdown:
+        lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+    w = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(header)]
+    fmt = lambda r: "  ".join(c.rjust(w[i]) if i else c.ljust(w[i]) for i, c in enumerate(r))  # noqa: E731
+    return "\n".join([fmt(header), "  ".join("-" * x for x in w)] + [fmt(r) for r in rows])
+
+
+def _f(x: Optional[float], nd: int = 2) -> str:
+    return "-" if x is None else f"{x:.{nd}f}"
+
+
+def _pct(x: Optional[float]) -> str:
+    return "-" if x is None else f"{100 * x:.3f}%"
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """Parse arguments, run every scene and the compile-cost rows, print the tables."""
+    ap = argparse.ArgumentParser(prog="python -m pyraster.bench", description=__doc__.split("\n")[0])
+    ap.add_argument("--size", type=int, default=None, help="framebuffer width = height (default 1024)")
+    ap.add_argument("--repeat", type=int, default=None, help="timed frames per renderer (default 15)")
+    ap.add_argument("--mesh", default=None, help="mesh file for the 'mesh' scene (read with trimesh)")
+    ap.add_argument("--quick", action="store_true",
+                    help="256x256, 10k small triangles, icosphere(4), repeat 3 (smoke test)")
+    ap.add_argument("--threads", type=int, default=None,
+                    help="numba threads (also LP_NUM_THREADS for llvmpipe unless already set)")
+    ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    args = ap.parse_args(argv)
+    size = args.size or (256 if args.quick else 1024)
+    repeat = args.repeat or (3 if args.quick else 15)
+    ntris = 10_000 if args.quick else 100_000
+    subdiv = 4 if args.quick else 6
+    if args.threads:
+        os.environ.setdefault("LP_NUM_THREADS", str(args.threads))  # before any GL context
+
+    import numba
+
+    if args.threads:
+        numba.set_num_threads(args.threads)
+
+    reason = gl_unavailable_reason()
+    gl = GLBench(size) if reason is None else None
+    cmd = "python -m pyraster.bench" + ("" if argv is None and len(sys.argv) < 2 else
+                                        " " + shlex.join(sys.argv[1:] if argv is None else argv))
+    gl_text = (f"{gl.name}; {gl.version}; LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', 'default')}"
+               if gl else f"llvmpipe UNAVAILABLE ({reason}): pyraster rows only")
+    print(f"# pyraster bench, {size}x{size}, median of {repeat} frames "
+          f"(frame = clear + draw + colour in numpy)")
+    print(f"# machine: {cpu_model()}, {os.cpu_count()} logical CPUs, {platform.system()} "
+          f"{platform.release()}, Python {platform.python_version()}")
+    print(f"# numba {numba.__version__}, {numba.get_num_threads()} threads; GL: {gl_text}")
+    print(f"# command: {cmd}")
+    print()
+
+    specs: list[Callable[[], SceneSpec]] = [
+        lambda: small_tris(size, ntris), fill_8x, lambda: mesh_scene(size, subdiv, args.mesh)]
+    rows: list[Row] = []
+    mesh_spec: Optional[SceneSpec] = None
+    for make in specs:
+        try:
+            spec = make()
+        except Exception as e:  # noqa: BLE001
+            rows.append(Row("mesh" if make is specs[-1] else "?", 0, error=f"setup: {type(e).__name__}: {e}"))
+            continue
+        if spec.name == "mesh":
+            mesh_spec = spec
+        rows.append(bench_scene(spec, size, repeat, gl))
+        print(f"  done {spec.name}", file=sys.stderr, flush=True)
+
+    header = ["scene", "triangles", "pyraster ms", "llvmpipe ms", "ratio pr/gl", "coverage agree",
+              "channels <=2/255", "pr first draw ms", "notes"]
+    body = []
+    for r in rows:
+        ratio = r.pr_ms / r.gl_ms if r.pr_ms and r.gl_ms else None
+        notes = "; ".join(([r.error] if r.error else []) + r.notes +
+                          ([f"{r.fragments} fragments"] if r.fragments is not None else []))
+        body.append([r.name, str(r.triangles), _f(r.pr_ms), _f(r.gl_ms), _f(ratio, 3),
+                     _pct(r.coverage), _pct(r.channels), _f(r.pr_first_ms, 1), notes])
+    print(table(header, body, args.markdown))
+    print()
+
+    crow = []
+    with tempfile.TemporaryDirectory(prefix="pyraster-bench-cache-") as cache:
+        for label in ("cold (empty PYRASTER_CACHE_DIR)", "warm (same cache dir)"):
+            res = fresh_process(cache, args.threads)
+            if "error" in res:
+                crow.append([f"fresh process, {label}", "-", "-", _f(res["wall"] * 1e3, 0), res["error"]])
+            else:
+                crow.append([f"fresh process, {label}", _f(res["import"] * 1e3, 0),
+                             _f(res["draw"] * 1e3, 0), _f(res["wall"] * 1e3, 0),
+                             f"compiled={res['compiled']}"])
+    if mesh_spec is not None:
+        ms, compiled, err = second_program(mesh_spec, size)
+        crow.append(["second Program, same shaders, same process", "-", _f(ms, 1), "-",
+                     err or f"compiled={compiled} (must be False); mesh scene frame"])
+    print(table(["compile cost (diffuse)", "import ms", "first draw ms", "process wall ms", "notes"],
+                crow, args.markdown))
+    if gl is not None:
+        gl.release()
+    failed = any(r.error for r in rows)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
