@@ -21,7 +21,7 @@ from numba import njit
 
 from . import parallel
 
-TILE_SIZE = 64  # px; 256 tiles at 1024x1024: enough to balance 2-16 threads, few tiles per small triangle
+TILE_SIZE = 128  # px; long rows amortise per-row span setup (64 px was 25% slower); 64 tiles at 1024x1024
 CHUNK = 4096  # triangles per binning chunk
 
 
