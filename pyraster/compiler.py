@@ -219,7 +219,7 @@ class _Collector:
                 continue  # attribute names and builtins also appear in co_names
             self.add_global(name, env[name], pf)
         self.lines.append(ast.unparse(fdef))
-        self.lines.append(f"{own} = _pr_njit({fdef.name})")
+        self.lines.append(f"{own} = _PR_PRESET.get({own!r}) or _pr_njit({fdef.name})")
 
     def add_global(self, name: str, v, user) -> None:
         lit = _literal(v)
@@ -272,7 +272,8 @@ def _make_source(f, role: str) -> _Source:
             text = ref
         # A plain function imported from a module is wrapped here; a Dispatcher is used as it is.
         line = (f"from {mod} import {attr} as {name}" if isinstance(f, Dispatcher)
-                else f"from {mod} import {attr} as {name}_py\n{name} = _pr_njit({name}_py)")
+                else f"from {mod} import {attr} as {name}_py\n"
+                     f"{name} = _PR_PRESET.get({name!r}) or _pr_njit({name}_py)")
         return _Source(f, name, line, "", ref + "\n" + text + _deps_text(pf))
     col = _Collector()
     col.add_function(f, name)
@@ -315,12 +316,13 @@ def _clean_numba_message(msg: str) -> str:
 
 
 def _type_function(f, argtypes: tuple, stage: str):
-    """Compile ``f`` on ``argtypes`` and return its Numba return type, or raise ShaderError."""
-    disp = f if isinstance(f, Dispatcher) else numba.njit(f)
+    """Compile ``f`` on ``argtypes``; return (its Numba return type, the dispatcher), or raise
+    ShaderError. The generated kernels then call this same dispatcher, so nothing compiles twice."""
+    disp = f if isinstance(f, Dispatcher) else numba.njit(f, error_model="numpy")
     try:
         disp.compile(argtypes)
         sig = [s for s in disp.nopython_signatures if tuple(s.args) == tuple(argtypes)]
-        return (sig[0] if sig else disp.nopython_signatures[-1]).return_type
+        return (sig[0] if sig else disp.nopython_signatures[-1]).return_type, disp
     except numba.core.errors.NumbaError as e:
         pf = _pyfunc(f)
         raise ShaderError(
@@ -552,6 +554,11 @@ def _pr_njit(fn=None, **options):
 
 
 njit = _pr_njit
+
+# Filled in by pyraster when it generates this module: the shader dispatchers it already compiled
+# while typing them, and the namedtuple classes it typed them with. A process that only loads
+# this module from the cache finds it empty and builds its own.
+_PR_PRESET = globals().get("_PR_PRESET", {{}})
 '''
 
 
@@ -595,8 +602,9 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         folder = cache_dir()
         path = folder / f"{modname}.py"
         compiled_now = False
+        preset: dict = {}
         if not path.exists():
-            src = _generate(vs, fs, vsrc, fsrc, attr_spec, uniform_names, utype, state)
+            src, preset = _generate(vs, fs, vsrc, fsrc, attr_spec, uniform_values, state, modname)
             folder.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".tmp{os.getpid()}")
             tmp.write_text(src)
@@ -605,6 +613,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         spec = importlib.util.spec_from_file_location(modname, path)
         mod = importlib.util.module_from_spec(spec)
         sys.modules[modname] = mod  # Numba's cache unpickles the namedtuple types by module name
+        mod._PR_PRESET = preset
         spec.loader.exec_module(mod)
         meta = mod._PR_META
         var = Variant(mod, key, path, attr_spec, uniform_names, meta["nvar"], meta["can_discard"],
@@ -613,11 +622,16 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         return var
 
 
-def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_names, utype, state) -> str:
-    # Typing: vertex shader on the attribute and uniform types.
-    AT = collections.namedtuple("_PrAttributes", [n for n, _ in attr_spec])
+def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, state,
+              modname: str) -> tuple[str, dict]:
+    """Type the shaders and write the variant's module source; returns (source, preset)."""
+    # The classes belong to the generated module (Numba's cache pickles them by module and name).
+    AT = collections.namedtuple("_PrAttributes", [n for n, _ in attr_spec], module=modname)
+    UT = collections.namedtuple("_PrUniforms", sorted(uniform_values), module=modname)
+    uniform_names = UT._fields
     atype = numba.typeof(AT(*[0.0 if w == 0 else (0.0,) * w for _, w in attr_spec]))
-    vret = _type_function(vs, (atype, utype), "vertex")
+    utype = numba.typeof(UT(**uniform_values))
+    vret, vdisp = _type_function(vs, (atype, utype), "vertex")
     if _is_vec_of(vret, 4):
         pos_only, vstruct = True, []
     elif isinstance(vret, nbtypes.BaseTuple) and len(vret) == 2 and _is_vec_of(vret[0], 4):
@@ -639,7 +653,7 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_names, ut
         used_groups = set()
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
     ftypes = [vstruct_t, utype] + ([nbtypes.UniTuple(nbtypes.float64, 4)] if len(fparams) == 3 else [])
-    fret = _type_function(fs, tuple(ftypes), "fragment")
+    fret, fdisp = _type_function(fs, tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret
     if not (_is_vec_of(base, 4) or _is_vec_of(base, 3)):
@@ -654,10 +668,12 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_names, ut
         _HEADER.format(vs=_where(vs), fs=_where(fs)),
         vsrc.import_line or vsrc.code,
         fsrc.import_line or fsrc.code,
-        f"_PrAttributes = namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
-        f"_PrUniforms = namedtuple('_PrUniforms', {list(uniform_names)!r})",
+        f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
+        f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
+        f"_PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', {list(uniform_names)!r})",
         f"_PR_META = {meta!r}",
         vcode,
         rcode,
     ]
-    return "\n\n".join(parts) + "\n"
+    preset = {"_pr_vs": vdisp, "_pr_fs": fdisp, "_PrAttributes": AT, "_PrUniforms": UT}
+    return "\n\n".join(parts) + "\n", preset

@@ -106,7 +106,7 @@ def _elementwise(pyfunc, expr: str):
     params = ", ".join(names)
     ns = {"_elementwise_impl": _elementwise_impl, "names": names, "expr": expr}
     exec(f"def _ol({params}):\n    return _elementwise_impl(names, expr, ({params},))\n", ns)  # noqa: S102
-    overload(pyfunc, inline="never")(ns["_ol"])
+    overload(pyfunc, inline="always")(ns["_ol"])
     return pyfunc
 
 
@@ -242,7 +242,7 @@ def mul(a, b):
     return _py_broadcast(lambda x, y: x * y, a, b)
 
 
-@overload(mul, inline="never")
+@overload(mul, inline="always")
 def _ol_mul(a, b):
     ka, na = _kind(a)
     kb, nb = _kind(b)
@@ -327,7 +327,7 @@ def _vec_len(t, what: str) -> int:
     return n
 
 
-@overload(dot, inline="never")
+@overload(dot, inline="always")
 def _ol_dot(a, b):
     na, nb = _vec_len(a, "dot"), _vec_len(b, "dot")
     if na != nb:
@@ -335,7 +335,7 @@ def _ol_dot(a, b):
     return _compile("def impl(a, b):\n    return " + " + ".join(f"a[{i}] * b[{i}]" for i in range(na)) + "\n")
 
 
-@overload(cross, inline="never")
+@overload(cross, inline="always")
 def _ol_cross(a, b):
     if _vec_len(a, "cross") != 3 or _vec_len(b, "cross") != 3:
         raise TypingError("cross: both arguments must be 3-vectors")
@@ -343,7 +343,7 @@ def _ol_cross(a, b):
                     "a[0] * b[1] - a[1] * b[0])\n")
 
 
-@overload(length, inline="never")
+@overload(length, inline="always")
 def _ol_length(a):
     k, n = _kind(a)
     if k == "s":
@@ -353,7 +353,7 @@ def _ol_length(a):
     return _compile("def impl(a):\n    return math.sqrt(" + " + ".join(f"a[{i}] * a[{i}]" for i in range(n)) + ")\n")
 
 
-@overload(distance, inline="never")
+@overload(distance, inline="always")
 def _ol_distance(a, b):
     n = _vec_len(a, "distance")
     if _vec_len(b, "distance") != n:
@@ -362,7 +362,7 @@ def _ol_distance(a, b):
     return _compile(f"def impl(a, b):\n    return math.sqrt({terms})\n")
 
 
-@overload(normalize, inline="never")
+@overload(normalize, inline="always")
 def _ol_normalize(a):
     n = _vec_len(a, "normalize")
     ss = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
@@ -371,7 +371,7 @@ def _ol_normalize(a):
                     f"    return ({comps},)\n")
 
 
-@overload(reflect, inline="never")
+@overload(reflect, inline="always")
 def _ol_reflect(i, n):
     k = _vec_len(i, "reflect")
     if _vec_len(n, "reflect") != k:
@@ -381,7 +381,7 @@ def _ol_reflect(i, n):
     return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return ({comps},)\n")
 
 
-@overload(refract, inline="never")
+@overload(refract, inline="always")
 def _ol_refract(i, n, eta):
     k = _vec_len(i, "refract")
     if _vec_len(n, "refract") != k:
@@ -420,7 +420,7 @@ def _make_vec(n: int):
     vec.__doc__ = (f"GLSL's ``vec{n}(...)``: concatenate scalars and vectors into {n} floats; one "
                    f"scalar is repeated, one longer vector is truncated.")
 
-    @overload(vec, inline="never")
+    @overload(vec, inline="never")  # Numba's IR inliner does not take *args
     def _ol(*args):
         if len(args) == 1 and isinstance(args[0], types.StarArgTuple):
             args = tuple(args[0])
@@ -455,7 +455,7 @@ def mat3(m):
     return tuple(tuple(float(x) for x in row[:3]) for row in m[:3])
 
 
-@overload(mat3, inline="never")
+@overload(mat3, inline="always")
 def _ol_mat3(m):
     if _kind(m)[0] != "m":
         raise TypingError("mat3: expected a matrix")
@@ -468,7 +468,7 @@ def transpose(m):
     return tuple(zip(*m))
 
 
-@overload(transpose, inline="never")
+@overload(transpose, inline="always")
 def _ol_transpose(m):
     k, r = _kind(m)
     if k != "m":
