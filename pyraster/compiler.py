@@ -8,16 +8,19 @@ Everything about specialisation lives here, and nothing else knows how it works:
 2. *Typing* (Numba): the vertex shader is typed on the attribute and uniform types to learn the
    structure of its varyings; the fragment shader on those, to learn its colour type and whether it
    can discard (it returns ``None``). Errors here name the user's function and line.
-3. *Code generation*: a Python module per variant, keyed by a hash of the shaders' source, their
-   globals, the input types and the fixed-function state that reaches per-pixel code, written to
-   the cache folder and imported. Its kernels use ``cache=True``, so a new process loads the machine
-   code from disk instead of compiling (Numba does not cache closures over user functions; a
-   generated module with top-level functions is what its cache supports).
+3. *Code generation*: a Python module per variant, keyed by a hash of the shaders' source (copied
+   with the plain functions and constants they use), the input types and the fixed-function state
+   that reaches per-pixel code, written to the cache folder and imported. Its kernels use
+   ``cache=True``, so a new process loads the machine code from disk instead of compiling (Numba
+   does not cache closures over user functions; a generated module with top-level functions is
+   what its cache supports). The shader copies are typed in that module's namespace and the
+   kernels call those same dispatchers, so each shader is compiled once.
+
+The kernels are plain ``nogil`` functions over a share of the work; ``parallel.py`` runs them.
 """
 from __future__ import annotations
 
 import ast
-import builtins
 import collections
 import dataclasses
 import hashlib
@@ -79,13 +82,17 @@ _FINGERPRINT = _package_fingerprint()
 
 @dataclasses.dataclass
 class _Source:
-    """How a user function reaches the generated module: imported, or its source copied."""
+    """A shader's source, copied with everything it uses, ready to enter the generated module.
+
+    ``items`` are ("line", code) for imports and constants, or ("func", def_ast, filename, lineno,
+    py_name, name) for a function (the shader itself and the plain functions it calls, which are
+    compiled with it). ``bound`` maps each global name to what it means, to catch clashes.
+    """
     fn: Callable
     name: str  # the shader's name in the generated module
-    import_line: Optional[str]  # "from mod import f as name" when importable
-    code: str  # copied source (with dependencies) when not importable
+    items: list
+    bound: dict
     text: str  # what identifies it in the cache key
-
 
 def _pyfunc(f):
     return f.py_func if isinstance(f, Dispatcher) else f
@@ -100,6 +107,7 @@ def _where(f) -> str:
 
 
 def _function_ast(f) -> ast.FunctionDef:
+    """The def of ``f``, with line numbers as in its file (so errors can point there)."""
     f = _pyfunc(f)
     try:
         src = textwrap.dedent(inspect.getsource(f))
@@ -107,6 +115,7 @@ def _function_ast(f) -> ast.FunctionDef:
         raise ShaderError(f"cannot read the source of {f.__qualname__!r} ({_where(f)}): {e}. "
                           "Shaders must be defined in a file or a notebook cell.") from None
     tree = ast.parse(src)
+    ast.increment_lineno(tree, f.__code__.co_firstlineno - 1)
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             return node
@@ -189,37 +198,41 @@ def _literal(v) -> Optional[str]:
 
 
 class _Collector:
-    """Gathers the source and globals a copied shader needs, resolving them recursively."""
+    """Gathers the source and globals a copied shader needs, resolving them recursively.
+
+    Modules become imports, numbers and tuples of numbers become literals, pyraster's helpers and
+    Numba dispatchers are imported, and plain Python functions the shader calls are copied too
+    and compiled with it. Anything else (an array, an object) must be a uniform instead.
+    """
 
     def __init__(self) -> None:
-        self.lines: list[str] = []
+        self.items: list = []
         self.bound: dict[str, str] = {}  # global name -> what it was bound to (to detect clashes)
-        self.done: set[int] = set()
 
-    def bind(self, name: str, what: str, line: str) -> None:
+    def bind(self, name: str, what: str, line: Optional[str]) -> bool:
+        """Record ``name`` as meaning ``what``; False when it already did."""
         if name in self.bound:
             if self.bound[name] != what:
                 raise ShaderError(f"the global name {name!r} means different things in the shaders "
                                   f"({self.bound[name]} and {what}); rename one of them")
-            return
+            return False
         self.bound[name] = what
-        self.lines.append(line)
+        if line:
+            self.items.append(("line", line))
+        return True
 
-    def add_function(self, f, as_name: Optional[str] = None) -> None:
+    def add_function(self, f, name: str) -> None:
         pf = _pyfunc(f)
         fdef = _function_ast(pf)
         fdef.decorator_list = []
-        own = as_name or pf.__name__
-        fdef.name = own + "_py" if as_name else own + "_py"
+        fdef.name = name + "_py"
         env = dict(pf.__globals__)
         if pf.__closure__:
             env.update(zip(pf.__code__.co_freevars, (c.cell_contents for c in pf.__closure__)))
-        for name in sorted(_code_names(pf.__code__) | set(pf.__code__.co_freevars)):
-            if name not in env:
-                continue  # attribute names and builtins also appear in co_names
-            self.add_global(name, env[name], pf)
-        self.lines.append(ast.unparse(fdef))
-        self.lines.append(f"{own} = _PR_PRESET.get({own!r}) or _pr_njit({fdef.name})")
+        for g in sorted(_code_names(pf.__code__) | set(pf.__code__.co_freevars)):
+            if g in env:  # attribute names and builtins also appear in co_names
+                self.add_global(g, env[g], pf)
+        self.items.append(("func", fdef, pf.__code__.co_filename, name + "_py", name))
 
     def add_global(self, name: str, v, user) -> None:
         lit = _literal(v)
@@ -227,21 +240,15 @@ class _Collector:
             self.bind(name, lit, f"{name} = {lit}")
         elif isinstance(v, pytypes.ModuleType):
             self.bind(name, v.__name__, f"import {v.__name__} as {name}")
-        elif callable(v) and (isinstance(v, Dispatcher) or inspect.isfunction(v) or inspect.isbuiltin(v)):
-            ref = _importable(v) if not inspect.isbuiltin(v) else None
-            if inspect.isbuiltin(v) and getattr(v, "__module__", None):
-                ref = f"{v.__module__}:{v.__name__}"
+        elif inspect.isbuiltin(v) and getattr(v, "__module__", None):
+            self.bind(name, f"{v.__module__}:{v.__name__}", f"from {v.__module__} import {v.__name__} as {name}")
+        elif isinstance(v, Dispatcher) or inspect.isfunction(v):
             pf = _pyfunc(v)
-            is_ours = (getattr(pf, "__module__", "") or "").startswith("pyraster")
-            if ref and (isinstance(v, Dispatcher) or is_ours or inspect.isbuiltin(v)):
+            ref = _importable(v)
+            if ref and (isinstance(v, Dispatcher) or (pf.__module__ or "").startswith("pyraster")):
                 mod, attr = ref.split(":")
                 self.bind(name, ref, f"from {mod} import {attr} as {name}")
-            else:
-                key = f"function {pf.__module__}.{pf.__qualname__}"
-                if name in self.bound:
-                    self.bind(name, key, "")
-                    return
-                self.bound[name] = key
+            elif self.bind(name, f"function {pf.__module__}.{pf.__qualname__}", None):
                 self.add_function(v, name)
         else:
             raise ShaderError(
@@ -256,44 +263,48 @@ def _source_for(f, role: str) -> _Source:
     """How ``f`` enters the generated module; memoised, as a function object's source is fixed."""
     got = _sources.get((f, role))
     if got is None:
-        got = _sources[(f, role)] = _make_source(f, role)
+        col = _Collector()
+        col.add_function(f, f"_pr_{role}")
+        got = _sources[(f, role)] = _Source(f, f"_pr_{role}", col.items, col.bound,
+                                            _items_code(col.items))
     return got
 
 
-def _make_source(f, role: str) -> _Source:
-    name = f"_pr_{role}"
-    ref = _importable(f)
-    if ref is not None:
-        mod, attr = ref.split(":")
-        pf = _pyfunc(f)
-        try:
-            text = inspect.getsource(pf)
-        except OSError:
-            text = ref
-        # A plain function imported from a module is wrapped here; a Dispatcher is used as it is.
-        line = (f"from {mod} import {attr} as {name}" if isinstance(f, Dispatcher)
-                else f"from {mod} import {attr} as {name}_py\n"
-                     f"{name} = _PR_PRESET.get({name!r}) or _pr_njit({name}_py)")
-        return _Source(f, name, line, "", ref + "\n" + text + _deps_text(pf))
-    col = _Collector()
-    col.add_function(f, name)
-    code = "\n".join(x for x in col.lines if x)
-    return _Source(f, name, None, code, code)
-
-
-def _deps_text(pf) -> str:
-    """Source of the pure-Python functions an imported shader calls, so edits to them change the key."""
+def _items_code(items) -> str:
     out = []
-    for name in sorted(_code_names(pf.__code__)):
-        v = pf.__globals__.get(name)
-        if inspect.isfunction(v) and not (v.__module__ or "").startswith("pyraster"):
-            try:
-                out.append(inspect.getsource(v))
-            except OSError:
-                pass
-        elif _literal(v) is not None:
-            out.append(f"{name}={_literal(v)}")
+    for it in items:
+        if it[0] == "line":
+            out.append(it[1])
+        else:
+            _, fdef, _, py_name, name = it
+            out.append(ast.unparse(fdef))
+            out.append(f"{name} = _PR_PRESET.get({name!r}) or _pr_njit({py_name})")
     return "\n".join(out)
+
+
+def _merge(a: _Source, b: _Source) -> list:
+    """The items of both shaders for one module, refusing a name that means two things."""
+    for name, what in b.bound.items():
+        if name in a.bound and a.bound[name] != what:
+            raise ShaderError(f"the global name {name!r} means different things in the two shaders "
+                              f"({a.bound[name]} and {what}); rename one of them")
+    return a.items + [it for it in b.items
+                      if not (it[0] == "line" and it in a.items) and not (it[0] == "func" and it[4] in a.bound)]
+
+
+def _phase1_namespace(items, ns: dict) -> dict:
+    """Execute the copied shaders into ``ns`` (the generated module's namespace, so that Numba's
+    cache can find their globals again) with their real file names and line numbers, so typing
+    errors point at the user's code. Returns the function dispatchers by name."""
+    out = {}
+    for it in items:
+        if it[0] == "line":
+            exec(it[1], ns)  # noqa: S102 - imports and literals we wrote
+        else:
+            _, fdef, filename, py_name, name = it
+            exec(compile(ast.Module(body=[fdef], type_ignores=[]), filename, "exec"), ns)  # noqa: S102
+            ns[name] = out[name] = numba.njit(ns[py_name], error_model="numpy")
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -315,14 +326,14 @@ def _clean_numba_message(msg: str) -> str:
     return "\n".join(keep[:30])
 
 
-def _type_function(f, argtypes: tuple, stage: str):
-    """Compile ``f`` on ``argtypes``; return (its Numba return type, the dispatcher), or raise
-    ShaderError. The generated kernels then call this same dispatcher, so nothing compiles twice."""
-    disp = f if isinstance(f, Dispatcher) else numba.njit(f, error_model="numpy")
+def _type_function(f, disp, argtypes: tuple, stage: str):
+    """Compile ``disp`` (the copy of user function ``f``) on ``argtypes``; return its Numba return
+    type, or raise ShaderError. The generated kernels then call this same dispatcher, so nothing
+    compiles twice."""
     try:
         disp.compile(argtypes)
         sig = [s for s in disp.nopython_signatures if tuple(s.args) == tuple(argtypes)]
-        return (sig[0] if sig else disp.nopython_signatures[-1]).return_type, disp
+        return (sig[0] if sig else disp.nopython_signatures[-1]).return_type
     except numba.core.errors.NumbaError as e:
         pf = _pyfunc(f)
         raise ShaderError(
@@ -340,10 +351,6 @@ def _struct_of(t, what: str) -> Struct:
     if isinstance(t, nbtypes.BaseTuple):
         return [_struct_of(e, what) for e in t]
     raise ShaderError(f"{what} must be numbers or (nested) tuples of numbers, got {t}")
-
-
-def _width(s: Struct) -> int:
-    return 1 if s is None else sum(_width(c) for c in s)
 
 
 def _float_type(s: Struct):
@@ -429,7 +436,7 @@ def _vertex_code(attrs, pos_only: bool, vstruct: Struct, used_groups: set[int]) 
                 lines.append(f"var_out[i, {col}] = float({path})")
                 col += 1
     elif vstruct is None and not pos_only and 0 in used_groups:
-        lines.append(f"var_out[i, 0] = float(vv)")
+        lines.append("var_out[i, 0] = float(vv)")
         col = 1
     body = _indent("\n".join(lines), 8)
     return (f"@_pr_njit(cache=True, nogil=True)\n"
@@ -603,16 +610,21 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         path = folder / f"{modname}.py"
         compiled_now = False
         preset: dict = {}
+        spec = importlib.util.spec_from_file_location(modname, path)
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[modname] = mod  # Numba's cache finds the module's globals and types by name
         if not path.exists():
-            src, preset = _generate(vs, fs, vsrc, fsrc, attr_spec, uniform_values, state, modname)
+            try:
+                src, preset = _generate(vs, fs, vsrc, fsrc, attr_spec, uniform_values, state, modname,
+                                        mod.__dict__)
+            except BaseException:
+                del sys.modules[modname]
+                raise
             folder.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".tmp{os.getpid()}")
             tmp.write_text(src)
             os.replace(tmp, path)  # atomic: concurrent processes never import a half-written file
             compiled_now = True
-        spec = importlib.util.spec_from_file_location(modname, path)
-        mod = importlib.util.module_from_spec(spec)
-        sys.modules[modname] = mod  # Numba's cache unpickles the namedtuple types by module name
         mod._PR_PRESET = preset
         spec.loader.exec_module(mod)
         meta = mod._PR_META
@@ -623,7 +635,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
 
 
 def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, state,
-              modname: str) -> tuple[str, dict]:
+              modname: str, ns: dict) -> tuple[str, dict]:
     """Type the shaders and write the variant's module source; returns (source, preset)."""
     # The classes belong to the generated module (Numba's cache pickles them by module and name).
     AT = collections.namedtuple("_PrAttributes", [n for n, _ in attr_spec], module=modname)
@@ -631,7 +643,10 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
     uniform_names = UT._fields
     atype = numba.typeof(AT(*[0.0 if w == 0 else (0.0,) * w for _, w in attr_spec]))
     utype = numba.typeof(UT(**uniform_values))
-    vret, vdisp = _type_function(vs, (atype, utype), "vertex")
+    items = _merge(vsrc, fsrc)
+    disps = _phase1_namespace(items, ns)
+    vdisp, fdisp = disps["_pr_vs"], disps["_pr_fs"]
+    vret = _type_function(vs, vdisp, (atype, utype), "vertex")
     if _is_vec_of(vret, 4):
         pos_only, vstruct = True, []
     elif isinstance(vret, nbtypes.BaseTuple) and len(vret) == 2 and _is_vec_of(vret[0], 4):
@@ -653,7 +668,7 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
         used_groups = set()
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
     ftypes = [vstruct_t, utype] + ([nbtypes.UniTuple(nbtypes.float64, 4)] if len(fparams) == 3 else [])
-    fret, fdisp = _type_function(fs, tuple(ftypes), "fragment")
+    fret = _type_function(fs, fdisp, tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret
     if not (_is_vec_of(base, 4) or _is_vec_of(base, 3)):
@@ -666,8 +681,7 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
             "used_groups": sorted(used_groups)}
     parts = [
         _HEADER.format(vs=_where(vs), fs=_where(fs)),
-        vsrc.import_line or vsrc.code,
-        fsrc.import_line or fsrc.code,
+        _items_code(items),
         f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
         f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
         f"_PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', {list(uniform_names)!r})",
@@ -675,5 +689,5 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
         vcode,
         rcode,
     ]
-    preset = {"_pr_vs": vdisp, "_pr_fs": fdisp, "_PrAttributes": AT, "_PrUniforms": UT}
+    preset = dict(disps, _PrAttributes=AT, _PrUniforms=UT)
     return "\n\n".join(parts) + "\n", preset
