@@ -311,6 +311,9 @@ def _phase1_namespace(items, ns: dict) -> dict:
 # 2. Typing
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
+# Lines of Numba's messages about its own machinery rather than the user's code.
+_NOISE = ("During:", "Failed in nopython mode", "There are ", "- Of which", "Overload in function",
+          "With argument(s)", "Rejected as the implementation", "raised from", "Overload of function")
 
 
 def _clean_numba_message(msg: str) -> str:
@@ -318,7 +321,7 @@ def _clean_numba_message(msg: str) -> str:
     keep = []
     for line in msg.splitlines():
         s = line.strip()
-        if not s or s.startswith("During:") or s.startswith("Failed in nopython mode"):
+        if not s or s.startswith(_NOISE):
             continue
         if "site-packages/numba" in s or "numba/core" in s:
             continue
