@@ -518,9 +518,11 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
     shade = [f"{I24}res = _pr_fs({args})"]
     if can_discard:
         shade.append(f"{I24}if res is None:\n{I24}    continue")
+    # Unpacking (not indexing) is what Numba can lower once an optional result is known not None.
+    comps = [f"out{c}" for c in range(fs_ret_len)] + (["1.0"] if fs_ret_len == 3 else [])
+    shade.append(f"{I24}{', '.join(comps[:fs_ret_len])} = res")
     if late:
         shade.append(late)
-    comps = [f"res[{c}]" for c in range(fs_ret_len)] + (["1.0"] if fs_ret_len == 3 else [])
     if packed_color(st):
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         for c in range(4):
