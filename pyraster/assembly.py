@@ -95,7 +95,8 @@ def _project(x, y, z, w, width, height):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _snap(v):
-    return np.int64(np.floor(v * SUBPIXEL + 0.5))
+    """Nearest 1/256 pixel, ties to even (as llvmpipe's rint)."""
+    return np.int64(np.rint(v * SUBPIXEL))
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -269,25 +269,26 @@ class GLBench:
         ctx, fbo, out, s = r.ctx, r.fbo, self._out, self.size
 
         def frame() -> np.ndarray:
-            fbo.use()
-            ctx.disable(moderngl.BLEND)
-            if spec.cull == "none":
-                ctx.disable(moderngl.CULL_FACE)
-            else:
-                ctx.enable(moderngl.CULL_FACE)
-                ctx.cull_face = spec.cull
-            ctx.front_face = "ccw"
-            fbo.depth_mask = True
-            fbo.clear(*CLEAR, depth=1.0)
-            if spec.depth_func is None:
-                ctx.disable(moderngl.DEPTH_TEST)
-            else:
-                ctx.enable(moderngl.DEPTH_TEST)
-                ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
-            for h in seq:
-                h.vao.render(moderngl.TRIANGLES, vertices=h.vertices)
-            fbo.read_into(out, viewport=(0, 0, s, s), components=4, alignment=1)
-            return out[::-1]  # a view: row 0 at the top
+            with ctx:  # moderngl draws into whichever context is current
+                fbo.use()
+                ctx.disable(moderngl.BLEND)
+                if spec.cull == "none":
+                    ctx.disable(moderngl.CULL_FACE)
+                else:
+                    ctx.enable(moderngl.CULL_FACE)
+                    ctx.cull_face = spec.cull
+                ctx.front_face = "ccw"
+                fbo.depth_mask = True
+                fbo.clear(*CLEAR, depth=1.0)
+                if spec.depth_func is None:
+                    ctx.disable(moderngl.DEPTH_TEST)
+                else:
+                    ctx.enable(moderngl.DEPTH_TEST)
+                    ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
+                for h in seq:
+                    h.vao.render(moderngl.TRIANGLES, vertices=h.vertices)
+                fbo.read_into(out, viewport=(0, 0, s, s), components=4, alignment=1)
+                return out[::-1]  # a view: row 0 at the top
 
         return frame
 

@@ -556,7 +556,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
-from pyraster.raster import edge_setup, row_span
+from pyraster.raster import SUBPIXEL, edge_setup, row_span
 
 
 def _pr_njit(fn=None, **options):

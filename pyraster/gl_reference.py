@@ -39,11 +39,102 @@ single-sample one before readback.  llvmpipe's thread count can be set with the
 
 llvmpipe conventions measured here (Mesa 22.3.6)
 ------------------------------------------------
+llvmpipe (LLVM 15.0.6, 256 bits), single-sampled RGBA8 + D24 FBO as above.
 Image coordinates: row 0 at the top, x to the right, y DOWN; pixel (px, py)
-has its centre at window (px + 0.5, py + 0.5) with
-``x_win = (x_ndc + 1) * W / 2`` and ``y_win_down = (1 - y_ndc) * H / 2``.
+has its centre at (px + 0.5, py + 0.5), ``x_win = (x_ndc + 1) * W / 2``,
+``y_down = (1 - y_ndc) * H / 2``; GL's own window y is ``y_gl = H - y_down``.
+Experiments: 8x8/16x16/64x32/100x60 framebuffers, each triangle drawn in both
+vertex orders; "model" = the numpy re-implementation of rules 1-4 (+7, 8).
 
-(filled in below by the measurement script; see the report)
+1. Tie rule: a pixel whose centre lies exactly on an edge (after snapping,
+   rule 4) is drawn iff the edge is a LEFT edge, or a horizontal BOTTOM edge
+   (interior ABOVE it), in image coordinates -- GL's top-left rule stated in
+   y-up window space.  With n the edge normal pointing into the triangle
+   (image coords, y down): drawn iff ``n_x > 0 or (n_x == 0 and n_y < 0)``.
+   A centre exactly on a vertex is drawn iff both edges there own it.
+   - horizontal edge y = 4.5 through row-4 centres: triangle below it (its
+     top edge) -> row 4 not drawn; triangle above it (bottom edge) -> drawn.
+2. - vertical edge x = 4.5: triangle to its right (left edge) -> column 4
+     drawn; triangle to its left (right edge) -> column 4 not drawn.
+3. - sloped edges through centres: y = x with interior x > y (n = (+,-)):
+     14/14 inner on-edge centres drawn; interior x < y: 0/14.  x + y = 16,
+     interior below-right (n = (+,+)): drawn; above-left: not.  Lines of
+     slope 2 and 1/2: drawn iff the interior is to the right (n_x > 0).
+4. Snapping: vertices go to fixed point with 8 fractional bits, ROUND HALF
+   TO EVEN, on GL window coords: ``X = rint(x_win * 256)``,
+   ``Y_gl = rint(y_gl * 256)`` (llvmpipe snaps ``x - 0.5``; same result).
+   As 256*H is even, ``Y_down = 256*H - Y_gl = rint(y_down * 256)`` when
+   y_down is computed exactly from the float32 y_gl.  Coverage is then the
+   exact integer edge functions at centres (256*px + 128, 256*py + 128) plus
+   rule 1; zero snapped area draws nothing.
+   - vertical left edge at centre + d: d = +1/1024, +1/600, +1/512 -> column
+     drawn (snapped onto the centre); d = +1/512 + 2**-20, +1/300, +1/256 ->
+     not drawn (snapped to centre + 1/256).  Horizontal top edge at
+     centre + d: d = -1/512, -1/600 -> row not drawn (on the centre);
+     d = -1/512 - 2**-20, -1/300 -> drawn.  Columns 4 and 5, rows 4 and 5.
+   - half-even, not half-up/down: edge (1151/256, 3.5) -> (1153.5/256, 5.5),
+     interior right: x = 1153.5/256 snaps to 1154/256, so pixel (4, 4) is
+     not drawn (half-down would put its centre on the edge -> drawn).  In y:
+     top edge (3.5, 1150.5/256) -> (5.5, 1153/256): drawn, as half-even on
+     y_gl predicts.
+   - model vs llvmpipe: 0 differing pixels over 4,500 random in-viewport
+     triangles (vertices on 1/2, 1/512, 1/4096 grids, 64x32) + 500 tiny ones.
+5. Winding: coverage is identical for CCW and CW vertex order (asserted in
+   every experiment above; cull='none').  Faces are GL's: with
+   front_face='ccw', front = counter-clockwise in y-up GL window space =
+   counter-clockwise as seen in the returned image = NEGATIVE image-coords
+   area ``(x1-x0)*(y2-y0) - (x2-x0)*(y1-y0)``.  (2,2),(12,2),(2,12) (image
+   coords, clockwise on screen) is culled by cull='back', front_face='ccw'
+   and drawn by cull='front' or front_face='cw'.  For draws needing no
+   clipping, the sign of the snapped fixed-point area decides (30/30
+   near-degenerate triangles whose float and fixed area signs disagree).
+6. Depth: ``z_win = fma(f32(z_clip * f32(1/w)), 0.5, 0.5)`` in float32
+   (gl_FragCoord.z of constant planes equals it exactly: z_ndc 0 -> 0.5,
+   0.5 -> 0.75, -0.5 -> 0.25).  z_ndc = -1 and +1 exactly are inside (drawn,
+   read 0.0 / 1.0); the next float outside is clipped.  The D24 buffer stores
+   ``q = rint_half_even(f32(z_win * 16777215))`` (f32 products 4589107.5 ->
+   4589108, 6203590.5 -> 6203590), read back as f32(q / 16777215): a z_ndc = 0
+   plane reads 0.50000006 (q = 8388608), not 0.5.  The depth TEST compares
+   the 24-bit integers: z_win 0.29999998 after 0.30000001 (both q = 5033164)
+   fails 'less', passes 'lequal'/'equal'.  Sloped planes: z is the plane
+   through the UNSNAPPED float window positions, evaluated at pixel centres,
+   within 8.4e-7 of the exact plane (<= 15 D24 steps, mean 0.7) -- close, not
+   bit-reproducible (the snapped-vertex plane is off by up to 3e-3).
+   Colour: ``byte = rint_half_even(f32(clamp(c, 0, 1) * 255))``, exact on
+   65,536 float32 inputs incl. every (k+0.5)/255 and +-4 ulps (half-up:
+   131 wrong, truncation: 32,892 wrong).  0.5 -> 128, 0.25 -> 64,
+   0.75 -> 191, 1/255 -> 1, 128/255 -> 128; f32((k+0.5)/255), whose f32
+   product is exactly k + 0.5, gives the even one (k = 0 -> 0, 1 -> 2,
+   127 -> 128, 200 -> 200, 254 -> 254); 1-2 ulps above gives k + 1.
+   A constant varying stays exact (0.1 -> 26, 1/3 -> 85).
+7. Vertex -> window (vertices that need no clipping):
+   ``x_win = fma(f32(x_clip * f32(1/w)), W/2, W/2)``, same for y_gl with H:
+   multiply by the reciprocal (designed tie cases: 300/300 agree,
+   x_clip / w: 0/300) and a FUSED multiply-add (designed cases at W = 100:
+   300/300 agree, unfused: 23/300).
+8. Clipping: no guard band.  A triangle with any vertex outside
+   -w <= x, y, z <= w is clipped in clip space, float32, unfused: planes in
+   the order x <= w, x >= -w, y <= w, y >= -w, z >= -w, z <= w, distance
+   dp = w - x, w + x, ...; a vertex is out iff dp < 0; a new vertex is
+   ``A + t * (B - A)`` with A the endpoint with the smaller |dp| (the inside
+   one on a tie), t = dp_A / (dp_A - dp_B); new vertices get UNFUSED
+   ``(x * (1/w)) * (W/2) + W/2``; the polygon is fanned as
+   (v[i-1], v[i], v[0]), each fan triangle rasterized by rules 1-4.  Model:
+   0 differing triangles in 19,300: 9,000 at 64x32, w = 1, vertices up to
+   500 px off-screen; 6,000 at 100x60, random w in [0.3, 4]; 4,000 with z
+   outside [-w, w] and/or w < 0; 300 at 1920x1080 and 333x217.
+   Without it 2-4% of such triangles differ by a pixel within 0.002 px of an
+   edge.  Unfused vs fused clip projection: 20/20 designed cases unfused;
+   "nearer endpoint" vs "always from the outside one": 1/1 designed case.
+   Culling of clipped triangles: each fan triangle (v0, v1, v2) =
+   (v[i-1], v[i], v[0]) must ALSO pass the draw module's float32 test
+   ``det = (x0-x2)*(y1-y2) - (y0-y2)*(x1-x2)`` on x_win, y_gl (det > 0 is
+   CCW; det == 0 is dropped), besides the fixed-point area (80/80
+   near-degenerate cases).  That float test applies to every triangle of a
+   draw in which any vertex needed clipping: a near-degenerate in-viewport
+   triangle drawn with an off-screen one followed "both tests" in 30/30.  It
+   only matters for near-degenerate triangles, and not at all with
+   cull='none'.
 """
 
 from __future__ import annotations
@@ -184,6 +275,16 @@ class Prepared:
         self.buffers = []
 
 
+def _current(method):
+    """Run a GLRenderer method with its own context current: moderngl acts on whichever GL context
+    is current, so with two renderers alive (two sizes) the other one's would be drawn into."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self.ctx:
+            return method(self, *args, **kwargs)
+    return wrapper
+
+
 class GLRenderer:
     """One standalone EGL context + an offscreen framebuffer, reused across draws.
 
@@ -230,6 +331,7 @@ class GLRenderer:
         return self.ctx.info["GL_RENDERER"]
 
     # -------------------------------------------------------------- programs
+    @_current
     def program(self, vertex_glsl: str, fragment_glsl: str) -> "moderngl.Program":
         """Compile (or fetch from the cache) a program from GLSL sources.
 
@@ -250,6 +352,7 @@ class GLRenderer:
         return prog
 
     # -------------------------------------------------------------- geometry
+    @_current
     def prepare(
         self,
         program: "moderngl.Program",
@@ -335,6 +438,7 @@ class GLRenderer:
                 u.value = value
 
     # ------------------------------------------------------------------ draw
+    @_current
     def draw(
         self,
         handle: Prepared,
@@ -417,6 +521,7 @@ class GLRenderer:
         fbo.depth_mask = True
         return self.read(read_depth)
 
+    @_current
     def read(self, read_depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
         """Read back the framebuffer (resolving MSAA first), row 0 at the top.
 

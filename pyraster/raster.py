@@ -9,12 +9,15 @@ bytes do not depend on the thread count.
 Rules (as OpenGL implementations, llvmpipe among them):
 - vertices are snapped to 1/256 pixel (``SUBPIXEL_BITS``) and edge functions are exact int64;
 - a pixel is sampled at its centre (px + 0.5, py + 0.5);
-- a centre exactly on an edge belongs to the triangle only if the edge is a top or a left edge
-  (top-left rule, image coordinates, y down), so a pixel on a shared edge is drawn exactly once;
+- a centre exactly on an edge belongs to the triangle only if the edge is a left edge or a top edge
+  in OpenGL's y-up window coordinates (top-left rule; in our image, row 0 on top, a horizontal edge
+  with the triangle above it), so a pixel on a shared edge is drawn exactly once;
 - within each tile row, the covered span is solved from the three edge functions (no per-pixel
   inside test);
-- depth is affine in screen space (window z interpolated with screen barycentrics); varyings are
-  perspective-correct (weights l_i / w_i, renormalised) unless the program asks for "affine".
+- coverage uses the snapped vertices; interpolation uses the unsnapped window positions (as
+  llvmpipe's plane equations do): depth is affine in screen space (window z interpolated with
+  screen barycentrics), varyings perspective-correct (weights l_i / w_i, renormalised) unless the
+  program asks for "affine".
 
 Inputs (from ``assembly.py`` and ``binning.py``): tri (T, 3), tbox (T, 4), fix (n, 2), win (n, 4),
 var (n, k), bin_start, bin_items. Outputs: the framebuffer's colour (H, W, 4) and depth (H, W),
@@ -29,29 +32,31 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE"]
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE"]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _top_left(dx, dy):
-    """Top edge (horizontal, interior below) or left edge (interior to the right), y down."""
-    return dy < 0 or (dy == 0 and dx > 0)
+    """Whether centres exactly on edge (dx, dy) belong to the triangle: left edges (interior to
+    the right) and OpenGL's top edges. GL's window y points up, so its top edge (horizontal,
+    interior below in y-up terms) is, in this image with row 0 on top, a horizontal edge with the
+    interior above it. Measured on llvmpipe: it owns exactly these."""
+    return dy < 0 or (dy == 0 and dx < 0)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def edge_setup(AX, AY, BX, BY, py0):
     """Edge A->B as ``E(px, py) = a*px + b*(py - py0) + c`` at pixel centres, in 1/256^2 px units.
 
-    Returns (a, b, c, bias): ``c`` already has the fill-rule bias subtracted (0 for a top-left edge,
-    1 otherwise), so a centre is covered by this edge iff ``a*px + c_row >= 0``; add ``bias`` back to
-    get the true edge value.
+    Returns (a, b, c) with the fill-rule bias already subtracted from ``c`` (0 for a top-left edge,
+    1 otherwise), so a centre is covered by this edge iff ``a*px + c_row >= 0``.
     """
     dx = BX - AX
     dy = BY - AY
     half = SUBPIXEL // 2
     bias = 0 if _top_left(dx, dy) else 1
     c = dx * (py0 * SUBPIXEL + half - AY) - dy * (half - AX) - bias
-    return -dy * SUBPIXEL, dx * SUBPIXEL, c, bias
+    return -dy * SUBPIXEL, dx * SUBPIXEL, c
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -127,14 +132,30 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             Y1 = fix[i1, 1]
             X2 = fix[i2, 0]
             Y2 = fix[i2, 1]
-            # edge k is opposite vertex k, so its value is vertex k's screen-space weight
-            a0, d0, c0, s0 = edge_setup(X1, Y1, X2, Y2, by0)
-            a1, d1, c1, s1 = edge_setup(X2, Y2, X0, Y0, by0)
-            a2, d2, c2, s2 = edge_setup(X0, Y0, X1, Y1, by0)
-            inv_area = 1.0 / float((X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0))
-            fa0 = a0 * inv_area
-            fa1 = a1 * inv_area
-            fa2 = a2 * inv_area
+            # coverage: exact integer edges on the snapped vertices (edge k is opposite vertex k)
+            a0, d0, c0 = edge_setup(X1, Y1, X2, Y2, by0)
+            a1, d1, c1 = edge_setup(X2, Y2, X0, Y0, by0)
+            a2, d2, c2 = edge_setup(X0, Y0, X1, Y1, by0)
+            # interpolation: screen barycentrics l_k of the unsnapped triangle, as llvmpipe's planes
+            xf0 = win[i0, 0]
+            yf0 = win[i0, 1]
+            xf1 = win[i1, 0]
+            yf1 = win[i1, 1]
+            xf2 = win[i2, 0]
+            yf2 = win[i2, 1]
+            af = (xf1 - xf0) * (yf2 - yf0) - (xf2 - xf0) * (yf1 - yf0)
+            if af == 0.0:  # a sliver that only snapping opened: interpolate on the snapped one
+                xf0 = X0 / SUBPIXEL
+                yf0 = Y0 / SUBPIXEL
+                xf1 = X1 / SUBPIXEL
+                yf1 = Y1 / SUBPIXEL
+                xf2 = X2 / SUBPIXEL
+                yf2 = Y2 / SUBPIXEL
+                af = (xf1 - xf0) * (yf2 - yf0) - (xf2 - xf0) * (yf1 - yf0)
+            ia = 1.0 / af
+            fa0 = (yf1 - yf2) * ia  # d l_k / d x
+            fa1 = (yf2 - yf0) * ia
+            fa2 = (yf0 - yf1) * ia
             z0 = win[i0, 2]
             z1 = win[i1, 2]
             z2 = win[i2, 2]
@@ -145,11 +166,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             for py in range(by0, by1 + 1):
                 xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)
                 if xl <= xr:
-                    # exact integer edge values at xl, then float steps (screen barycentrics)
-                    l0s = (a0 * xl + c0 + s0) * inv_area
-                    l1s = (a1 * xl + c1 + s1) * inv_area
-                    l2s = (a2 * xl + c2 + s2) * inv_area
                     fy = py + 0.5
+                    fx = xl + 0.5
+                    l0s = ((xf2 - xf1) * (fy - yf1) - (yf2 - yf1) * (fx - xf1)) * ia
+                    l1s = ((xf0 - xf2) * (fy - yf2) - (yf0 - yf2) * (fx - xf2)) * ia
+                    l2s = ((xf1 - xf0) * (fy - yf0) - (yf1 - yf0) * (fx - xf0)) * ia
                     for px in range(xl, xr + 1):
                         o = px - xl
                         l0 = l0s + fa0 * o
