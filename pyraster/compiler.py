@@ -388,8 +388,8 @@ DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "le
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
                "always": "True"}
 _DEPTH_ENCODE = {"float32": "np.float32({z})",
-                 "depth24": "np.uint32(int({z} * 16777215.0 + 0.5))",
-                 "depth16": "np.uint16(int({z} * 65535.0 + 0.5))"}
+                 "depth24": "np.uint32(np.rint({z} * 16777215.0))",
+                 "depth16": "np.uint16(np.rint({z} * 65535.0))"}
 
 
 @dataclasses.dataclass
@@ -529,7 +529,7 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
             shade.append(f"{I24}ch{c} = float({comps[c]})\n"
                          f"{I24}ch{c} = ch{c} if ch{c} > 0.0 else 0.0\n"  # NaN becomes 0
                          f"{I24}ch{c} = ch{c} if ch{c} < 1.0 else 1.0")
-        packed = " | ".join(f"(np.uint32(int(ch{c} * 255.0 + 0.5)) << np.uint32({8 * c}))" for c in range(4))
+        packed = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
         shade.append(f"{I24}color[py, px] = {packed}")
     for c in range(4):
         if packed_color(st) or not st.color_mask[c]:
@@ -538,7 +538,7 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
             shade.append(f"{I24}ch{c} = float({comps[c]})\n"
                          f"{I24}ch{c} = ch{c} if ch{c} > 0.0 else 0.0\n"  # NaN becomes 0
                          f"{I24}ch{c} = ch{c} if ch{c} < 1.0 else 1.0\n"
-                         f"{I24}color[py, px, {c}] = np.uint8(int(ch{c} * 255.0 + 0.5))")
+                         f"{I24}color[py, px, {c}] = np.uint8(np.rint(ch{c} * 255.0))")
         else:
             shade.append(f"{I24}color[py, px, {c}] = np.float32({comps[c]})")
     return raster.RASTER_TEMPLATE.format(load=load, weights=weights, interp="\n".join(interp),

@@ -40,7 +40,8 @@ class Framebuffer:
     width, height : int
         Size in pixels, 1 to 32768 each.
     color : {"rgba8", "rgba32f"}
-        Colour format: unsigned normalized 8-bit (values clamped to [0, 1] and rounded) or float32.
+        Colour format: unsigned normalized 8-bit (clamped to [0, 1], ``rint(c * 255)``; NaN gives 0)
+        or float32.
     depth : {"float32", "depth24", "depth16"} or None
         Depth format; None for no depth attachment (draws must then disable the depth test).
 
@@ -80,7 +81,7 @@ class Framebuffer:
             if not 0.0 <= d <= 1.0:
                 raise ValueError(f"clear depth must be in [0, 1], got {depth!r}")
         if self.color_format == "rgba8":
-            px = np.floor(np.clip(c, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+            px = np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
             # fill() on a one-word-per-pixel view is ~20x faster than broadcasting 4 bytes
             self.color.view(np.uint32).fill(px.view(np.uint32)[0])
         else:
@@ -90,11 +91,11 @@ class Framebuffer:
         return self
 
     def encode_depth(self, z):
-        """Window depth in [0, 1] to this framebuffer's stored depth value (rounded to nearest)."""
+        """Window depth in [0, 1] to this framebuffer's stored depth value (nearest, ties to even)."""
         m = DEPTH_MAX[self.depth_format]
         if self.depth_format == "float32":
             return np.float32(z)
-        return np.floor(np.clip(z, 0.0, 1.0) * m + 0.5).astype(self.depth.dtype)
+        return np.rint(np.clip(z, 0.0, 1.0) * m).astype(self.depth.dtype)
 
     def depth_values(self) -> np.ndarray:
         """Depth as float64 window depth in [0, 1], whatever the stored format: (H, W)."""
@@ -107,7 +108,7 @@ class Framebuffer:
         if self.color_format == "rgba8":
             return self.color
         c = np.nan_to_num(self.color.astype(np.float64), nan=0.0)
-        return np.floor(np.clip(c, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
+        return np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
 
     def save(self, path: str) -> None:
         """Write the colour attachment to an image file (PNG recommended), via imageio."""

@@ -84,7 +84,7 @@ def _expected(tris, colors, fovy, near, far, w=W, h=H):
         zn = (far + near) / (far - near) - 2.0 * far * near / ((far - near) * d)
         depth[inside] = zn[inside] * 0.5 + 0.5
         mask |= inside
-    rgb8 = np.floor(np.clip(rgb, 0.0, 1.0) * 255.0 + 0.5)
+    rgb8 = np.rint(np.clip(rgb, 0.0, 1.0) * 255.0)
     return mask, robust, rgb8, depth
 
 
@@ -220,7 +220,7 @@ def test_huge_triangle_covers_the_frame_with_exact_colours(X, shape):
     py, px = np.mgrid[0:h, 0:w]
     xn = (px + 0.5) * 2.0 / w - 1.0
     yn = 1.0 - (py + 0.5) * 2.0 / h
-    want = np.floor(np.stack([0.5 + 0.4 * xn, 0.5 + 0.4 * yn, np.full_like(xn, 0.75)], -1) * 255.0 + 0.5)
+    want = np.rint(np.stack([0.5 + 0.4 * xn, 0.5 + 0.4 * yn, np.full_like(xn, 0.75)], -1) * 255.0)
     err = np.abs(fb.color[..., :3].astype(int) - want)
     assert err.max() <= 1, f"colour off by up to {err.max()} LSB"
     assert np.all(fb.depth == np.float32(0.5))

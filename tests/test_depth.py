@@ -166,7 +166,7 @@ def _stored(fmt, zw):
     if fmt == "float32":
         return np.float32(zw)
     bits = 24 if fmt == "depth24" else 16
-    return np.floor(zw * (2.0 ** bits - 1.0) + 0.5)
+    return np.rint(zw * (2.0 ** bits - 1.0))
 
 
 @pytest.mark.parametrize("fmt", ["float32", "depth24", "depth16"])
@@ -198,7 +198,7 @@ def test_depth_format_sloped_plane_and_clear(fmt):
     fb = pr.Framebuffer(W, H, depth=fmt).clear((0, 0, 0, 0), 0.3)
     m = 1.0 if fmt == "float32" else 2.0 ** (24 if fmt == "depth24" else 16) - 1.0
     if fmt != "float32":
-        assert np.all(fb.depth == np.floor(0.3 * m + 0.5))
+        assert np.all(fb.depth == np.rint(0.3 * m))
     zl, zr = 0.05, 0.95
     zn = [2 * zl - 1, 2 * zr - 1, 2 * zr - 1, 2 * zl - 1]  # corners: bottom-left, bottom-right, top-right, top-left
     _draw(fb, _rect(0, W - 1, 0, H - 1, zn, (1.0, 1.0, 1.0)), depth_func="always")
