@@ -381,7 +381,7 @@ def _ol_reflect(i, n):
     return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return ({comps},)\n")
 
 
-@overload(refract, inline="always")
+@overload(refract, inline="never")  # IR inlining of its early return trips a Numba SSA warning
 def _ol_refract(i, n, eta):
     k = _vec_len(i, "refract")
     if _vec_len(n, "refract") != k:
