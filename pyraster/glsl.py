@@ -106,7 +106,9 @@ def _elementwise(pyfunc, expr: str):
     params = ", ".join(names)
     ns = {"_elementwise_impl": _elementwise_impl, "names": names, "expr": expr}
     exec(f"def _ol({params}):\n    return _elementwise_impl(names, expr, ({params},))\n", ns)  # noqa: S102
-    overload(pyfunc, inline="always")(ns["_ol"])
+    # IR-inline (less to compile) unless the expression branches: Numba's SSA check trips on
+    # branches inlined twice into one function.
+    overload(pyfunc, inline="never" if " if " in expr else "always")(ns["_ol"])
     return pyfunc
 
 
@@ -362,7 +364,7 @@ def _ol_distance(a, b):
     return _compile(f"def impl(a, b):\n    return math.sqrt({terms})\n")
 
 
-@overload(normalize, inline="always")
+@overload(normalize, inline="never")  # its branch, IR-inlined twice in one function, trips Numba's SSA check
 def _ol_normalize(a):
     n = _vec_len(a, "normalize")
     ss = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
