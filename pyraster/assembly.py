@@ -42,6 +42,7 @@ MAX_POLY = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex poly
 ST_OK, ST_CULLED, ST_DEGENERATE, ST_NONFINITE, ST_OUTSIDE, ST_CLIPPED = 0, 1, 2, 3, 4, 5
 
 CULL_NONE, CULL_BACK, CULL_FRONT = 0, 1, 2
+PARALLEL_GRAIN = 8192  # vertices or triangles below which a second thread costs more than it saves
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -364,13 +365,14 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     win = np.empty((n, 4))
     fix = np.empty((n, 2), np.int64)
     code = np.empty(n, np.uint8)
-    parallel.run(project_vertices, pos_clip, var, width, height, gx, gy, win, fix, code)
+    parallel.run(project_vertices, pos_clip, var, width, height, gx, gy, win, fix, code,
+                 items=n, grain=PARALLEL_GRAIN)
     m = indices.shape[0]
     ntri = np.empty(m, np.int64)
     nvert = np.empty(m, np.int64)
     status = np.empty(m, np.uint8)
     parallel.run(setup_count, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                ntri, nvert, status)
+                 ntri, nvert, status, items=m, grain=PARALLEL_GRAIN)
     tri_off = np.cumsum(ntri) - ntri
     vert_off = np.cumsum(nvert) - nvert
     T = int(ntri.sum())
@@ -382,6 +384,7 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     tri = np.empty((T, 3), np.int32)
     tbox = np.empty((T, 4), np.int32)
     if T:
-        parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                    ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox)
+        parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
+                     height, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
+                     grain=PARALLEL_GRAIN)
     return win, fix, var, tri, tbox, status

@@ -62,7 +62,7 @@ def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SI
     nchunks = max(1, (T + CHUNK - 1) // CHUNK)
     counts = np.zeros((ntiles, nchunks), np.int64)
     if T:
-        parallel.run(_count, tbox, tile, ntx, nchunks, counts)
+        parallel.run(_count, tbox, tile, ntx, nchunks, counts, items=nchunks)
     flat = counts.ravel()
     start_flat = np.cumsum(flat) - flat
     total = int(flat.sum())
@@ -72,5 +72,5 @@ def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SI
     bin_start[ntiles] = total
     items = np.empty(total, np.int32)
     if T:
-        parallel.run(_fill, tbox, tile, ntx, nchunks, cursor, items)
+        parallel.run(_fill, tbox, tile, ntx, nchunks, cursor, items, items=nchunks)
     return bin_start, items

@@ -40,7 +40,7 @@ import numpy as np
 from numba import types as nbtypes
 from numba.core.dispatcher import Dispatcher
 
-from . import parallel, raster
+from . import assembly, parallel, raster
 
 __all__ = ["ShaderError", "Variant", "compile_variant", "cache_dir"]
 
@@ -404,11 +404,13 @@ class Variant:
     can_discard: bool
     compiled_now: bool
 
-    def vertex(self, *args) -> None:
-        parallel.run(self.module._pr_vertex, *args)
+    def vertex(self, n: int, *args) -> None:
+        """Run the vertex stage on ``n`` vertices."""
+        parallel.run(self.module._pr_vertex, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
 
-    def raster(self, *args) -> None:
-        parallel.run(self.module._pr_raster, *args)
+    def raster(self, *args, tiles: int) -> None:
+        """Run the tile kernel; ``tiles`` is the number of tiles with work."""
+        parallel.run(self.module._pr_raster, *args, items=tiles)
 
     def uniforms(self, values: dict):
         return self.module._PrUniforms(**{k: values[k] for k in self.uniform_names})

@@ -421,6 +421,11 @@ class GLRenderer:
         """
         if not uniforms:
             return
+        with program.ctx:  # the program's own context must be current (see _current)
+            GLRenderer._write_uniforms(program, uniforms)
+
+    @staticmethod
+    def _write_uniforms(program: "moderngl.Program", uniforms: Mapping[str, Any]) -> None:
         for name, value in uniforms.items():
             if name not in program:
                 continue

@@ -294,7 +294,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     color = framebuffer.color
     if compiler.packed_color(state):
         color = color.view(np.uint32).reshape(H, W)
+    busy = int(np.count_nonzero(np.diff(bin_start)))
     variant.raster(binning.TILE_SIZE, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
-                   color, depth, frags)
+                   color, depth, frags, tiles=busy)
     stats.fragments = int(frags.sum())
     return stats
