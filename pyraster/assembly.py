@@ -254,7 +254,7 @@ def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width
     if n < 3:
         return 0, 0
     k = var.shape[1]
-    P = np.empty((n, 6), np.float64)
+    P = np.empty((n, 4), np.float64)
     F = np.empty((n, 2), np.int64)
     for j in range(n):
         xw, yw, zw, iw = _project(poly[j, 0], poly[j, 1], poly[j, 2], poly[j, 3], width, height)
