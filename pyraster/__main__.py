@@ -9,8 +9,12 @@ import numpy as np
 
 
 def _load_mesh(path: str):
+    import os
+
     import trimesh
 
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: no such file")
     mesh = trimesh.load(path, force="mesh", process=False)
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError(f"{path}: no triangles found")
