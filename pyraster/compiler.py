@@ -40,7 +40,7 @@ import numpy as np
 from numba import types as nbtypes
 from numba.core.dispatcher import Dispatcher
 
-from . import assembly, parallel, raster
+from . import assembly, glsl, parallel, raster
 
 __all__ = ["ShaderError", "Variant", "compile_variant", "cache_dir"]
 
@@ -200,7 +200,7 @@ def _literal(v) -> Optional[str]:
 class _Collector:
     """Gathers the source and globals a copied shader needs, resolving them recursively.
 
-    Modules become imports, numbers and tuples of numbers become literals, pyraster's helpers and
+    Modules become imports, numbers and tuples of numbers become literals, the GLSL helpers and
     Numba dispatchers are imported, and plain Python functions the shader calls are copied too
     and compiled with it. Anything else (an array, an object) must be a uniform instead.
     """
@@ -245,7 +245,9 @@ class _Collector:
         elif isinstance(v, Dispatcher) or inspect.isfunction(v):
             pf = _pyfunc(v)
             ref = _importable(v)
-            if ref and (isinstance(v, Dispatcher) or (pf.__module__ or "").startswith("pyraster")):
+            # Imported as they are: Numba dispatchers, and the GLSL helpers (Numba overloads).
+            # Any other plain function, pyraster's shader libraries included, is copied.
+            if ref and (isinstance(v, Dispatcher) or pf.__module__ == glsl.__name__):
                 mod, attr = ref.split(":")
                 self.bind(name, ref, f"from {mod} import {attr} as {name}")
             elif self.bind(name, f"function {pf.__module__}.{pf.__qualname__}", None):
