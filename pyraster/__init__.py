@@ -13,5 +13,14 @@ from .pipeline import DrawStats, Program, draw, fragment, vertex
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str):
+    # ``pr.shaders.phong`` without importing every shader set with pyraster itself.
+    if name == "shaders":
+        import importlib
+
+        return importlib.import_module(".shaders", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 __all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
            "cache_dir", "glsl"] + list(glsl.__all__)

@@ -277,11 +277,18 @@ class Prepared:
 
 def _current(method):
     """Run a GLRenderer method with its own context current: moderngl acts on whichever GL context
-    is current, so with two renderers alive (two sizes) the other one's would be drawn into."""
+    is current, so with two renderers alive (two sizes) the other one's would be drawn into.
+    Re-entrant: leaving a nested ``with ctx`` would leave no context current."""
     @functools.wraps(method)
     def wrapper(self, *args, **kwargs):
-        with self.ctx:
+        if getattr(self, "_in_context", False):
             return method(self, *args, **kwargs)
+        with self.ctx:
+            self._in_context = True
+            try:
+                return method(self, *args, **kwargs)
+            finally:
+                self._in_context = False
     return wrapper
 
 
@@ -520,7 +527,8 @@ class GLRenderer:
             ctx.depth_func = _DEPTH_FUNCS[depth_func]
         fbo.depth_mask = bool(depth_write)
 
-        self.set_uniforms(handle.program, uniforms)
+        if uniforms:
+            self._write_uniforms(handle.program, uniforms)  # already in this context
         if handle.vertices > 0:
             handle.vao.render(moderngl.TRIANGLES, vertices=handle.vertices)
         fbo.depth_mask = True

@@ -2,9 +2,17 @@
 
 Import them as ``pyraster.shaders.<name>``; each module exposes ``vs``, ``fs`` and ``program``, a
 ready ``pyraster.Program``. They are also the examples to copy when writing your own.
+
+- ``unlit``: per-vertex colour. ``diffuse``: Lambert, one directional light.
+- ``flat``, ``gouraud``, ``phong``: the classic three, one lighting model (``lighting.shade``,
+  ambient + diffuse + Blinn-Phong or Phong specular, up to 4 directional or point lights) evaluated
+  per triangle, per vertex or per fragment; each has ``uniforms(model, view, projection, lights,
+  material)`` (see ``pyraster.lighting``) and a ``program_vertex_color`` taking the base colour per
+  vertex.
+- ``normals``: eye-space normals as colour. ``depth``: linear eye depth as grey.
 """
 from __future__ import annotations
 
-from . import diffuse, unlit
+from . import depth, diffuse, flat, gouraud, lighting, normals, phong, unlit
 
-__all__ = ["diffuse", "unlit"]
+__all__ = ["depth", "diffuse", "flat", "gouraud", "lighting", "normals", "phong", "unlit"]

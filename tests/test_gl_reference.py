@@ -83,3 +83,20 @@ def test_cull_back_uses_gl_winding():
     drawn, _ = gl_reference.render_clip_space(W, H, ccw, None, cull="back")
     culled, _ = gl_reference.render_clip_space(W, H, ccw[::-1].copy(), None, cull="back")
     assert drawn[..., 3].any() and not culled[..., 3].any()
+
+
+def test_render_with_uniforms_draws():
+    """Uniforms given to render() reach the program (they once went to no current context)."""
+    r = gl_reference.GLRenderer(16, 16)
+    try:
+        prog = r.program(
+            "#version 330\nin vec3 in_position; uniform mat4 mvp;\n"
+            "void main() { gl_Position = mvp * vec4(in_position, 1.0); }\n",
+            "#version 330\nout vec4 f; void main() { f = vec4(1.0); }\n")
+        v = np.array([[-1, -1, 0], [3, -1, 0], [-1, 3, 0]], np.float32)
+        color, _ = r.render(prog, {"in_position": v}, None, {"mvp": np.eye(4)})
+        assert (color[..., 0] == 255).all()
+        color, _ = r.render(prog, {"in_position": v}, None, {"mvp": np.zeros((4, 4))})
+        assert (color[..., 0] == 0).all()
+    finally:
+        r.release()

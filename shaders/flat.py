@@ -1,0 +1,61 @@
+"""Flat shading: one lit colour per triangle, from the triangle's own normal.
+
+The pipeline interpolates every varying (it has no ``flat`` qualifier and no derivatives yet), so
+the per-triangle inputs are prepared on the CPU instead: ``attributes(positions, faces)`` un-indexes
+the mesh so that each triangle owns its three vertices, and gives all three the triangle's face
+normal (from its positions; no vertex normals needed) and its centroid. Draw with ``indices=None``.
+The vertex shader evaluates the lighting model of ``pyraster.shaders.lighting`` with those: the
+three vertices of a triangle compute the same colour (point lights are evaluated at the centroid),
+so the interpolated colour is one constant per triangle. (The lighting runs three times per
+triangle, with identical inputs; one colour is what a flat varying would give.)
+
+Attributes: from ``attributes(positions, faces[, colors])``: ``position``, ``normal`` (the face
+            normal), ``centroid``, all (x, y, z) in object space, and ``color`` (the triangle's mean
+            vertex colour) for ``program_vertex_color``.
+Uniforms:   from ``uniforms(model, view, projection, lights, material)``; the same as ``phong``.
+"""
+import pyraster as pr
+from pyraster import lighting as _lighting
+from pyraster import meshes as _meshes
+from pyraster.shaders.lighting import shade
+
+
+@pr.vertex
+def vs(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
+    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))  # the triangle's centroid, eye coordinates
+    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))  # its face normal, eye coordinates
+    c = shade(c_eye, n_eye, u.base_color, u.light_position, u.light_color, u.num_lights,
+              u.material, u.specular_model, u.local_viewer)
+    return pos_clip, (pr.vec4(c, u.alpha),)
+
+
+@pr.vertex
+def vs_vertex_color(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
+    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))
+    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))
+    c = shade(c_eye, n_eye, pr.vec3(a.color), u.light_position, u.light_color, u.num_lights,
+              u.material, u.specular_model, u.local_viewer)
+    return pos_clip, (pr.vec4(c, u.alpha),)
+
+
+@pr.fragment
+def fs(v, u):
+    return v[0]  # the same colour at the three vertices: constant over the triangle
+
+
+program = pr.Program(vs, fs)
+program_vertex_color = pr.Program(vs_vertex_color, fs)
+
+
+def attributes(positions, faces, colors=None):
+    """The un-indexed attributes of this set (draw them with ``indices=None``); see
+    ``pyraster.meshes.flat_attributes``."""
+    return _meshes.flat_attributes(positions, faces, colors)
+
+
+def uniforms(model, view, projection, lights=(), material=None, **options):
+    """The uniforms of this set; ``options``: ``specular``, ``viewer``, ``lights_in`` (see
+    ``pyraster.lighting.uniforms``)."""
+    return _lighting.uniforms(model, view, projection, lights, material, **options)

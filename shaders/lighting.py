@@ -1,0 +1,54 @@
+"""The lighting model shared by the flat, Gouraud and Phong sets (they differ only in *where* it runs).
+
+For a surface point ``p`` with unit normal ``n``, both in eye coordinates, and base colour ``base``:
+
+    c = ka*base + sum over lights i of (kd*max(0, n.l)*base + ks*s**shininess) * light_colour_i
+
+    l  unit vector from p towards the light: the light's direction (w = 0), or its position - p
+    v  unit vector from p towards the eye: normalize(-p) (local viewer), or (0, 0, 1) (infinite)
+    s  Blinn-Phong (default): max(0, n.h), h = normalize(l + v), the half vector
+       classic Phong:         max(0, r.v), r = reflect(-l, n), the mirror direction of the light
+
+clamped to [0, 1]. As in OpenGL's fixed-function lighting, a light adds no specular term where it
+does not reach the surface (n.l <= 0), so no highlight shows on the dark side. The Python side
+(uniform packing, lights, materials) is ``pyraster.lighting``.
+
+Where the sets call it:
+
+    flat     once per triangle: its face normal, at its centroid (vertex shader, un-indexed mesh)
+    gouraud  once per vertex (vertex shader); the colour is interpolated
+    phong    once per pixel (fragment shader), on the interpolated, renormalized normal
+"""
+import pyraster as pr
+from pyraster.lighting import BLINN
+
+
+def shade(p_eye, n, base, light_position, light_color, num_lights, material, specular_model,
+          local_viewer):
+    """RGB colour of a point ``p_eye`` with unit normal ``n`` (eye space) and colour ``base``.
+
+    ``light_position`` (4 rows x, y, z, w) and ``light_color`` (4 rows r, g, b), of which the
+    first ``num_lights`` are used; ``material`` = (ka, kd, ks, shininess); ``specular_model`` BLINN
+    (0) or PHONG (1); ``local_viewer`` 1 (eye vector per point) or 0 (constant (0, 0, 1)).
+    """
+    ka, kd, ks, shininess = material
+    if local_viewer != 0:
+        v = pr.normalize(pr.neg(p_eye))  # towards the eye, at the origin of eye space
+    else:
+        v = (0.0, 0.0, 1.0)
+    c = pr.mul(base, ka)
+    for i in range(num_lights):
+        lp = light_position[i]
+        if lp[3] == 0.0:
+            l = pr.normalize(pr.vec3(lp))  # directional: w = 0, (x, y, z) points to the light
+        else:
+            l = pr.normalize(pr.sub(pr.div(pr.vec3(lp), lp[3]), p_eye))  # point light
+        n_dot_l = pr.dot(n, l)
+        if n_dot_l > 0.0:
+            if specular_model == BLINN:
+                s = pr.dot(n, pr.normalize(pr.add(l, v)))
+            else:
+                s = pr.dot(pr.reflect(pr.neg(l), n), v)
+            spec = ks * max(s, 0.0) ** shininess
+            c = pr.add(c, pr.mul(pr.add(pr.mul(base, kd * n_dot_l), spec), light_color[i]))
+    return pr.saturate(c)
