@@ -1,0 +1,61 @@
+"""The README gallery: one scene through each shading set, rendered by pyraster itself.
+
+Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
+gouraud.png, phong.png, normals.png and depth.png, 320x240 each, of a coarse torus lit by a
+directional and a point light. The torus is coarse on purpose, so that flat shading shows its
+facets and Gouraud smears the highlight that Phong keeps.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+W, H = 320, 240
+
+
+def render_all(out_dir: str | Path) -> list[Path]:
+    """Render every image of the gallery into ``out_dir``; returns the files written."""
+    import pyraster as pr
+    from pyraster import lighting, scene
+    from pyraster.shaders import depth, flat, gouraud, normals, phong
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    mesh = scene.torus(1.0, 0.4, 24, 12)
+    model = np.eye(4)
+    view = scene.look_at((0.0, 2.4, 3.3), (0.0, -0.1, 0.0))
+    proj = scene.perspective(40.0, W / H, 0.5, 10.0)
+    lights = [lighting.directional((0.3, 0.6, 1.0), (0.8, 0.8, 0.8)),
+              lighting.point((1.5, 1.0, 1.0), (0.6, 0.5, 0.3))]
+    material = lighting.Material(color=(0.85, 0.35, 0.25), ka=0.15, kd=0.7, ks=0.6, shininess=48.0)
+    lit = lighting.uniforms(model, view, proj, lights, material)
+    smooth = {"position": mesh.positions, "normal": mesh.normals}
+    jobs = {
+        "flat": (flat.program, flat.attributes(mesh.positions, mesh.faces), None, lit),
+        "gouraud": (gouraud.program, smooth, mesh.faces, lit),
+        "phong": (phong.program, smooth, mesh.faces, lit),
+        "normals": (normals.program, smooth, mesh.faces, normals.uniforms(model, view, proj)),
+        "depth": (depth.program, {"position": mesh.positions}, mesh.faces,
+                  depth.uniforms(model, view, proj)),
+    }
+    written = []
+    for name, (program, attributes, faces, uniforms) in jobs.items():
+        fb = pr.Framebuffer(W, H).clear((0.1, 0.1, 0.12, 1.0))
+        pr.draw(fb, program, attributes, faces, uniforms, cull="back")
+        path = out / f"{name}.png"
+        fb.save(str(path))
+        written.append(path)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    for path in render_all(args[0] if args else "docs/gallery"):
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
