@@ -582,10 +582,6 @@ _lock = threading.Lock()
 _loaded: dict[str, Variant] = {}
 
 
-def _uniform_type_text(ut) -> str:
-    return str(ut)
-
-
 _uniform_classes: dict[tuple[str, ...], type] = {}
 
 
@@ -609,7 +605,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     vsrc = _source_for(vs, "vs")
     fsrc = _source_for(fs, "fs")
     key_text = "\n".join([_FINGERPRINT, vsrc.text, fsrc.text, repr(attr_spec), repr(uniform_names),
-                          _uniform_type_text(utype), repr(state)])
+                          str(utype), repr(state)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:20]
     with _lock:
         if key in _loaded:
