@@ -493,17 +493,35 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
     else:
         weights += f"{I24}b0 = l0\n{I24}b1 = l1\n{I24}b2 = l2"
     interp = [f"{I24}f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2" for j in range(nvar)]
-    flat = [f"f{j}" for j in range(nvar)]
-    if pos_only:
-        vexpr = "()"
-    elif vstruct is None:
-        vexpr = flat[0] if 0 in used_groups else "0.0"
-    else:
-        parts = []
-        for g, child in enumerate(vstruct):
-            parts.append(_varying_expr(child, flat) if g in used_groups else _zeros_expr(child))
-        vexpr = "(" + "".join(p + ", " for p in parts) + ")"
-    interp.append(f"{I24}v = {vexpr}")
+
+    def structured(flat: list[str]) -> str:
+        """The varyings' tuple built from flat component names (zeros for unread groups)."""
+        if pos_only:
+            return "()"
+        if vstruct is None:
+            return flat[0] if 0 in used_groups else "0.0"
+        parts = [_varying_expr(child, flat) if g in used_groups else _zeros_expr(child)
+                 for g, child in enumerate(vstruct)]
+        return "(" + "".join(p + ", " for p in parts) + ")"
+
+    interp.append(f"{I24}v = {structured([f'f{j}' for j in range(nvar)])}")
+    if fs_arity == 4:
+        # Exact screen-space derivatives (GLSL's dFdx/dFdy, without 2x2 quads). The screen weights
+        # l_k are affine in x and y (slopes fa_k, fb_k). Perspective-correct f = N / s, with
+        # N = sum l_k q_k t_k and s = sum l_k q_k, so df/dx = (dN/dx - f ds/dx) / s; the slopes of
+        # N and s are constant per triangle.
+        for axis, g in (("x", "fa"), ("y", "fb")):
+            load += f"\n            s{axis} = {g}0 * q0 + {g}1 * q1 + {g}2 * q2"
+            for j in range(nvar):
+                if st.interpolation == "perspective":
+                    load += (f"\n            n{axis}{j} = {g}0 * q0 * t{j}_0 + {g}1 * q1 * t{j}_1"
+                             f" + {g}2 * q2 * t{j}_2")
+                    interp.append(f"{I24}d{axis}{j} = (n{axis}{j} - f{j} * s{axis}) * iw")
+                else:
+                    load += f"\n            d{axis}{j} = {g}0 * t{j}_0 + {g}1 * t{j}_1 + {g}2 * t{j}_2"
+        dx = structured([f"dx{j}" for j in range(nvar)])
+        dy = structured([f"dy{j}" for j in range(nvar)])
+        interp.append(f"{I24}dv = ({dx}, {dy})")
 
     depth_test = depth_write = ""
     if st.depth_func is not None:
@@ -518,7 +536,7 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
     else:
         late = "\n".join(x for x in (depth_test, depth_write) if x)
 
-    args = "v, u" + (", (px + 0.5, fy, z, ws)" if fs_arity == 3 else "")
+    args = "v, u" + (", (px + 0.5, fy, z, ws)" if fs_arity >= 3 else "") + (", dv" if fs_arity == 4 else "")
     shade = [f"{I24}res = _pr_fs({args})"]
     if can_discard:
         shade.append(f"{I24}if res is None:\n{I24}    continue")
@@ -663,16 +681,18 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
     # Which varyings the fragment shader reads.
     fdef = _function_ast(fs)
     fparams = _params(fdef)
-    if len(fparams) not in (2, 3):
-        raise ShaderError(f"fragment shader {fdef.name!r} ({_where(fs)}) must take (varyings, uniforms) "
-                          "or (varyings, uniforms, frag_coord)")
+    if len(fparams) not in (2, 3, 4):
+        raise ShaderError(f"fragment shader {fdef.name!r} ({_where(fs)}) must take (varyings, uniforms"
+                          "[, frag_coord[, derivatives]])")
     ngroups = 1 if vstruct is None else len(vstruct)
     used = _subscript_uses(fdef, fparams[0]) if vstruct is not None else None
     used_groups = set(range(ngroups)) if used is None else {g for g in used if 0 <= g < ngroups}
     if pos_only:
         used_groups = set()
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
-    ftypes = [vstruct_t, utype] + ([nbtypes.UniTuple(nbtypes.float64, 4)] if len(fparams) == 3 else [])
+    ftypes = [vstruct_t, utype] + ([nbtypes.UniTuple(nbtypes.float64, 4)] if len(fparams) >= 3 else [])
+    if len(fparams) == 4:
+        ftypes.append(nbtypes.UniTuple(vstruct_t, 2))  # (d/dx, d/dy) of the varyings
     fret = _type_function(fs, fdisp, tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret

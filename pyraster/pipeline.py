@@ -41,10 +41,14 @@ def vertex(fn: Callable) -> Callable:
 
 
 def fragment(fn: Callable) -> Callable:
-    """Mark ``fn(varyings, uniforms[, frag_coord]) -> (r, g, b, a)`` as a fragment shader.
+    """Mark ``fn(varyings, uniforms[, frag_coord[, derivatives]]) -> (r, g, b, a)`` as a fragment
+    shader.
 
     Returning ``None`` discards the fragment. ``frag_coord`` is GLSL's ``gl_FragCoord``:
-    (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row.
+    (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row. ``derivatives`` is
+    ``(v_dx, v_dy)``, each shaped like the varyings: their exact screen-space rates of change
+    per pixel (GLSL's ``dFdx``/``dFdy``, e.g. for a texture's level of detail); they are
+    computed only for shaders that take this argument.
 
     >>> @fragment
     ... def fs(v, u):
@@ -86,9 +90,9 @@ class Program:
         if len(vp) != 2:
             raise ShaderError(f"vertex shader {vdef.name!r} ({compiler._where(vertex_shader)}) must "
                               f"take (attributes, uniforms); it takes {tuple(vp)}")
-        if len(fp) not in (2, 3):
+        if len(fp) not in (2, 3, 4):
             raise ShaderError(f"fragment shader {fdef.name!r} ({compiler._where(fragment_shader)}) must "
-                              f"take (varyings, uniforms[, frag_coord]); it takes {tuple(fp)}")
+                              f"take (varyings, uniforms[, frag_coord[, derivatives]]); it takes {tuple(fp)}")
         self._attrs_read, self._attrs_all = compiler._attribute_uses(vdef, vp[0])
         vu, vu_all = compiler._attribute_uses(vdef, vp[1])
         fu, fu_all = compiler._attribute_uses(fdef, fp[1])

@@ -156,6 +156,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             fa0 = (yf1 - yf2) * ia  # d l_k / d x
             fa1 = (yf2 - yf0) * ia
             fa2 = (yf0 - yf1) * ia
+            fb0 = (xf2 - xf1) * ia  # d l_k / d y
+            fb1 = (xf0 - xf2) * ia
+            fb2 = (xf1 - xf0) * ia
             z0 = win[i0, 2]
             z1 = win[i1, 2]
             z2 = win[i2, 2]
