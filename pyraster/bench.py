@@ -22,12 +22,21 @@ Scenes (1024x1024 by default)
 Pixel agreement per scene: the fraction of pixels whose coverage (alpha > 0 over a transparent
 clear) is the same in both images, and the fraction of colour channels within 2/255.
 
+Memory per scene (pyraster): "frame peak MiB" is the most memory a frame holds beyond what existed
+before it (``tracemalloc`` over one extra, untimed frame: numpy arrays of the vertex stage,
+clipping, setup and binning; Numba's small internal temporaries are not seen); "fb+geom MiB" is
+what the frame works on: the framebuffer's colour and depth plus the attribute and index arrays.
+The process's peak resident set size (``ru_maxrss``) is printed after the tables.
+
+``--big`` adds the row "big-4k": 1,000,000 small triangles (as small-tris) at 3840x2160,
+pyraster only, 3 timed frames.
+
 Compile-cost rows: the first diffuse image in a fresh ``python`` process with an empty
 ``PYRASTER_CACHE_DIR`` (generate + compile) and again with that folder (load from disk), and
 the first draw of a second ``Program`` built from the same shader functions in this process
 (must compile nothing: ``stats.compiled`` is False).
 
-Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--quick]
+Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--quick] [--big]
 [--threads N] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
 """
 from __future__ import annotations
@@ -36,12 +45,14 @@ import argparse
 import json
 import os
 import platform
+import resource
 import shlex
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+import tracemalloc
 from dataclasses import dataclass, field
 from typing import Any, Callable, Optional, Sequence
 
@@ -152,6 +163,8 @@ class Row:
     channels: Optional[float] = None
     pr_first_ms: Optional[float] = None  # warm-up draw, including kernel load / compile
     fragments: Optional[int] = None
+    peak_mb: Optional[float] = None  # most memory one frame allocates beyond what existed before
+    data_mb: Optional[float] = None  # framebuffer + attribute and index arrays
     error: Optional[str] = None
     notes: list[str] = field(default_factory=list)
 
@@ -159,20 +172,24 @@ class Row:
 # ----------------------------------------------------------------------------------------------
 # Scenes
 
-def small_tris(size: int, count: int, seed: int = 1) -> SceneSpec:
-    """``count`` random triangles within +-4 px of random centres, random depth, flat colours."""
+def small_tris(size: int, count: int, seed: int = 1, height: Optional[int] = None,
+               name: str = "small-tris") -> SceneSpec:
+    """``count`` random triangles within +-4 px of random centres, random depth, flat colours.
+
+    ``size`` is the framebuffer width, ``height`` its height (default ``size``)."""
     from .shaders import unlit
 
     rng = np.random.default_rng(seed)
     centre = rng.uniform(-1.0, 1.0, (count, 1, 2))
-    offset = rng.uniform(-4.0, 4.0, (count, 3, 2)) * (2.0 / size)  # px -> NDC
+    px = 2.0 / np.array([size, size if height is None else height], np.float64)
+    offset = rng.uniform(-4.0, 4.0, (count, 3, 2)) * px  # px -> NDC
     xy = centre + offset
     z = rng.uniform(-0.9, 0.9, (count, 1, 1)) + rng.uniform(-0.05, 0.05, (count, 3, 1))
     pos = np.concatenate([xy, z], axis=2).reshape(-1, 3)
     col = np.repeat(rng.uniform(0.05, 1.0, (count, 1, 3)), 3, axis=1).reshape(-1, 3)
     d = DrawSpec({"position": pos, "color": col}, None, {"mvp": np.eye(4)},
                  {"position": "in_position", "color": "in_color"})
-    return SceneSpec("small-tris", count, unlit.program, (UNLIT_VS, UNLIT_FS), [d], "none", "less")
+    return SceneSpec(name, count, unlit.program, (UNLIT_VS, UNLIT_FS), [d], "none", "less")
 
 
 def fill_8x(copies: int = 8) -> SceneSpec:
@@ -337,14 +354,38 @@ def time_frames(frames: Sequence[Callable[[], Any]], repeat: int) -> list[list[f
     return times
 
 
-def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) -> Row:
-    """Warm up, time alternating frames, compare the images."""
+def frame_peak_bytes(frame: Callable[[], Any]) -> int:
+    """Most bytes ``frame()`` holds at once beyond what was allocated before it (tracemalloc)."""
+    tracemalloc.start()
+    try:
+        frame()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
+def data_bytes(spec: SceneSpec, fb: Any) -> int:
+    """Framebuffer colour + depth, and every attribute and index array the scene draws."""
+    arrays = {id(a): a for d in spec.draws for a in [*d.attributes.values(), d.indices] if a is not None}
+    depth = 0 if fb.depth is None else fb.depth.nbytes
+    return fb.color.nbytes + depth + sum(a.nbytes for a in arrays.values())
+
+
+def peak_rss_mb() -> float:
+    """Peak resident set size of this process so far, MiB (Linux reports KiB, macOS bytes)."""
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 2 ** 20 if sys.platform == "darwin" else r / 2 ** 10
+
+
+def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench],
+                height: Optional[int] = None) -> Row:
+    """Warm up, time alternating frames, compare the images, then measure one frame's memory."""
     import pyraster as pr
 
     row = Row(spec.name, spec.triangles)
     frames: list[Callable[[], np.ndarray]] = []
     try:
-        fb = pr.Framebuffer(size, size, depth="depth24")  # GL's depth buffer is 24-bit
+        fb = pr.Framebuffer(size, size if height is None else height, depth="depth24")  # as GL's
         prf = pyraster_frame(spec, fb)
         t = time.perf_counter()
         pr_img = prf().copy()
@@ -370,6 +411,8 @@ def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) 
     row.pr_ms = statistics.median(times[0]) * 1e3
     if len(times) > 1:
         row.gl_ms = statistics.median(times[1]) * 1e3
+    row.peak_mb = frame_peak_bytes(prf) / 2 ** 20  # untimed: tracing slows allocations
+    row.data_mb = data_bytes(spec, fb) / 2 ** 20
     return row
 
 
@@ -448,6 +491,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--mesh", default=None, help="mesh file for the 'mesh' scene (read with trimesh)")
     ap.add_argument("--quick", action="store_true",
                     help="256x256, 10k small triangles, icosphere(4), repeat 3 (smoke test)")
+    ap.add_argument("--big", action="store_true",
+                    help="add a 3840x2160 row with 1,000,000 small triangles (pyraster only)")
     ap.add_argument("--threads", type=int, default=None,
                     help="numba threads (also LP_NUM_THREADS for llvmpipe unless already set)")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
@@ -492,17 +537,24 @@ def main(argv: Optional[list[str]] = None) -> int:
             mesh_spec = spec
         rows.append(bench_scene(spec, size, repeat, gl))
         print(f"  done {spec.name}", file=sys.stderr, flush=True)
+    if args.big:
+        rows.append(bench_scene(small_tris(3840, 1_000_000, height=2160, name="big-4k"), 3840,
+                                args.repeat or 3, None, height=2160))
+        rows[-1].notes.append("3840x2160, pyraster only")
+        print("  done big-4k", file=sys.stderr, flush=True)
 
     header = ["scene", "triangles", "pyraster ms", "llvmpipe ms", "ratio pr/gl", "coverage agree",
-              "channels <=2/255", "pr first draw ms", "notes"]
+              "channels <=2/255", "pr first draw ms", "frame peak MiB", "fb+geom MiB", "notes"]
     body = []
     for r in rows:
         ratio = r.pr_ms / r.gl_ms if r.pr_ms and r.gl_ms else None
         notes = "; ".join(([r.error] if r.error else []) + r.notes +
                           ([f"{r.fragments} fragments"] if r.fragments is not None else []))
         body.append([r.name, str(r.triangles), _f(r.pr_ms), _f(r.gl_ms), _f(ratio, 3),
-                     _pct(r.coverage), _pct(r.channels), _f(r.pr_first_ms, 1), notes])
+                     _pct(r.coverage), _pct(r.channels), _f(r.pr_first_ms, 1), _f(r.peak_mb, 1),
+                     _f(r.data_mb, 1), notes])
     print(table(header, body, args.markdown))
+    print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
     print()
 
     crow = []

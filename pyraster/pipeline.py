@@ -291,15 +291,16 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     stats.drawn = int(tri.shape[0])
     if tri.shape[0] == 0:
         return stats
-    bin_start, items = binning.bin_triangles(tbox, W, H)
-    ntx, nty = binning.tile_grid(W, H)
+    tile = binning.TILE_SIZE  # read once: binning and the tile kernel must agree
+    bin_start, items = binning.bin_triangles(tbox, W, H, tile)
+    ntx, nty = binning.tile_grid(W, H, tile)
     frags = np.zeros(ntx * nty, np.int64)
     depth = framebuffer.depth if state.depth_func is not None else np.zeros((1, 1), np.float32)
     color = framebuffer.color
     if compiler.packed_color(state):
         color = color.view(np.uint32).reshape(H, W)
     busy = int(np.count_nonzero(np.diff(bin_start)))
-    variant.raster(binning.TILE_SIZE, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
+    variant.raster(tile, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
                    color, depth, frags, tiles=busy)
     stats.fragments = int(frags.sum())
     return stats
