@@ -10,6 +10,7 @@ from .compiler import ShaderError, cache_dir
 from .framebuffer import Framebuffer
 from .glsl import *  # noqa: F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
 from .pipeline import DrawStats, Program, draw, fragment, vertex
+from .textures import Texture
 
 __version__ = "0.1.0"
 
@@ -23,4 +24,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
-           "cache_dir", "glsl"] + list(glsl.__all__)
+           "Texture", "cache_dir", "glsl"] + list(glsl.__all__)

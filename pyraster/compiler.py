@@ -229,8 +229,11 @@ class _Collector:
         env = dict(pf.__globals__)
         if pf.__closure__:
             env.update(zip(pf.__code__.co_freevars, (c.cell_contents for c in pf.__closure__)))
-        for g in sorted(_code_names(pf.__code__) | set(pf.__code__.co_freevars)):
-            if g in env:  # attribute names and builtins also appear in co_names
+        # Globals are the names the body loads (Name nodes) that the code object does not bind:
+        # co_names alone also lists attribute names, so ``u.tex`` must not pull in a global ``tex``.
+        loaded = {n.id for n in ast.walk(fdef) if isinstance(n, ast.Name)}
+        for g in sorted((_code_names(pf.__code__) | set(pf.__code__.co_freevars)) & loaded):
+            if g in env:  # builtins also appear in co_names
                 self.add_global(g, env[g], pf)
         self.items.append(("func", fdef, pf.__code__.co_filename, name + "_py", name))
 

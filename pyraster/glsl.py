@@ -9,6 +9,9 @@ compile time and inlined by LLVM: no arrays, no loops, no allocation per call.
 Broadcasting follows GLSL: an operation between a scalar and a vector applies the scalar to every
 component; two vectors must have the same length (checked at compile time).
 
+Texture sampling (``texture``, ``texture_lod``, ``texture_grad``: GLSL's ``texture``, ``textureLod``
+and ``textureGrad``) reads a ``pyraster.Texture`` uniform; its rules are at the end of this file.
+
 >>> add((1.0, 2.0), 1.0)
 (2.0, 3.0)
 >>> mul(((2.0, 0.0), (0.0, 3.0)), (1.0, 1.0))
@@ -18,7 +21,9 @@ component; two vectors must have the same length (checked at compile time).
 """
 from __future__ import annotations
 
+import itertools
 import math
+from typing import Optional
 
 from numba import types
 from numba.core.errors import TypingError
@@ -478,3 +483,297 @@ def _ol_transpose(m):
     c = len(m[0])
     rows = ", ".join("(" + ", ".join(f"m[{i}][{j}]" for i in range(r)) + ",)" for j in range(c))
     return _compile(f"def impl(m):\n    return ({rows},)\n")
+
+
+# ----------------------------------------------------------------------------------------------
+# Texture sampling (GLSL's texture, textureLod, textureGrad) on a pyraster.Texture uniform.
+#
+# A Texture reaches compiled code as the tuple ``(texels, levels, size, wrap, filter)`` (see
+# ``pyraster.textures``): RGBA float32 texels of every mip level in one flat array, a table of
+# (offset, w, h, d) per level, the base size (one int per axis: its length is the dimension),
+# the wrap mode per axis and the filter. The rules are OpenGL 4.6's (section 8.14):
+#
+#   u = s * w (texel space; texel i covers [i, i + 1), its centre at i + 0.5)
+#   nearest: i = wrap(floor(u));  linear: i0 = wrap(floor(u - 0.5)), i1 = wrap(floor(u - 0.5) + 1),
+#            a = frac(u - 0.5), value = (1 - a) T[i0] + a T[i1] on each axis (2, 4 or 8 texels)
+#   wrap:    repeat i mod w; clamp min(max(i, 0), w - 1);
+#            mirror (w - 1) - m(i mod 2w - w) with m(x) = x if x >= 0 else -(1 + x)
+#   level of detail lambda (texture_grad): log2 of the larger of the lengths of d(coord)/dx and
+#            d(coord)/dy in base-level texels; lambda <= 0 samples the base level with the
+#            texture's filter; above it, "linear" + mipmaps blends levels floor(lambda) and the
+#            next by frac(lambda) (LINEAR_MIPMAP_LINEAR), "nearest" + mipmaps takes level
+#            ceil(lambda + 1/2) - 1 (NEAREST_MIPMAP_NEAREST); lambda is clamped to the last level.
+#
+# Defined results where GL leaves them open: a NaN or infinite coordinate reads as 0.0; a finite
+# one beyond +-2**40 texels is clamped there; a NaN level of detail is 0 (the base level). Every
+# index is clamped into its level and into the texel array after each float -> int conversion,
+# so no input reads out of bounds.
+
+_TEX_REPEAT, _TEX_CLAMP, _TEX_MIRROR = 0, 1, 2
+_TEX_NEAREST = 0
+_TEX_LIMIT = float(2 ** 40)
+
+
+def _py_tex(tex):
+    t = getattr(tex, "uniform", tex)  # a pyraster.Texture, or its uniform tuple
+    if not (isinstance(t, tuple) and len(t) == 5):
+        raise TypeError(f"expected a pyraster.Texture, got {type(tex).__name__}")
+    return t
+
+
+def _py_coord(coord, dims: int) -> tuple:
+    c = (coord,) if not _is_vec(coord) else tuple(coord)
+    if len(c) != dims:
+        raise ValueError(f"a {dims}D texture needs {dims} coordinate(s), got {len(c)}")
+    return tuple(float(x) for x in c)
+
+
+def _py_texel_space(s: float, n: int) -> float:
+    if not math.isfinite(s):
+        return 0.0
+    return min(max(s * n, -_TEX_LIMIT), _TEX_LIMIT)
+
+
+def _py_wrap(i: int, n: int, mode: int) -> int:
+    if mode == _TEX_REPEAT:
+        i = i % n
+    elif mode == _TEX_MIRROR:
+        a = i % (2 * n) - n
+        i = (n - 1) - (a if a >= 0 else -(1 + a))
+    return min(max(i, 0), n - 1)
+
+
+def _py_level(t, lev: int, c: tuple) -> tuple:
+    """RGBA of level ``lev`` at normalized coordinates ``c``, with the texture's filter."""
+    data, levels, _, wrap, filt = t
+    off, *dims = (int(x) for x in levels[lev])  # w, h, d
+    dims = dims[:len(c)]
+    strides = [1, dims[0], dims[0] * (dims[1] if len(dims) > 1 else 1)]
+
+    def fetch(idx):
+        j = off + sum(i * s for i, s in zip(idx, strides))
+        return tuple(float(data[4 * j + k]) for k in range(4))
+
+    u = [_py_texel_space(s, n) for s, n in zip(c, dims)]
+    if filt == _TEX_NEAREST:
+        return fetch([_py_wrap(math.floor(x), n, m) for x, n, m in zip(u, dims, wrap)])
+    lo = [math.floor(x - 0.5) for x in u]
+    frac = [(x - 0.5) - f for x, f in zip(u, lo)]
+    out = [0.0, 0.0, 0.0, 0.0]
+    for corner in itertools.product((0, 1), repeat=len(c)):
+        w = 1.0
+        for bit, a in zip(corner, frac):
+            w *= a if bit else 1.0 - a
+        texel = fetch([_py_wrap(i + bit, n, m) for i, bit, n, m in zip(lo, corner, dims, wrap)])
+        out = [o + w * x for o, x in zip(out, texel)]
+    return tuple(out)
+
+
+def _py_sample(t, c: tuple, lam: float) -> tuple:
+    q = len(t[1]) - 1
+    if not lam > 0.0 or q == 0:  # magnification (or NaN): the base level
+        return _py_level(t, 0, c)
+    if t[4] == _TEX_NEAREST:
+        d = q if lam > q + 0.5 else (0 if lam <= 0.5 else math.ceil(lam + 0.5) - 1)
+        return _py_level(t, d, c)
+    if lam >= q:
+        return _py_level(t, q, c)
+    d = math.floor(lam)
+    f = lam - d
+    a, b = _py_level(t, d, c), _py_level(t, d + 1, c)
+    return tuple(x + (y - x) * f for x, y in zip(a, b))
+
+
+def _py_lambda(size, d_dx: tuple, d_dy: tuple) -> float:
+    """log2 of rho = max(|d_dx * size|, |d_dy * size|), as 0.5 log2(rho^2); NaN gives 0."""
+    rx2 = sum((d * n) * (d * n) for d, n in zip(d_dx, size))
+    ry2 = sum((d * n) * (d * n) for d, n in zip(d_dy, size))
+    if rx2 != rx2 or ry2 != ry2:
+        return 0.0
+    rho2 = max(rx2, ry2)
+    if rho2 > 0.0:
+        return 0.5 * math.log2(rho2) if math.isfinite(rho2) else math.inf
+    return -math.inf
+
+
+def texture(tex, coord):
+    """RGBA of texture ``tex`` at normalized ``coord`` (s, (s, t) or (s, t, r); 0..1 across the
+    texture, t = 0 at the bottom row), base level, with the texture's filter and wrap modes:
+    GLSL's ``texture`` without mipmapping (use ``texture_grad`` with derivatives for that)."""
+    t = _py_tex(tex)
+    return _py_level(t, 0, _py_coord(coord, len(t[2])))
+
+
+def texture_lod(tex, coord, lod):
+    """RGBA of ``tex`` at ``coord`` and level of detail ``lod`` (0 = base level; clamped to the
+    last level; fractional lods blend two levels with filter "linear"), GLSL's ``textureLod``."""
+    t = _py_tex(tex)
+    lam = float(lod)
+    return _py_sample(t, _py_coord(coord, len(t[2])), 0.0 if lam != lam else lam)
+
+
+def texture_grad(tex, coord, d_dx, d_dy):
+    """RGBA of ``tex`` at ``coord``, the level of detail from the screen-space derivatives of the
+    coordinates (``d_dx`` = d coord / dx, ``d_dy`` = d coord / dy, e.g. from a fragment shader's
+    ``dv`` argument): lambda = log2(max(|d_dx * size|, |d_dy * size|)), GLSL's ``textureGrad``."""
+    t = _py_tex(tex)
+    n = len(t[2])
+    c = _py_coord(coord, n)
+    return _py_sample(t, c, _py_lambda(t[2], _py_coord(d_dx, n), _py_coord(d_dy, n)))
+
+
+__all__ += ["texture", "texture_lod", "texture_grad"]
+
+
+# Numba side: one generated function per overload and dimension, straight-line code (no calls:
+# calls between separately compiled functions are not inlined, and each would pass the texel
+# array with its reference counting), the same rules as the reference above.
+
+def _tex_axis_src(fl: str, w: str, mode: str, i: str, k: Optional[str], ind: str) -> str:
+    """Lines wrapping texel ``fl`` (an integral float, |fl| <= 2**40 + 1) on an axis of ``w``
+    texels into index ``i`` (and ``fl + 1`` into ``k``). The periods use a float remainder
+    corrected into range, exact for these magnitudes (an integer division costs ~10x more)."""
+    def rem(dst: str, period: str) -> list[str]:
+        return [f"{dst} = int({fl} - ({period}) * math.floor({fl} / ({period})))",
+                f"if {dst} < 0:", f"    {dst} += int({period})",
+                f"if {dst} >= {period}:", f"    {dst} -= int({period})"]
+
+    out = [f"if {mode} == {_TEX_CLAMP}:", f"    {i} = int({fl})"]
+    if k:
+        out.append(f"    {k} = {i} + 1")
+    # Inside the texture every mode is the identity (k = i + 1 wraps to 0 or mirrors to w - 1).
+    out += [f"elif {fl} >= 0.0 and {fl} < {w}f:", f"    {i} = int({fl})"]
+    if k:
+        out += [f"    {k} = {i} + 1", f"    if {k} >= {w}:",
+                f"        {k} = 0 if {mode} == {_TEX_REPEAT} else {w} - 1"]
+    out.append(f"elif {mode} == {_TEX_REPEAT}:")
+    out += ["    " + x for x in rem(i, f"{w}f")]
+    if k:
+        out += [f"    {k} = {i} + 1", f"    if {k} >= {w}:", f"        {k} = 0"]
+    out.append("else:")
+    out += ["    " + x for x in rem("_r", f"{w}f + {w}f")]
+    out += ["    _x = _r - " + w, "    if _x < 0:", "        _x = -(1 + _x)", f"    {i} = {w} - 1 - _x"]
+    if k:
+        out += ["    _r += 1", f"    if _r >= 2 * {w}:", "        _r = 0", "    _x = _r - " + w,
+                "    if _x < 0:", "        _x = -(1 + _x)", f"    {k} = {w} - 1 - _x"]
+    out.append(f"{i} = min(max({i}, 0), {w} - 1)")
+    if k:
+        out.append(f"{k} = min(max({k}, 0), {w} - 1)")
+    return "\n".join(ind + x for x in out)
+
+
+def _tex_sampler_src(params: str, setup: str, n: int, lam: str) -> str:
+    """Source of ``impl(params)``: ``setup`` binds c0..c{n-1} (the coordinates), ``lam`` the level
+    of detail expression; returns the RGBA tuple."""
+    ax = range(n)
+    size = ["_w", "_h", "_d"][:n]
+    out = [f"def impl({params}):", setup,
+           "    data = tex[0]", "    levels = tex[1]", "    filt = tex[4]",
+           "    q = levels.shape[0] - 1", f"    lam = {lam}",
+           "    d0 = 0", "    d1 = 0", "    f = 0.0",
+           "    if lam > 0.0 and q > 0:",  # lambda <= 0 (or NaN): the base level
+           f"        if filt == {_TEX_NEAREST}:",
+           "            if lam > q + 0.5:", "                d0 = q",
+           "            elif lam > 0.5:", "                d0 = int(math.ceil(lam + 0.5)) - 1",
+           "        elif lam >= q:", "            d0 = q",
+           "        else:", "            fl = math.floor(lam)", "            d0 = int(fl)",
+           "            d1 = d0 + 1", "            f = lam - fl",
+           "    last = data.shape[0] // 4 - 1",
+           "    r0 = 0.0", "    r1 = 0.0", "    r2 = 0.0", "    r3 = 0.0",
+           "    for p in range(2 if f > 0.0 else 1):",
+           "        lev = d0 if p == 0 else d1", "        lw = 1.0 - f if p == 0 else f",
+           "        lev = min(max(lev, 0), q)", "        off = levels[lev, 0]"]
+    for a in ax:
+        out += [f"        {size[a]} = max(levels[lev, {a + 1}], 1)", f"        {size[a]}f = float({size[a]})",
+                f"        u{a} = c{a} if math.isfinite(c{a}) else 0.0",
+                f"        u{a} = min(max(u{a} * {size[a]}, -{_TEX_LIMIT!r}), {_TEX_LIMIT!r})",
+                f"        m{a} = tex[3][{a}]"]
+
+    def flat(idx: list[str]) -> str:
+        e = idx[-1]
+        for a in reversed(range(n - 1)):
+            e = f"({e}) * {size[a]} + {idx[a]}"
+        return f"off + {e}"
+
+    def accumulate(idx: list[str], weight: str, ind: str) -> list[str]:
+        return [f"{ind}_j = min(max({flat(idx)}, 0), last) * 4",
+                f"{ind}_g = {weight}",
+                f"{ind}r0 += _g * data[_j]", f"{ind}r1 += _g * data[_j + 1]",
+                f"{ind}r2 += _g * data[_j + 2]", f"{ind}r3 += _g * data[_j + 3]"]
+
+    ind = " " * 12
+    out.append(f"        if filt == {_TEX_NEAREST}:")
+    for a in ax:
+        out.append(f"{ind}fl{a} = math.floor(u{a})")
+        out.append(_tex_axis_src(f"fl{a}", size[a], f"m{a}", f"i{a}", None, ind))
+    out += accumulate([f"i{a}" for a in ax], "lw", ind)
+    out.append("        else:")
+    for a in ax:
+        out += [f"{ind}u{a} -= 0.5", f"{ind}fl{a} = math.floor(u{a})", f"{ind}a{a} = u{a} - fl{a}"]
+        out.append(_tex_axis_src(f"fl{a}", size[a], f"m{a}", f"i{a}", f"k{a}", ind))
+    for corner in range(2 ** n):
+        bits = [(corner >> (n - 1 - a)) & 1 for a in ax]  # first axis slowest, as the reference
+        idx = [f"k{a}" if b else f"i{a}" for a, b in zip(ax, bits)]
+        weight = " * ".join(["lw"] + [f"a{a}" if b else f"(1.0 - a{a})" for a, b in zip(ax, bits)])
+        out += accumulate(idx, weight, ind)
+    out.append("    return (r0, r1, r2, r3)")
+    return "\n".join(out) + "\n"
+
+
+def _tex_lambda_src(cx: list[str], cy: list[str]) -> str:
+    """Setup lines binding ``lam_grad``: 0.5 log2(max(|d_dx * size|^2, |d_dy * size|^2))."""
+    rx2 = " + ".join(f"({c} * tex[2][{i}]) * ({c} * tex[2][{i}])" for i, c in enumerate(cx))
+    ry2 = " + ".join(f"({c} * tex[2][{i}]) * ({c} * tex[2][{i}])" for i, c in enumerate(cy))
+    return (f"    rx2 = float({rx2})\n    ry2 = float({ry2})\n"
+            "    if rx2 != rx2 or ry2 != ry2:\n        lam_grad = 0.0\n"
+            "    else:\n        rho2 = max(rx2, ry2)\n"
+            "        if rho2 > 0.0:\n"
+            "            lam_grad = 0.5 * math.log2(rho2) if math.isfinite(rho2) else math.inf\n"
+            "        else:\n            lam_grad = -math.inf\n")
+
+
+def _tex_dims(tex, what: str) -> int:
+    ok = (isinstance(tex, types.BaseTuple) and len(tex) == 5 and isinstance(tex[0], types.Array)
+          and tex[0].ndim == 1 and tex[0].dtype == types.float32 and isinstance(tex[1], types.Array)
+          and tex[1].ndim == 2 and isinstance(tex[2], types.UniTuple) and 1 <= len(tex[2]) <= 3
+          and isinstance(tex[3], types.UniTuple) and len(tex[3]) == len(tex[2]))
+    if not ok:
+        raise TypingError(f"{what}: the first argument must be a pyraster.Texture uniform, got {tex}")
+    return len(tex[2])
+
+
+def _coord_refs(coord, n: int, what: str, name: str) -> list[str]:
+    k, m = _kind(coord)
+    if k == "s" and n == 1:
+        return [name]
+    if k != "v" or m != n:
+        raise TypingError(f"{what}: a {n}D texture needs {n} coordinate(s) in {name!r}, got {coord}")
+    return [f"{name}[{i}]" for i in range(n)]
+
+
+def _tex_setup(refs: list[str]) -> str:
+    return "".join(f"    c{i} = float({r})\n" for i, r in enumerate(refs))
+
+
+@overload(texture, inline="never")
+def _ol_texture(tex, coord):
+    n = _tex_dims(tex, "texture")
+    setup = _tex_setup(_coord_refs(coord, n, "texture", "coord"))
+    return _compile(_tex_sampler_src("tex, coord", setup, n, "0.0"))
+
+
+@overload(texture_lod, inline="never")
+def _ol_texture_lod(tex, coord, lod):
+    n = _tex_dims(tex, "texture_lod")
+    if _kind(lod)[0] != "s":
+        raise TypingError(f"texture_lod: lod must be a number, got {lod}")
+    setup = _tex_setup(_coord_refs(coord, n, "texture_lod", "coord"))
+    return _compile(_tex_sampler_src("tex, coord, lod", setup, n, "float(lod)"))
+
+
+@overload(texture_grad, inline="never")
+def _ol_texture_grad(tex, coord, d_dx, d_dy):
+    n = _tex_dims(tex, "texture_grad")
+    setup = _tex_setup(_coord_refs(coord, n, "texture_grad", "coord")) + _tex_lambda_src(
+        _coord_refs(d_dx, n, "texture_grad", "d_dx"), _coord_refs(d_dy, n, "texture_grad", "d_dy"))
+    return _compile(_tex_sampler_src("tex, coord, d_dx, d_dy", setup, n, "lam_grad"))

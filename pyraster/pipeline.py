@@ -138,7 +138,11 @@ def _as_attribute(name: str, value: Any) -> np.ndarray:
 
 def _as_uniform(name: str, value: Any):
     """Uniform values as shaders see them: numbers, vector tuples, matrices as tuples of rows,
-    larger arrays as float64 (or int64) arrays."""
+    larger arrays as float64 (or int64) arrays; a Texture as its tuple (``Texture.uniform``)."""
+    from .textures import Texture
+
+    if isinstance(value, Texture):
+        return value.uniform
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
     if isinstance(value, (int, np.integer)):

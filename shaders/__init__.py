@@ -10,9 +10,11 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
   material)`` (see ``pyraster.lighting``) and a ``program_vertex_color`` taking the base colour per
   vertex.
 - ``normals``: eye-space normals as colour. ``depth``: linear eye depth as grey.
+- ``textured``: a texture (``pyraster.Texture``) as the base colour, unlit (``program``) or with
+  Phong lighting (``program_phong``); trilinear mipmapping from the exact uv derivatives.
 """
 from __future__ import annotations
 
-from . import depth, diffuse, flat, gouraud, lighting, normals, phong, unlit
+from . import depth, diffuse, flat, gouraud, lighting, normals, phong, textured, unlit
 
-__all__ = ["depth", "diffuse", "flat", "gouraud", "lighting", "normals", "phong", "unlit"]
+__all__ = ["depth", "diffuse", "flat", "gouraud", "lighting", "normals", "phong", "textured", "unlit"]

@@ -1,0 +1,72 @@
+"""Texture mapping: the base colour read from an image at each pixel, unlit or Phong-lit.
+
+Each vertex carries texture coordinates ``uv`` = (s, t): where on the image it lies, 0..1 across
+it, t = 0 at the image's bottom row (OpenGL's and OBJ's convention; ``pyraster.Texture`` reads a
+numpy image with row 0 on top, so images can be given as loaded). The vertex shader passes them
+on as a varying; the rasterizer interpolates them perspective-correctly, so the image stays
+straight on a surface seen at an angle; the fragment shader looks the colour up.
+
+Which texels? A pixel covers a patch of the texture, small when the surface is near (the image
+is magnified: filter between the nearest texels) and large when it is far or seen edge-on
+(minified: one pixel spans many texels, and reading just one of them shimmers). Mipmapping
+keeps halved copies of the image and reads the one whose texels are about a pixel wide. How wide
+the patch is comes from the screen-space derivatives of (s, t): the fragment shaders here take
+the fourth argument ``dv = (v_dx, v_dy)``, the rates of change of the varyings per pixel, and pass
+those of ``uv`` to ``pr.texture_grad``, which computes GLSL's level of detail
+``lambda = log2(max(|d(uv)/dx * size|, |d(uv)/dy * size|))`` (as GLSL's ``texture`` does from its
+implicit derivatives). With a texture made with ``mipmap=True, filter="linear"`` this is
+trilinear filtering; without mipmaps the base level is read, bilinearly or nearest.
+
+Attributes: ``position`` (x, y, z) and ``uv`` (s, t); ``normal`` (x, y, z) for ``program_phong``.
+Uniforms:   ``program``: ``mvp`` and ``texture`` (a ``pyraster.Texture``, 2D).
+            ``program_phong``: those of ``pyraster.shaders.phong`` (``uniforms(...)`` below) and
+            ``texture``; the texture's RGB is the base colour (the material's colour is not
+            used), its alpha times the material's alpha the output alpha.
+"""
+import pyraster as pr
+from pyraster import lighting as _lighting
+from pyraster.shaders.lighting import shade
+
+
+@pr.vertex
+def vs(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
+    return pos_clip, (a.uv,)  # texture coordinates, interpolated perspective-correctly
+
+
+@pr.fragment
+def fs(v, u, frag, dv):
+    uv = v[0]
+    # dv[0][0], dv[1][0]: d(uv)/dx and d(uv)/dy at this pixel, for the level of detail
+    return pr.texture_grad(u.texture, uv, dv[0][0], dv[1][0])
+
+
+@pr.vertex
+def vs_phong(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
+    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))  # in eye coordinates
+    n_eye = pr.mul(u.normal_matrix, a.normal)  # in eye coordinates; normalized per fragment
+    return pos_clip, (p_eye, n_eye, a.uv)
+
+
+@pr.fragment
+def fs_phong(v, u, frag, dv):
+    p_eye = v[0]
+    n_eye = pr.normalize(v[1])  # interpolation shortens normals: renormalize
+    texel = pr.texture_grad(u.texture, v[2], dv[0][2], dv[1][2])  # the base colour, RGBA
+    c = shade(p_eye, n_eye, pr.vec3(texel), u.light_position, u.light_color, u.num_lights,
+              u.material, u.specular_model, u.local_viewer)
+    return pr.vec4(c, u.alpha * texel[3])
+
+
+program = pr.Program(vs, fs)
+program_phong = pr.Program(vs_phong, fs_phong)
+
+
+def uniforms(model, view, projection, texture, lights=(), material=None, **options):
+    """The uniforms of ``program_phong`` (those of ``pyraster.shaders.phong`` and ``texture``);
+    ``program`` reads only ``mvp`` and ``texture`` of them. ``options``: ``specular``,
+    ``viewer``, ``lights_in`` (see ``pyraster.lighting.uniforms``)."""
+    u = _lighting.uniforms(model, view, projection, lights, material, **options)
+    u["texture"] = texture
+    return u
