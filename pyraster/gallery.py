@@ -1,8 +1,9 @@
 """The README gallery: one scene through each shading set, rendered by pyraster itself.
 
 Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
-gouraud.png, phong.png, normals.png and depth.png, 320x240 each, of a coarse torus lit by a
-directional and a point light. The torus is coarse on purpose, so that flat shading shows its
+gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, of a coarse torus
+lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
+on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat shading shows its
 facets and Gouraud smears the highlight that Phong keeps.
 """
 from __future__ import annotations
@@ -19,7 +20,7 @@ def render_all(out_dir: str | Path) -> list[Path]:
     """Render every image of the gallery into ``out_dir``; returns the files written."""
     import pyraster as pr
     from pyraster import lighting, scene
-    from pyraster.shaders import depth, flat, gouraud, normals, phong
+    from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -47,6 +48,25 @@ def render_all(out_dir: str | Path) -> list[Path]:
         path = out / f"{name}.png"
         fb.save(str(path))
         written.append(path)
+
+    # Textured: a checkerboard on the torus (lit) and on a floor that recedes to the horizon,
+    # where trilinear mipmapping turns the far checks grey instead of letting them shimmer.
+    cells = (np.add.outer(np.arange(64) // 8, np.arange(64) // 8) % 2).astype(np.float64)
+    rgb = np.stack([0.9 - 0.6 * cells, 0.85 - 0.5 * cells, 0.7 - 0.2 * cells], -1)
+    checker = pr.Texture(rgb, mipmap=True, filter="linear", wrap="repeat")
+    fb = pr.Framebuffer(W, H).clear((0.55, 0.7, 0.9, 1.0))
+    floor = scene.plane(40.0, 1)
+    floor_model = np.eye(4)
+    floor_model[1, 3] = -0.45
+    far = scene.perspective(40.0, W / H, 0.5, 60.0)  # the floor reaches far beyond the torus
+    fu = {"mvp": far @ view @ floor_model, "texture": checker}
+    pr.draw(fb, textured.program, {"position": floor.positions, "uv": floor.uvs * 20.0}, floor.faces, fu)
+    tu = textured.uniforms(model, view, far, checker, lights, material)
+    pr.draw(fb, textured.program_phong, {"position": mesh.positions, "normal": mesh.normals,
+                                         "uv": mesh.uvs * (4.0, 2.0)}, mesh.faces, tu, cull="back")
+    path = out / "textured.png"
+    fb.save(str(path))
+    written.append(path)
     return written
 
 
