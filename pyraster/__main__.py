@@ -9,16 +9,10 @@ import numpy as np
 
 
 def _load_mesh(path: str):
-    import os
+    from pyraster import meshes
 
-    import trimesh
-
-    if not os.path.isfile(path):
-        raise ValueError(f"{path}: no such file")
-    mesh = trimesh.load(path, force="mesh", process=False)
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"{path}: no triangles found")
-    return np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces, np.int64), np.asarray(mesh.vertex_normals, np.float64)
+    m = meshes.load(path)
+    return m.attributes["position"], m.faces, m.attributes["normal"]
 
 
 def _size(text: str) -> tuple[int, int]:

@@ -1,4 +1,5 @@
-"""Mesh helpers on the Python side: face normals, averaged vertex normals, un-indexing for flat shading.
+"""Mesh helpers on the Python side: loading through trimesh, face normals, averaged vertex normals,
+un-indexing for flat shading.
 
 Stage: none (inputs to a draw). Meshes are ``positions`` (n, 3) float and ``faces`` (m, 3) int,
 counter-clockwise seen from outside (OpenGL's front faces), as ``pyraster.scene`` builds them and
@@ -21,9 +22,12 @@ for vertex normal computation", 2005):
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-__all__ = ["face_normals", "vertex_normals", "unindex", "flat_attributes"]
+__all__ = ["face_normals", "vertex_normals", "unindex", "flat_attributes", "MeshData", "from_trimesh",
+           "load"]
 
 WEIGHTINGS = ("uniform", "area", "angle")
 
@@ -126,3 +130,76 @@ def flat_attributes(positions, faces, colors=None) -> dict[str, np.ndarray]:
             raise ValueError(f"colors must be (n, c) with n = {len(p)}, got {c.shape}")
         out["color"] = np.repeat(c[f].mean(axis=1), 3, axis=0)
     return out
+
+
+class MeshData(NamedTuple):
+    """A mesh ready to draw: ``pr.draw(fb, program, m.attributes, m.faces, {..., "texture": m.texture})``.
+
+    attributes : dict of (n, c) float64 arrays: ``position`` and ``normal`` always, ``uv`` (s, t)
+        when the mesh has texture coordinates, ``color`` (r, g, b, a in [0, 1]) when it has vertex
+        colours.
+    faces : (m, 3) int64
+    texture : the material's image as a ``pyraster.Texture`` (mipmapped, trilinear, repeat), or None
+    color : the material's base colour (r, g, b, a), white when it has none
+    """
+    attributes: dict
+    faces: np.ndarray
+    texture: object
+    color: tuple
+
+
+def from_trimesh(mesh) -> MeshData:
+    """Attributes, faces, texture and base colour of a ``trimesh.Trimesh``, wired as pyraster's
+    shaders expect them (vertex normals from the file, else trimesh's average of face normals)."""
+    from .textures import Texture
+
+    if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
+        raise TypeError(f"expected a trimesh.Trimesh, got {type(mesh).__name__}")
+    if len(mesh.faces) == 0:
+        raise ValueError("the mesh has no triangles")
+    attributes = {"position": np.asarray(mesh.vertices, np.float64),
+                  "normal": np.asarray(mesh.vertex_normals, np.float64)}
+    faces = np.asarray(mesh.faces, np.int64)
+    texture, color = None, (1.0, 1.0, 1.0, 1.0)
+    visual = getattr(mesh, "visual", None)
+    kind = getattr(visual, "kind", None)
+    if kind == "vertex":
+        attributes["color"] = np.asarray(visual.vertex_colors, np.float64) / 255.0
+    elif kind == "texture" and getattr(visual, "uv", None) is not None and len(visual.uv) == len(mesh.vertices):
+        attributes["uv"] = np.asarray(visual.uv, np.float64)
+        material = visual.material
+        image = getattr(material, "image", None)
+        if image is None:
+            image = getattr(material, "baseColorTexture", None)  # glTF's PBR material
+        texels = None if image is None else np.asarray(image.convert("RGBA"))
+        if texels is not None and texels.shape[0] * texels.shape[1] <= 4 and (texels == texels[0, 0]).all():
+            # trimesh's stand-in for "no texture": a tiny image of one colour
+            color = tuple(float(x) / 255.0 for x in texels[0, 0])
+        elif texels is not None:
+            texture = Texture(texels, mipmap=True, filter="linear", wrap="repeat")
+        base = getattr(material, "main_color", None)
+        if base is None:
+            base = getattr(material, "baseColorFactor", None)
+        if base is not None and texture is not None:
+            b = np.asarray(base, np.float64).ravel()
+            b = b / 255.0 if b.max() > 1.0 or np.asarray(base).dtype.kind in "iu" else b
+            color = tuple(float(x) for x in np.concatenate([b, [1.0]])[:4]) if len(b) == 3 else tuple(float(x) for x in b[:4])
+    return MeshData(attributes, faces, texture, color)
+
+
+def load(path: str) -> MeshData:
+    """Load any mesh file trimesh reads (OBJ with its MTL and texture, PLY, STL, OFF, GLB, ...)
+    as a single mesh; see ``from_trimesh``."""
+    import os
+
+    import trimesh
+
+    if not os.path.isfile(path):
+        raise ValueError(f"{path}: no such file")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as e:  # noqa: BLE001 - trimesh raises many kinds for unreadable files
+        raise ValueError(f"{path}: cannot read it as a mesh ({e})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ValueError(f"{path}: no triangles found")
+    return from_trimesh(mesh)

@@ -206,8 +206,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     ----------
     framebuffer : Framebuffer
     program : Program
-    attributes : mapping of str to array, each (n,) or (n, c)
-        Per-vertex inputs; the vertex shader reads ``a.NAME`` (a float, or a c-tuple).
+    attributes : mapping of str to array, each (n,) or (n, c), or a trimesh.Trimesh
+        Per-vertex inputs; the vertex shader reads ``a.NAME`` (a float, or a c-tuple). A trimesh
+        mesh gives ``position``, ``normal`` and, when it has them, ``uv`` and ``color`` (see
+        ``pyraster.meshes.from_trimesh``), and its faces as the default ``indices``.
     indices : (m, 3) or (3m,) int array, optional
         Triangles as vertex indices; None draws vertices (0, 1, 2), (3, 4, 5), ...
     uniforms : mapping of str to value, optional
@@ -241,6 +243,12 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     mask = tuple(bool(m) for m in color_mask)
     if len(mask) != 4:
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
+    if type(attributes).__module__.startswith("trimesh"):  # a trimesh.Trimesh, drawn directly
+        from .meshes import from_trimesh
+
+        mesh = from_trimesh(attributes)
+        attributes = mesh.attributes
+        indices = mesh.faces if indices is None else indices
     if not isinstance(attributes, Mapping) or not attributes:
         raise TypeError("attributes must be a non-empty mapping of name to per-vertex array")
     uniforms = {} if uniforms is None else uniforms
