@@ -433,6 +433,23 @@ void main() {
     f_color = v_color;
 }
 """),
+    "flat": ("#version 330\n" + GLSL_UNIFORMS + GLSL_SHADE + """
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_centroid;
+out vec4 v_color;
+void main() {
+    gl_Position = mvp * vec4(in_position, 1.0);
+    vec3 c = (model_view * vec4(in_centroid, 1.0)).xyz;
+    v_color = vec4(shade(c, normalize(normal_matrix * in_normal), base_color), alpha);
+}
+""", "#version 330\n" + GLSL_UNIFORMS + """
+in vec4 v_color;
+out vec4 f_color;
+void main() {
+    f_color = v_color;
+}
+"""),
 }
 PROGRAMS = {"phong": phong.program, "gouraud": gouraud.program}
 GL_W = GL_H = 256
@@ -454,10 +471,7 @@ def _agreement(gl, name, positions, normals_, faces, u, cull):
     pr.draw(fb, PROGRAMS[name], {"position": positions, "normal": normals_}, faces, u, cull=cull)
     ours = np.rint(np.clip(fb.color, 0.0, 1.0) * 255.0).astype(np.int32)  # as an rgba8 target stores it
     prog = gl.program(*GLSL[name])
-    # Uniforms set beforehand: GLRenderer.render(..., uniforms) currently draws nothing (its
-    # nested ``with program.ctx`` leaves no context current for the draw).
-    gl.set_uniforms(prog, u)
-    theirs, _ = gl.render(prog, {"in_position": positions, "in_normal": normals_}, faces, None,
+    theirs, _ = gl.render(prog, {"in_position": positions, "in_normal": normals_}, faces, u,
                           cull=cull, depth_func="less")
     theirs = theirs.astype(np.int32)
     covered = (ours[..., 3] > 0) | (theirs[..., 3] > 0)
@@ -489,3 +503,34 @@ def test_shared_mesh_agrees_with_llvmpipe(gl, name, mesh):
     frac, worst, covered = _agreement(gl, name, v, n, f, u, "none")
     # Measured: 100% within 1/255 (bunny 15,536 pixels, suzanne 11,580).
     assert covered > 10000 and frac >= 0.999, (frac, worst)
+
+
+def test_flat_agrees_with_llvmpipe(gl):
+    """Flat: the same un-indexed attributes (face normal and centroid at each corner) in GLSL."""
+    v, f = scene.icosphere(2)
+    attrs = flat.attributes(v, f)
+    u = lighting.uniforms(MODEL, VIEW, PROJ, LIGHTS, MATERIAL)
+    fb = pr.Framebuffer(GL_W, GL_H, color="rgba32f").clear((0.0, 0.0, 0.0, 0.0))
+    pr.draw(fb, flat.program, attrs, None, u, cull="back")
+    ours = np.rint(np.clip(fb.color, 0.0, 1.0) * 255.0).astype(np.int32)
+    prog = gl.program(*GLSL["flat"])
+    theirs, _ = gl.render(prog, {"in_position": attrs["position"], "in_normal": attrs["normal"],
+                                 "in_centroid": attrs["centroid"]}, None, u, cull="back",
+                          depth_func="less")
+    theirs = theirs.astype(np.int32)
+    covered = (ours[..., 3] > 0) | (theirs[..., 3] > 0)
+    diff = np.abs(ours - theirs).max(-1)[covered]
+    assert covered.sum() > 20000 and (diff <= 2).mean() >= 0.999, (diff.max(), (diff <= 2).mean())
+
+
+def test_unlit_uniform_colour_fills_exactly_the_triangle():
+    from pyraster.shaders import unlit
+
+    fb = pr.Framebuffer(8, 8)
+    tri = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, 1.0, 0.0]])  # lower-left half (y up)
+    stats = pr.draw(fb, unlit.program_uniform_color, {"position": tri}, None,
+                    {"mvp": np.eye(4), "color": (0.2, 0.4, 0.6, 1.0)})
+    drawn = fb.color[..., 3] > 0
+    # 7 + 6 + ... + 1 = 28: the 8 centres on the diagonal lie on its right edge, which it does not own
+    assert stats.fragments == drawn.sum() == 28
+    assert (fb.color[drawn] == (51, 102, 153, 255)).all()
