@@ -31,12 +31,24 @@ def shade(p_eye, n, base, light_position, light_color, num_lights, material, spe
     first ``num_lights`` are used; ``material`` = (ka, kd, ks, shininess); ``specular_model`` BLINN
     (0) or PHONG (1); ``local_viewer`` 1 (eye vector per point) or 0 (constant (0, 0, 1)).
     """
+    diffuse, specular = terms(p_eye, n, light_position, light_color, num_lights, material,
+                              specular_model, local_viewer)
+    return pr.saturate(pr.add(pr.mul(base, diffuse), specular))
+
+
+def terms(p_eye, n, light_position, light_color, num_lights, material, specular_model,
+          local_viewer):
+    """The model split as ``c = base * diffuse + specular`` (RGB each, before clamping), so that a
+    base colour known only later (a texture read per pixel) can still be lit per vertex or per
+    triangle: ``diffuse = ka + sum kd*max(0, n.l)*light``, ``specular = sum ks*s**shininess*light``.
+    """
     ka, kd, ks, shininess = material
     if local_viewer != 0:
         v = pr.normalize(pr.neg(p_eye))  # towards the eye, at the origin of eye space
     else:
         v = (0.0, 0.0, 1.0)
-    c = pr.mul(base, ka)
+    diffuse = (ka, ka, ka)
+    specular = (0.0, 0.0, 0.0)
     for i in range(num_lights):
         lp = light_position[i]
         if lp[3] == 0.0:
@@ -50,5 +62,6 @@ def shade(p_eye, n, base, light_position, light_color, num_lights, material, spe
             else:
                 s = pr.dot(pr.reflect(pr.neg(l), n), v)
             spec = ks * max(s, 0.0) ** shininess
-            c = pr.add(c, pr.mul(pr.add(pr.mul(base, kd * n_dot_l), spec), light_color[i]))
-    return pr.saturate(c)
+            diffuse = pr.add(diffuse, pr.mul(light_color[i], kd * n_dot_l))
+            specular = pr.add(specular, pr.mul(light_color[i], spec))
+    return diffuse, specular

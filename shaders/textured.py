@@ -17,15 +17,22 @@ those of ``uv`` to ``pr.texture_grad``, which computes GLSL's level of detail
 implicit derivatives). With a texture made with ``mipmap=True, filter="linear"`` this is
 trilinear filtering; without mipmaps the base level is read, bilinearly or nearest.
 
-Attributes: ``position`` (x, y, z) and ``uv`` (s, t); ``normal`` (x, y, z) for ``program_phong``.
+Lit variants: ``program_phong`` lights every pixel with the texel as its base colour;
+``program_gouraud`` (per vertex) and ``program_flat`` (per triangle, from ``flat_attributes``)
+split the same model as ``c = base * diffuse + specular`` (``lighting.terms``), light where their
+set does, and multiply in the texel per pixel. With a one-colour texture each equals its
+untextured set.
+
+Attributes: ``position`` (x, y, z) and ``uv`` (s, t); ``normal`` (x, y, z) for the lit variants.
 Uniforms:   ``program``: ``mvp`` and ``texture`` (a ``pyraster.Texture``, 2D).
-            ``program_phong``: those of ``pyraster.shaders.phong`` (``uniforms(...)`` below) and
+            the lit variants: those of ``pyraster.shaders.phong`` (``uniforms(...)`` below) and
             ``texture``; the texture's RGB is the base colour (the material's colour is not
             used), its alpha times the material's alpha the output alpha.
 """
 import pyraster as pr
 from pyraster import lighting as _lighting
-from pyraster.shaders.lighting import shade
+from pyraster import meshes as _meshes
+from pyraster.shaders.lighting import shade, terms
 
 
 @pr.vertex
@@ -59,8 +66,45 @@ def fs_phong(v, u, frag, dv):
     return pr.vec4(c, u.alpha * texel[3])
 
 
+@pr.vertex
+def vs_gouraud(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
+    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))
+    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))
+    diffuse, specular = terms(p_eye, n_eye, u.light_position, u.light_color, u.num_lights,
+                              u.material, u.specular_model, u.local_viewer)  # lit per vertex
+    return pos_clip, (diffuse, specular, a.uv)
+
+
+@pr.vertex
+def vs_flat(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
+    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))  # the triangle's centroid
+    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))  # its face normal
+    diffuse, specular = terms(c_eye, n_eye, u.light_position, u.light_color, u.num_lights,
+                              u.material, u.specular_model, u.local_viewer)  # lit per triangle
+    return pos_clip, (diffuse, specular, a.uv)
+
+
+@pr.fragment
+def fs_lit(v, u, frag, dv):
+    texel = pr.texture_grad(u.texture, v[2], dv[0][2], dv[1][2])  # the base colour, read per pixel
+    c = pr.saturate(pr.add(pr.mul(pr.vec3(texel), v[0]), v[1]))  # base * diffuse + specular
+    return pr.vec4(c, u.alpha * texel[3])
+
+
 program = pr.Program(vs, fs)
 program_phong = pr.Program(vs_phong, fs_phong)
+program_gouraud = pr.Program(vs_gouraud, fs_lit)  # lighting per vertex, texture per pixel
+program_flat = pr.Program(vs_flat, fs_lit)  # lighting per triangle: draw flat_attributes(...)
+
+
+def flat_attributes(positions, faces, uvs):
+    """Un-indexed attributes for ``program_flat`` (face normal and centroid at every corner, and
+    the corners' uv); draw them with ``indices=None``."""
+    attrs = _meshes.flat_attributes(positions, faces)
+    attrs["uv"] = _meshes.unindex(faces, uv=uvs)["uv"]
+    return attrs
 
 
 def uniforms(model, view, projection, texture, lights=(), material=None, **options):

@@ -575,3 +575,37 @@ def test_textured_phong_and_python_call():
     un = SimpleNamespace(texture=tex)
     assert textured.fs(((0.05, 0.95),), un, None, (((0.0, 0.0),), ((0.0, 0.0),))) == tuple(
         float(x) for x in img[0, 0])
+
+
+@pytest.mark.parametrize("kind", ["gouraud", "flat"])
+def test_textured_gouraud_and_flat_equal_their_untextured_sets_for_a_one_colour_texture(kind):
+    """Lit per vertex or per triangle, textured per pixel (base * diffuse + specular): with a
+    texture of one colour the image equals the plain set's with that base colour."""
+    from pyraster import lighting
+    from pyraster.shaders import flat, gouraud, textured
+
+    mesh = scene.uv_sphere(24, 12)
+    view = scene.look_at((0.0, 0.4, 3.0), (0.0, 0.0, 0.0))
+    proj = scene.perspective(45.0, 1.0, 0.1, 10.0)
+    lights = [lighting.directional((0.3, 0.6, 1.0)), lighting.point((1.0, 1.0, 1.5), (0.6, 0.5, 0.4))]
+    base = (0.7, 0.4, 0.2)
+    # dim enough that no lit colour reaches 1: the plain sets clamp per vertex, the textured per pixel
+    mat = lighting.Material(color=base, ka=0.1, kd=0.5, ks=0.2, shininess=24.0)
+    tex = pr.Texture(np.tile(np.array(base, np.float32), (4, 4, 1)), mipmap=True)
+    u_plain = lighting.uniforms(np.eye(4), view, proj, lights, mat)
+    u_tex = textured.uniforms(np.eye(4), view, proj, tex, lights, mat)
+    fb_a = pr.Framebuffer(48, 48, color="rgba32f")
+    fb_b = pr.Framebuffer(48, 48, color="rgba32f")
+    if kind == "gouraud":
+        pr.draw(fb_a, gouraud.program, {"position": mesh.positions, "normal": mesh.normals}, mesh.faces,
+                u_plain, cull="back")
+        pr.draw(fb_b, textured.program_gouraud, {"position": mesh.positions, "normal": mesh.normals,
+                                                 "uv": mesh.uvs}, mesh.faces, u_tex, cull="back")
+    else:
+        pr.draw(fb_a, flat.program, flat.attributes(mesh.positions, mesh.faces), None, u_plain, cull="back")
+        pr.draw(fb_b, textured.program_flat, textured.flat_attributes(mesh.positions, mesh.faces, mesh.uvs),
+                None, u_tex, cull="back")
+    covered = fb_a.color[..., 3] > 0
+    assert covered.sum() > 800 and (covered == (fb_b.color[..., 3] > 0)).all()
+    diff = np.abs(fb_a.color[covered] - fb_b.color[covered]).max()
+    assert diff < 1e-5, diff
