@@ -33,7 +33,7 @@ import textwrap
 import threading
 import types as pytypes
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Any, Optional
 
 import numba
 import numpy as np
@@ -88,8 +88,6 @@ class _Source:
     py_name, name) for a function (the shader itself and the plain functions it calls, which are
     compiled with it). ``bound`` maps each global name to what it means, to catch clashes.
     """
-    fn: Callable
-    name: str  # the shader's name in the generated module
     items: list
     bound: dict
     text: str  # what identifies it in the cache key
@@ -270,8 +268,7 @@ def _source_for(f, role: str) -> _Source:
     if got is None:
         col = _Collector()
         col.add_function(f, f"_pr_{role}")
-        got = _sources[(f, role)] = _Source(f, f"_pr_{role}", col.items, col.bound,
-                                            _items_code(col.items))
+        got = _sources[(f, role)] = _Source(col.items, col.bound, _items_code(col.items))
     return got
 
 
@@ -402,8 +399,7 @@ class Variant:
     """A compiled program variant: the generated module's kernels and what drives them."""
     module: Any
     key: str
-    path: Path
-    attributes: tuple[tuple[str, int], ...]  # (name, width; 0 for a scalar attribute)
+    path: Path  # the generated module, for the curious
     uniform_names: tuple[str, ...]
     nvar: int  # stored varying floats per vertex
     can_discard: bool
@@ -654,8 +650,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         mod._PR_PRESET = preset
         spec.loader.exec_module(mod)
         meta = mod._PR_META
-        var = Variant(mod, key, path, attr_spec, uniform_names, meta["nvar"], meta["can_discard"],
-                      compiled_now)
+        var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now)
         _loaded[key] = var
         return var
 

@@ -39,6 +39,8 @@ def run(kernel: Callable, *args, items: int, grain: int = 1) -> None:
     global _pool, _pool_size
     with _lock:
         if _pool is None or _pool_size < n:
+            if _pool is not None:
+                _pool.shutdown(wait=False)  # the thread count grew: don't keep the old threads
             _pool = ThreadPoolExecutor(max_workers=n, thread_name_prefix="pyraster")
             _pool_size = n
         pool = _pool

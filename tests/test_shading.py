@@ -398,6 +398,14 @@ vec3 shade(vec3 p, vec3 n, vec3 base) {
     return clamp(c, 0.0, 1.0);
 }
 """
+# Gouraud and flat light per vertex: their fragment shader only passes the colour on.
+GLSL_VARYING_COLOR_FS = "#version 330\n" + GLSL_UNIFORMS + """
+in vec4 v_color;
+out vec4 f_color;
+void main() {
+    f_color = v_color;
+}
+"""
 GLSL = {
     "phong": ("#version 330\n" + GLSL_UNIFORMS + """
 in vec3 in_position;
@@ -426,13 +434,7 @@ void main() {
     vec3 p = (model_view * vec4(in_position, 1.0)).xyz;
     v_color = vec4(shade(p, normalize(normal_matrix * in_normal), base_color), alpha);
 }
-""", "#version 330\n" + GLSL_UNIFORMS + """
-in vec4 v_color;
-out vec4 f_color;
-void main() {
-    f_color = v_color;
-}
-"""),
+""", GLSL_VARYING_COLOR_FS),
     "flat": ("#version 330\n" + GLSL_UNIFORMS + GLSL_SHADE + """
 in vec3 in_position;
 in vec3 in_normal;
@@ -443,13 +445,7 @@ void main() {
     vec3 c = (model_view * vec4(in_centroid, 1.0)).xyz;
     v_color = vec4(shade(c, normalize(normal_matrix * in_normal), base_color), alpha);
 }
-""", "#version 330\n" + GLSL_UNIFORMS + """
-in vec4 v_color;
-out vec4 f_color;
-void main() {
-    f_color = v_color;
-}
-"""),
+""", GLSL_VARYING_COLOR_FS),
 }
 PROGRAMS = {"phong": phong.program, "gouraud": gouraud.program}
 GL_W = GL_H = 256
