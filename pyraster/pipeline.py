@@ -24,6 +24,7 @@ __all__ = ["Program", "DrawStats", "draw", "vertex", "fragment"]
 
 MAX_ATTRIBUTE_WIDTH = 16
 CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
+CLIP_DEPTHS = ("negative_one_to_one", "zero_to_one")  # glClipControl's depth modes
 
 
 def vertex(fn: Callable) -> Callable:
@@ -199,7 +200,8 @@ def _as_indices(indices: Any, n: int) -> np.ndarray:
 def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, Any],
          indices: Any = None, uniforms: Optional[Mapping[str, Any]] = None, *,
          cull: str = "none", front_face: str = "ccw", depth_func: Optional[str] = "less",
-         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True)) -> DrawStats:
+         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True),
+         clip_depth: str = "negative_one_to_one") -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -223,6 +225,13 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     depth_write : bool
     color_mask : four bools
         Which of R, G, B, A are written.
+    clip_depth : {"negative_one_to_one", "zero_to_one"}
+        ``glClipControl``'s depth mode. OpenGL's default keeps -w <= z <= w (near plane
+        z >= -w) and maps window depth as z_w = z_ndc / 2 + 1/2; "zero_to_one" (Direct3D's and
+        Vulkan's convention) keeps 0 <= z <= w (near plane z >= 0) and uses z_w = z_ndc. With
+        ``scene.perspective(..., reversed_z=True)``, ``Framebuffer.clear(depth=0.0)`` and
+        ``depth_func="greater"`` it gives reversed-Z, whose float32 depth keeps its precision
+        far from the near plane.
 
     Returns
     -------
@@ -240,6 +249,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         raise ValueError(f"depth_func must be one of {sorted(compiler.DEPTH_FUNCS)} or None, got {depth_func!r}")
     if depth_func is not None and framebuffer.depth is None:
         raise ValueError("depth_func is set but the framebuffer has no depth attachment; pass depth_func=None")
+    if clip_depth not in CLIP_DEPTHS:
+        raise ValueError(f"clip_depth must be one of {list(CLIP_DEPTHS)}, got {clip_depth!r}")
     mask = tuple(bool(m) for m in color_mask)
     if len(mask) != 4:
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
@@ -292,6 +303,11 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     pos = np.empty((n, 4))
     var = np.empty((n, variant.nvar))
     variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
+    if clip_depth == "zero_to_one":
+        # z' = 2z - w maps 0 <= z <= w onto OpenGL's -w <= z' <= w, so assembly clips at z >= 0
+        # and its z'/w/2 + 1/2 is z/w. Exact but for one float64 rounding of z/w (about 1e-16
+        # absolute): far below float32's spacing wherever z_w > 1e-9.
+        pos[:, 2] = 2.0 * pos[:, 2] - pos[:, 3]
     win, fix, var, tri, tbox, status = assembly.assemble(
         pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw")
     counts = np.bincount(status, minlength=8)

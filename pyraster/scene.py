@@ -13,8 +13,15 @@ __all__ = ["perspective", "orthographic", "look_at", "normal_matrix", "icosphere
            "Mesh", "uv_sphere", "torus", "plane", "cube"]
 
 
-def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.ndarray:
-    """``gluPerspective``: vertical field of view in degrees, width/height aspect, near/far > 0."""
+def perspective(fovy_deg: float, aspect: float, near: float, far: float,
+                reversed_z: bool = False) -> np.ndarray:
+    """``gluPerspective``: vertical field of view in degrees, width/height aspect, near/far > 0.
+
+    With ``reversed_z=True``, a projection for ``draw(..., clip_depth="zero_to_one")``: z_ndc is
+    1 at the near plane and 0 at the far one, ``z_ndc = n (f - d) / (d (f - n))`` at eye distance
+    d. Clear depth to 0 and test with ``depth_func="greater"``. Float32 is densest near 0, where
+    this mapping puts the distant scene, so its precision nearly cancels the 1/d of perspective.
+    """
     if not (0 < near < far) or not 0 < fovy_deg < 180 or aspect <= 0:
         raise ValueError(f"need 0 < near < far, 0 < fovy < 180 and aspect > 0; got near={near}, "
                          f"far={far}, fovy={fovy_deg}, aspect={aspect}")
@@ -22,8 +29,12 @@ def perspective(fovy_deg: float, aspect: float, near: float, far: float) -> np.n
     m = np.zeros((4, 4))
     m[0, 0] = f / aspect
     m[1, 1] = f
-    m[2, 2] = (far + near) / (near - far)
-    m[2, 3] = 2.0 * far * near / (near - far)
+    if reversed_z:
+        m[2, 2] = near / (far - near)  # z_clip = n/(f-n) z_eye + n f/(f-n), w = -z_eye
+        m[2, 3] = far * near / (far - near)
+    else:
+        m[2, 2] = (far + near) / (near - far)
+        m[2, 3] = 2.0 * far * near / (near - far)
     m[3, 2] = -1.0
     return m
 
