@@ -114,13 +114,16 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
                 c = f"C{k}"
                 ax.plot(x, [r["expected"] for r in rows], "-", color=c, alpha=0.6)
                 ax.plot(x, [r["exact"] for r in rows], ":", color=c)
-                ax.plot(x, [r["measured"] for r in rows], "o", color=c, label=_label(fmt, rev))
+                mk = "oxs^"[k]  # float32 and 24 bits coincide at OpenGL's mapping: tell them apart
+                ax.plot(x, [r["measured"] for r in rows], mk, color=c, label=_label(fmt, rev),
+                        ms=10 if k == 0 else 7, mfc="none" if k == 0 else c)
             ax.set_xscale("log")
             ax.set_xlabel(f"{key} plane distance" + (f" (far = {FAR_AT_NEAR_SWEEP:g})" if key == "near"
                                                       else f" (near = {NEAR_AT_FAR_SWEEP:g})"))
             ax.grid(True, alpha=0.3)
         axes[0].set_ylabel("fraction of pixels where the nearer floor loses")
-        axes[0].legend(title="dots: measured; line: theory; dotted: exact", fontsize=8)
+        axes[0].legend(title="marks: measured; line: theory;\ndotted: exact prediction", fontsize=8,
+                       title_fontsize=8, loc="center left")
         fig.suptitle(f"Depth precision: floors {SEPARATION} apart at distance 11-24")
         fig.tight_layout()
         png = out_dir / "depth.png"

@@ -1,0 +1,61 @@
+"""Study 6: pyraster against Mesa llvmpipe on the benchmark scenes, in one run.
+
+The scenes, frames and measurements are ``pyraster.bench``'s (clear + draw + colour in numpy,
+frames of the two renderers alternated so both see the same machine noise, medians); this study
+only charts them: the time ratio pyraster / llvmpipe (below 1: pyraster faster) and the pixel
+agreement (coverage, and colour channels within 2/255). Without moderngl or an EGL context the
+llvmpipe columns stay empty and the notes say why.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from .. import bench
+from .common import StudyResult, metadata, pyplot, write_table
+
+
+def run(out_dir: Path, quick: bool = False) -> StudyResult:
+    size = 128 if quick else 512
+    repeat = 3 if quick else 11
+    res = StudyResult("versus_gl")
+    reason = bench.gl_unavailable_reason()
+    gl = bench.GLBench(size) if reason is None else None
+    if gl is None:
+        res.notes.append(f"llvmpipe unavailable: {reason}")
+    else:
+        res.notes.append(f"GL: {gl.name}; {gl.version}")
+    specs = [bench.small_tris(size, 5_000 if quick else 100_000), bench.fill_8x(),
+             bench.mesh_scene(size, 3 if quick else 6)]
+    try:
+        for spec in specs:
+            r = bench.bench_scene(spec, size, repeat, gl)
+            res.rows.append({"scene": r.name, "triangles": r.triangles, "pyraster_ms": r.pr_ms,
+                             "llvmpipe_ms": r.gl_ms,
+                             "ratio": (r.pr_ms / r.gl_ms) if r.pr_ms and r.gl_ms else None,
+                             "coverage_agree": r.coverage, "channels_agree": r.channels,
+                             "error": r.error or ""})
+    finally:
+        if gl is not None:
+            gl.release()
+    res.notes.append(f"{size}x{size}, median of {repeat} alternating frames (pyraster.bench)")
+    res.files += write_table(out_dir, "versus_gl", res.rows, "Study 6: pyraster vs Mesa llvmpipe",
+                             metadata(quick), res.notes)
+    plt = pyplot()
+    rows = [r for r in res.rows if r["ratio"] is not None]
+    if plt is not None and rows:
+        fig, ax = plt.subplots(figsize=(7, 3.6))
+        names = [r["scene"] for r in rows]
+        ax.barh(names, [r["ratio"] for r in rows], color="C0")
+        ax.axvline(1.0, color="k", lw=1)
+        for i, r in enumerate(rows):
+            ax.text(r["ratio"], i, f"  {r['ratio']:.2f}x, {100 * r['coverage_agree']:.3f}% px agree",
+                    va="center", fontsize=8)
+        ax.set_xlabel("pyraster ms / llvmpipe ms (< 1: pyraster faster)")
+        ax.set_xlim(0, max(r["ratio"] for r in rows) * 1.8)
+        ax.set_title(f"pyraster vs llvmpipe, {size}x{size}")
+        fig.tight_layout()
+        png = out_dir / "versus_gl.png"
+        fig.savefig(png, dpi=110)
+        plt.close(fig)
+        res.files.append(png)
+    return res
