@@ -73,6 +73,29 @@ def test_hidden_study_follows_the_painter_api():
     assert pos.shape == (18, 3) and len({tuple(c) for c in col}) == 3
 
 
+def test_hidden_study_runs_its_rows_and_chart_through_the_agreed_api(tmp_path, monkeypatch):
+    """With a stand-in for issue 4's draw (the agreed keywords, drawing with the z-buffer), the
+    study's own code runs end to end: rows per scene and method, files written. The stand-in
+    draws right, so every method agrees with the z-buffer here."""
+    real = pr.draw
+
+    def draw(fb, program, attributes, indices=None, uniforms=None, *, painter=None,
+             painter_key="far", on_cycle="split", depth_func="less", **kw):
+        if painter is not None:
+            assert painter in ("sort", "exact") and painter_key in ("far", "centroid")
+            assert on_cycle in ("split", "zbuffer", "error") and depth_func is None
+            fb.depth.fill(1.0)  # the stand-in needs a depth test to draw in the right order
+            depth_func = "less"
+        return real(fb, program, attributes, indices, uniforms, depth_func=depth_func, **kw)
+
+    monkeypatch.setattr(pr, "draw", draw)
+    res = hidden.run(tmp_path, quick=True)
+    assert res.skipped is None
+    assert {r["method"] for r in res.rows} == {m for m, _ in hidden.METHODS}
+    assert all(r.get("wrong") == 0.0 for r in res.rows), res.rows
+    assert (tmp_path / "hidden.csv").is_file() and (tmp_path / "hidden.png").is_file()
+
+
 # ----------------------------------------------------------------------------------------------
 # recommend: scenes where the answer is known
 

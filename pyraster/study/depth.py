@@ -87,7 +87,7 @@ def _label(fmt: str, rev: bool) -> str:
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
     """Sweep near (far = 100) and far (near = 1e-3) for every depth configuration."""
-    size = 48 if quick else 160
+    size = 48 if quick else 256
     nears = np.logspace(-5, 0, 6 if quick else 16)
     fars = np.logspace(np.log10(30.0), 7, 4 if quick else 10)
     res = StudyResult("depth")

@@ -111,7 +111,7 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
             axes[0].plot(r["ms"], r["mean"], "o", color=f"C{k}", ms=9, label=r["filter"])
             axes[0].plot(r["ms"], r["far_mean"], "^", color=f"C{k}", ms=9)
         axes[0].set_xlabel("ms per frame (median)")
-        axes[0].set_ylabel("mean |error| vs supersampled truth (o: image, ^: far half)")
+        axes[0].set_ylabel("mean |error| vs supersampled truth\n(circles: image, triangles: far half)")
         axes[0].grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         axes[1].imshow(ref[..., :3], interpolation="nearest")

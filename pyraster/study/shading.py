@@ -134,8 +134,8 @@ def measure(sc: ShadingScene, method: str, triangles: int, repeat: int = 5,
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
     """Every method at every tessellation; chart error against time with the Pareto frontier."""
-    sc = ShadingScene(96, 96) if quick else ShadingScene()
-    repeat = 2 if quick else 7
+    sc = ShadingScene(96, 96) if quick else ShadingScene(384, 384)
+    repeat = 2 if quick else 11
     refs = (sc.truth(), sc.truth(samples=4))
     res = StudyResult("shading")
     for tris in tessellations(quick):

@@ -15,8 +15,8 @@ from .common import StudyResult, metadata, pyplot, write_table
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
-    size = 128 if quick else 512
-    repeat = 3 if quick else 11
+    size = 128 if quick else 1024
+    repeat = 3 if quick else 15
     res = StudyResult("versus_gl")
     reason = bench.gl_unavailable_reason()
     gl = bench.GLBench(size) if reason is None else None
