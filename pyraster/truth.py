@@ -298,7 +298,7 @@ def errors(image: np.ndarray, reference: np.ndarray, mask: Optional[np.ndarray] 
            threshold: float = WRONG_THRESHOLD) -> ErrorStats:
     """Score ``image`` against ``reference`` (both (H, W, c), values in [0, 1]; uint8 is divided
     by 255) over the pixels in ``mask`` (H, W) (default: all)."""
-    def f(x):
+    def f(x) -> np.ndarray:
         x = np.asarray(x)
         return x.astype(np.float64) / 255.0 if x.dtype == np.uint8 else x.astype(np.float64)
 

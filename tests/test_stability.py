@@ -113,6 +113,57 @@ def test_zero_to_one_clips_at_z_zero_and_opengl_at_minus_w():
         assert d.min() >= 0.0 and d.max() <= 1.0
 
 
+def _gl_clip_control(renderer, zero_to_one: bool) -> None:
+    """glClipControl(GL_LOWER_LEFT, depth mode) on llvmpipe's context: moderngl has no wrapper,
+    so the entry point comes from eglGetProcAddress (OpenGL 4.5 / ARB_clip_control)."""
+    import ctypes
+    import ctypes.util
+
+    egl = ctypes.CDLL(ctypes.util.find_library("EGL") or "libEGL.so.1")
+    egl.eglGetProcAddress.restype = ctypes.c_void_p
+    egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+    addr = egl.eglGetProcAddress(b"glClipControl")
+    if not addr or "GL_ARB_clip_control" not in renderer.ctx.extensions:
+        pytest.skip("this OpenGL has no glClipControl")
+    fn = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_uint)(addr)
+    with renderer.ctx:
+        fn(0x8CA1, 0x935F if zero_to_one else 0x935E)  # LOWER_LEFT, ZERO_TO_ONE / NEGATIVE_ONE_TO_ONE
+
+
+@pytest.mark.parametrize("mode", ["negative_one_to_one", "zero_to_one"])
+def test_clip_depth_matches_llvmpipe_glclipcontrol(mode):
+    """A perspective fan crossing the near plane and the eye's plane, both clip-depth modes:
+    coverage and 24-bit depth as Mesa's llvmpipe with glClipControl draws them."""
+    from pyraster import gl_reference
+
+    if not gl_reference.available():
+        pytest.skip("no llvmpipe (moderngl + EGL) here")
+    size = 48
+    rev = mode == "zero_to_one"
+    proj = scene.perspective(90.0, 1.0, 0.1, 100.0, reversed_z=rev)
+    pts, idx = _eye_fan(48, -1.0, 1.0)
+    pos = np.concatenate([pts, np.ones((len(pts), 1))], 1) @ proj.T
+    pos = pos.astype(np.float32).astype(np.float64)  # the numbers GL gets
+    r = gl_reference.get_renderer(size, size)
+    _gl_clip_control(r, rev)
+    try:
+        gl_color, gl_depth = gl_reference.render_clip_space(
+            size, size, pos, idx, depth_func="always", clear_depth=0.0 if rev else 1.0,
+            read_depth=True)
+    finally:
+        _gl_clip_control(r, False)  # the cached renderer is shared: leave GL's default
+    fb = pr.Framebuffer(size, size, depth="depth24")
+    fb.clear(depth=0.0 if rev else 1.0)
+    pr.draw(fb, coverage_program(), {"position": pos}, idx, {"color": WHITE},
+            depth_func="always", clip_depth=mode)
+    ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+    assert ours.sum() > 0.3 * size * size
+    assert np.mean(ours == theirs) >= 0.998  # centres within ~1/1000 px of an edge may differ
+    both = ours & theirs
+    d = np.abs(fb.depth_values()[both] - gl_depth[both].astype(np.float64))
+    assert d.max() <= 2.0 / (2 ** 24 - 1), d.max()  # the same 24-bit value, or its neighbour
+
+
 def test_bad_clip_depth_is_rejected_before_drawing():
     fb = pr.Framebuffer(W, H)
     pos, idx = _quad([0.0] * 4)

@@ -173,3 +173,14 @@ def test_recommend_with_separation_chooses_a_depth_format_too(cost):
     rec = recommend(SCENE, 0.05, triangle_counts=COUNTS, cost=cost, near=1.0, far=100.0,
                     separation=0.01)
     assert rec.depth_format == "depth16"
+
+
+def test_command_line_writes_the_named_study(tmp_path):
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "pyraster.study", "--quick", "--only", "depth",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert "depth: depth.csv, depth.md, depth.png" in p.stdout
+    assert (tmp_path / "index.md").read_text().count("## ") == 1  # only what exists there

@@ -17,6 +17,9 @@ method, tessellation and depth format that meet a tolerance on a given scene.
 """
 from __future__ import annotations
 
+import os
+from typing import Any, Callable, Optional, Sequence
+
 from .recommender import CostModel, Recommendation, recommend, recommend_depth, z_fighting_risk
 from .shading import ShadingScene
 
@@ -26,9 +29,26 @@ __all__ = ["STUDIES", "run", "recommend", "recommend_depth", "z_fighting_risk", 
 STUDIES = ("shading", "depth", "interpolation", "hidden", "filtering", "versus_gl")
 
 
-def run(out_dir, quick: bool = False, only=None, log=print) -> dict:
-    """Run the studies (all, or those named in ``only``) into ``out_dir``; returns
-    {name: StudyResult}. A study that fails is reported and the others still run."""
+def run(out_dir: "str | os.PathLike", quick: bool = False,
+        only: "Optional[Sequence[str]]" = None, log: Callable[..., Any] = print) -> dict:
+    """Run the studies (all, or those named in ``only``) into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : path
+        Folder for the charts, tables and ``index.md`` (created).
+    quick : bool
+        Small sizes and few repeats (CI's smoke test).
+    only : sequence of str, optional
+        Names from ``STUDIES``.
+    log : callable
+        Receives one line per study (and a traceback for a study that failed).
+
+    Returns
+    -------
+    dict of str to StudyResult
+        A study that fails is reported in its notes ("failed: ...") and the others still run.
+    """
     import importlib
     import time
     import traceback
@@ -57,16 +77,25 @@ def run(out_dir, quick: bool = False, only=None, log=print) -> dict:
     lines = ["# Speed against accuracy: study results", ""] + [f"- {k}: {v}" for k, v in meta.items()]
     lines += ["- timings come from a shared 2-core machine: medians of repeated frames in one "
               "process; compare ratios within a table, not absolute numbers across runs", ""]
-    for name, res in results.items():
+    for name in STUDIES:  # studies not run now keep the files of an earlier run, if any
+        res = results.get(name)
+        if res is None:
+            files = [out / f"{name}.{ext}" for ext in ("png", "md") if (out / f"{name}.{ext}").is_file()]
+            if not files:
+                continue
+            notes = ["from an earlier run (see its table for when)"]
+            skipped = None
+        else:
+            files, notes, skipped = res.files, res.notes, res.skipped
         lines.append(f"## {name}")
         lines.append("")
-        if res.skipped:
-            lines.append(res.skipped)
-        for p in res.files:
+        if skipped:
+            lines.append(skipped)
+        for p in files:
             if p.suffix == ".png":
                 lines.append(f"![{name}]({p.name})")
             elif p.suffix == ".md":
                 lines.append(f"Table: [{p.name}]({p.name})")
-        lines += [f"- {n}" for n in res.notes] + [""]
+        lines += [f"- {n}" for n in notes] + [""]
     (out / "index.md").write_text("\n".join(lines) + "\n")
     return results

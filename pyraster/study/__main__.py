@@ -9,6 +9,7 @@ from . import STUDIES, run
 
 
 def main(argv: Optional[list[str]] = None) -> int:
+    """Parse the arguments, run the studies; exit status 1 if any study failed."""
     ap = argparse.ArgumentParser(prog="python -m pyraster.study",
                                  description="Speed against accuracy: charts and tables.")
     ap.add_argument("--quick", action="store_true", help="small sizes (smoke test, about a minute)")

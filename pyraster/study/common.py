@@ -104,7 +104,7 @@ def write_table(out_dir: Path, name: str, rows: Sequence[dict[str, Any]], title:
     return [csv_path, md_path]
 
 
-def pyplot():
+def pyplot() -> Any:
     """matplotlib.pyplot with the Agg backend (no display), or None when matplotlib is missing."""
     try:
         import matplotlib

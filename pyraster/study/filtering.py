@@ -35,11 +35,13 @@ def checker_texture() -> np.ndarray:
 
 
 def floor() -> truth.Rectangle:
+    """The floor: 100 x 100 units in the plane y = 0, the texture repeated REPEAT times."""
     return truth.Rectangle((0.0, 0.0, -50.0), (50.0, 0.0, 0.0), (0.0, 0.0, -50.0),
                            uv_repeat=(REPEAT, REPEAT))
 
 
 def camera(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(view, projection): 1 unit above the floor, looking slightly down towards the horizon."""
     view = scene.look_at((0.0, 1.0, 0.0), (0.0, 0.6, -10.0))
     return view, scene.perspective(50.0, 1.0, 0.1, 200.0)
 
@@ -93,6 +95,7 @@ def measure(name: str, size: int, ref: np.ndarray, repeat: int = 0) -> dict[str,
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
+    """Every filter: error against the supersampled truth, and median ms per frame."""
     size = 64 if quick else 256
     repeat = 3 if quick else 15
     ref = supersampled_truth(size, 4 if quick else 8)

@@ -113,6 +113,8 @@ def measure(name: str, pos: np.ndarray, col: np.ndarray, size: int, repeat: int)
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
+    """Every method on the random scenes (growing counts), the cycle and the piercing pair;
+    skipped (``res.skipped``) where ``draw`` has no painter."""
     res = StudyResult("hidden")
     if not painter_available():
         res.skipped = "skipped: painter not available"

@@ -29,12 +29,14 @@ FOVY = 50.0
 
 @pr.vertex
 def uv_vs(a, u):
+    """Position to clip space; the texture coordinates as the only varying."""
     pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
     return pos_clip, (a.uv,)
 
 
 @pr.fragment
 def uv_fs(v, u):
+    """The interpolated (s, t) written as red and green (rgba32f keeps them exact to float32)."""
     uv = v[0]
     return (uv[0], uv[1], 0.0, 1.0)  # the interpolated texture coordinates, as colour
 

@@ -64,6 +64,7 @@ class ShadingScene:
         return m
 
     def uniforms(self) -> dict:
+        """The lit sets' uniforms (``lighting.uniforms``) for this scene."""
         view, proj = self.camera()
         return lighting.uniforms(self.model(), view, proj, self.lights, self.material)
 

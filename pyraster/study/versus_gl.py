@@ -15,6 +15,7 @@ from .common import StudyResult, metadata, pyplot, write_table
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
+    """The three benchmark scenes, both renderers alternating in this process."""
     size = 128 if quick else 1024
     repeat = 3 if quick else 15
     res = StudyResult("versus_gl")
