@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
-__all__ = ["StudyResult", "median_ms", "write_table", "metadata", "pyplot", "pareto_front",
+__all__ = ["StudyResult", "median_ms", "interleaved_ms", "write_table", "metadata", "pyplot", "pareto_front",
            "COMMAND"]
 
 COMMAND = "python -m pyraster.study"
@@ -48,6 +48,16 @@ def median_ms(fn: Callable[[], Any], repeat: int, warmup: int = 1) -> float:
     return statistics.median(times) * 1e3
 
 
+def interleaved_ms(frames: Sequence[Callable[[], Any]], repeat: int) -> list[float]:
+    """Median ms of each frame function, timed in ``repeat`` rounds that call every function once
+    in a rotating order (``bench.time_frames``): a burst of load from other processes then slows
+    all candidates of a round alike instead of whichever one was being timed, so the ratios
+    between candidates hold up on a shared machine. Call each function once before (warm-up)."""
+    from ..bench import time_frames
+
+    return [statistics.median(t) * 1e3 for t in time_frames(list(frames), max(1, repeat))]
+
+
 def _cpu() -> str:
     try:
         with open("/proc/cpuinfo") as f:
@@ -59,6 +69,13 @@ def _cpu() -> str:
     return platform.processor() or platform.machine()
 
 
+def _load() -> str:
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # not available on this platform
+        return "unknown"
+
+
 def metadata(quick: bool) -> dict[str, str]:
     """Date (UTC), machine, thread count and the command, for the header of every table."""
     import numba
@@ -67,6 +84,8 @@ def metadata(quick: bool) -> dict[str, str]:
     return {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
             "machine": f"{_cpu()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}",
             "threads": str(numba.config.NUMBA_NUM_THREADS),
+            # how busy the machine was: timings scale with it, ratios much less
+            "load average at start (1, 5, 15 min)": _load(),
             "python": f"{sys.version.split()[0]}, numba {numba.__version__}",
             "command": cmd}
 

@@ -19,7 +19,7 @@ import numpy as np
 
 import pyraster as pr
 from .. import scene, truth
-from .common import StudyResult, median_ms, metadata, pyplot, write_table
+from .common import StudyResult, interleaved_ms, median_ms, metadata, pyplot, write_table
 
 TEX = 64  # texels per side of the texture
 CHECKS = 8  # checks per side of the texture
@@ -62,8 +62,10 @@ def supersampled_truth(size: int, samples: int = 8) -> np.ndarray:
     return truth.render([floor()], view, proj, size, size, samples=samples, surface=surface)
 
 
-def measure(name: str, size: int, ref: np.ndarray, repeat: int = 0) -> dict[str, Any]:
-    """Error against ``ref`` (supersampled truth) and median ms of one filter."""
+def measure(name: str, size: int, ref: np.ndarray, repeat: int = 0,
+            keep_frame: bool = False) -> dict[str, Any]:
+    """Error against ``ref`` (supersampled truth) and, with ``repeat`` > 0, median ms of one
+    filter; with ``keep_frame`` the frame function too, as ``row["_frame"]``."""
     from ..shaders import textured
 
     filt, mip = FILTERS[name]
@@ -91,6 +93,8 @@ def measure(name: str, size: int, ref: np.ndarray, repeat: int = 0) -> dict[str,
            "far_mean": e_far.mean}
     if repeat:
         row["ms"] = median_ms(frame, repeat)
+    if keep_frame:
+        row["_frame"] = frame
     return row
 
 
@@ -101,10 +105,14 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
     ref = supersampled_truth(size, 4 if quick else 8)
     res = StudyResult("filtering")
     for name in FILTERS:
-        res.rows.append(measure(name, size, ref, repeat))
+        res.rows.append(measure(name, size, ref, keep_frame=True))
+    frames = [r.pop("_frame") for r in res.rows]
+    for r, ms in zip(res.rows, interleaved_ms(frames, repeat)):
+        r["ms"] = ms
     notes = [f"{size}x{size} pixels; truth: {4 if quick else 8}^2 exact samples per pixel; "
              f"{TEX}^2 checkerboard texture, {CHECKS}^2 checks, repeated {REPEAT:g}x",
-             "ms: median per frame (clear + draw, rgba32f) in this process"]
+             "ms: median per frame (clear + draw, rgba32f), the filters once per round in a "
+             "rotating order"]
     res.files += write_table(out_dir, "filtering", res.rows, "Study 5: texture filtering",
                              metadata(quick), notes)
     plt = pyplot()

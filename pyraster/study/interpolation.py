@@ -19,7 +19,7 @@ import numpy as np
 
 import pyraster as pr
 from .. import scene, truth
-from .common import StudyResult, median_ms, metadata, pyplot, write_table
+from .common import StudyResult, interleaved_ms, median_ms, metadata, pyplot, write_table
 
 TEXELS = 256  # texture size the errors are expressed in
 DISTANCE = 3.0  # from the eye to the plane's centre
@@ -62,10 +62,11 @@ def grid(rect: truth.Rectangle, cells: int) -> tuple[np.ndarray, np.ndarray, np.
     return pos, uv, scene._grid_faces(cells, cells)
 
 
-def measure(angle_deg: float, mode: str, size: int, cells: int = 1, repeat: int = 0
-            ) -> dict[str, Any]:
+def measure(angle_deg: float, mode: str, size: int, cells: int = 1, repeat: int = 0,
+            keep_frame: bool = False) -> dict[str, Any]:
     """Texture-coordinate error (texels) of one interpolation mode at one angle; with ``repeat``
-    > 0 also the median ms per frame (clear + draw)."""
+    > 0 also the median ms per frame (clear + draw); with ``keep_frame`` the frame function
+    too, as ``row["_frame"]`` (for interleaved timing)."""
     prog = AFFINE if mode == "affine" else PERSPECTIVE
     rect = tilted_square(angle_deg)
     view = np.eye(4)  # the eye at the origin looking down -z
@@ -87,6 +88,8 @@ def measure(angle_deg: float, mode: str, size: int, cells: int = 1, repeat: int 
            "max_texels": float(err.max()) if err.size else 0.0}
     if repeat:
         row["ms"] = median_ms(frame, repeat)
+    if keep_frame:
+        row["_frame"] = frame
     return row
 
 
@@ -99,10 +102,14 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
     for cells in (1, 8):
         for mode in ("affine", "perspective"):
             for a in angles:
-                res.rows.append(measure(a, mode, size, cells, repeat))
+                res.rows.append(measure(a, mode, size, cells, keep_frame=True))
+    frames = [r.pop("_frame") for r in res.rows]
+    for r, ms in zip(res.rows, interleaved_ms(frames, repeat)):
+        r["ms"] = ms
     notes = [f"{size}x{size} pixels; a {2 * HALF} square {DISTANCE} from the eye, fovy {FOVY}; "
              f"errors in texels of a {TEXELS}-texel texture over the pixels covered by both",
-             "ms: median per frame (clear + draw), same process, rgba32f"]
+             "ms: median per frame (clear + draw, rgba32f), every candidate once per round in a "
+             "rotating order"]
     res.files += write_table(out_dir, "interpolation", res.rows,
                              "Study 3: affine vs perspective-correct interpolation",
                              metadata(quick), notes)

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
 import pyraster as pr
 from .. import lighting, scene, truth
-from .common import StudyResult, median_ms, metadata, pareto_front, pyplot, write_table
+from .common import (StudyResult, interleaved_ms, median_ms, metadata, pareto_front, pyplot,
+                     write_table)
 
 METHODS = ("flat", "gouraud", "phong")
 
@@ -108,6 +109,15 @@ def measure(sc: ShadingScene, method: str, triangles: int, repeat: int = 5,
     """Render ``sc`` with one method and tessellation; its errors (see the module) and median
     ms per frame (clear + draw; ``repeat`` = 0 skips timing). ``refs``: (truth, supersampled
     truth), to reuse them across calls."""
+    row, frame = _measure(sc, method, triangles, refs)
+    if repeat:
+        row["ms"] = median_ms(frame, repeat)
+    return row
+
+
+def _measure(sc: ShadingScene, method: str, triangles: int,
+             refs: Optional[tuple[np.ndarray, np.ndarray]]) -> tuple[dict[str, Any], Callable]:
+    """(row of errors, the frame function) of one candidate; the frame has run once."""
     v, f = sphere_mesh(triangles)
     prog, attrs, idx = _draw_args(method, v, f)
     u = sc.uniforms()
@@ -128,9 +138,7 @@ def measure(sc: ShadingScene, method: str, triangles: int, repeat: int = 5,
     row = {"method": method, "triangles": int(len(f)), "vertices": int(len(v)),
            "mean": e.mean, "mean_ss": e_ss.mean, "interior_max": e_in.max, "psnr": float(e.psnr),
            "wrong": e.wrong, "fragments": stats.fragments}
-    if repeat:
-        row["ms"] = median_ms(frame, repeat)
-    return row
+    return row, frame
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
@@ -139,15 +147,21 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
     repeat = 2 if quick else 11
     refs = (sc.truth(), sc.truth(samples=4))
     res = StudyResult("shading")
+    frames = []
     for tris in tessellations(quick):
         for m in METHODS:
-            res.rows.append(measure(sc, m, tris, repeat, refs))
+            row, frame = _measure(sc, m, tris, refs)
+            res.rows.append(row)
+            frames.append(frame)
+    for row, ms in zip(res.rows, interleaved_ms(frames, repeat)):
+        row["ms"] = ms
     front = pareto_front([(r["ms"], r["mean"]) for r in res.rows])
     for i, r in enumerate(res.rows):
         r["pareto"] = i in front
     notes = [f"{sc.width}x{sc.height} pixels, rgba32f, back faces culled; material shininess "
              f"{sc.material.shininess:g} (a highlight a few pixels wide) and a soft key light",
-             "ms: median of the frames (clear + draw) in this process; pareto: no other row is "
+             "ms: median of the frames (clear + draw), every candidate once per round in a rotating "
+             "order, in this process; pareto: no other row is "
              "both faster and more accurate (mean error)"]
     res.files += write_table(out_dir, "shading", res.rows, "Study 1: shading error vs time",
                              metadata(quick), notes)

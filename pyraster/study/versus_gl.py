@@ -42,18 +42,24 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
     res.files += write_table(out_dir, "versus_gl", res.rows, "Study 6: pyraster vs Mesa llvmpipe",
                              metadata(quick), res.notes)
     plt = pyplot()
-    rows = [r for r in res.rows if r["ratio"] is not None]
+    rows = [r for r in res.rows if r["pyraster_ms"] is not None]
     if plt is not None and rows:
-        fig, ax = plt.subplots(figsize=(7, 3.6))
-        names = [r["scene"] for r in rows]
-        ax.barh(names, [r["ratio"] for r in rows], color="C0")
-        ax.axvline(1.0, color="k", lw=1)
+        import numpy as np
+
+        fig, ax = plt.subplots(figsize=(8, 3.6))
+        y = np.arange(len(rows))
+        ax.barh(y - 0.2, [r["pyraster_ms"] for r in rows], 0.4, color="C0", label="pyraster")
+        ax.barh(y + 0.2, [r["llvmpipe_ms"] or 0.0 for r in rows], 0.4, color="C1",
+                label="llvmpipe" if gl is not None else "llvmpipe (unavailable)")
         for i, r in enumerate(rows):
-            ax.text(r["ratio"], i, f"  {r['ratio']:.2f}x, {100 * r['coverage_agree']:.3f}% px agree",
-                    va="center", fontsize=8)
-        ax.set_xlabel("pyraster ms / llvmpipe ms (< 1: pyraster faster)")
-        ax.set_xlim(0, max(r["ratio"] for r in rows) * 1.8)
-        ax.set_title(f"pyraster vs llvmpipe, {size}x{size}")
+            text = (f"  ratio {r['ratio']:.2f}, {100 * r['coverage_agree']:.3f}% px agree"
+                    if r["ratio"] is not None else "  no llvmpipe")
+            ax.text(max(r["pyraster_ms"], r["llvmpipe_ms"] or 0.0), i, text, va="center", fontsize=8)
+        ax.set_yticks(y, [f"{r['scene']} ({r['triangles']:,} tris)" for r in rows])
+        ax.set_xlabel("ms per frame (median; ratio = pyraster / llvmpipe, < 1: pyraster faster)")
+        ax.set_xlim(0, max(max(r["pyraster_ms"], r["llvmpipe_ms"] or 0.0) for r in rows) * 1.9)
+        ax.legend(fontsize=8, loc="lower right")
+        ax.set_title(f"pyraster vs Mesa llvmpipe, {size}x{size}")
         fig.tight_layout()
         png = out_dir / "versus_gl.png"
         fig.savefig(png, dpi=110)
