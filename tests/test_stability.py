@@ -299,3 +299,25 @@ def test_triangles_crossing_the_near_plane_and_behind_the_eye_stay_watertight_an
     r_in = np.hypot(hit[..., 0], hit[..., 1]) < 3.0 * np.cos(np.pi / 48) - 0.05
     visible = (t > 0) & (-hit[..., 2] >= near * 1.01) & r_in
     assert np.all(covered[visible])
+
+
+@pytest.mark.parametrize("half,z,tilt", [(1e6, -2.0, 0.0), (50.0, -0.5, 89.0), (3.0, 0.5, 70.0)],
+                         ids=["huge", "grazing-through-near", "mostly-behind-the-eye"])
+def test_varyings_stay_finite_and_inside_their_vertices_range_after_clipping(half, z, tilt):
+    """Perspective-correct varyings divide by an interpolated 1/w: after near-plane clipping and
+    on huge or grazing triangles they must still be convex combinations of the vertices' values."""
+    a = np.radians(tilt)
+    rect = truth.Rectangle((0.0, 0.0, z), (half, 0.0, 0.0), (0.0, half * np.cos(a), -half * np.sin(a)))
+    pos, uv, faces = interpolation.grid(rect, 1)
+    proj = scene.perspective(60.0, 1.0, 0.1, 1e7)
+    fb = pr.Framebuffer(G, G, color="rgba32f")
+    stats = pr.draw(fb, interpolation.PERSPECTIVE, {"position": pos, "uv": uv}, faces, {"mvp": proj})
+    covered = fb.color[..., 3] > 0
+    assert stats.clipped > 0 and covered.any()
+    assert np.all(np.isfinite(fb.color))
+    st = fb.color[..., :2][covered]
+    assert st.min() >= -1e-6 and st.max() <= 1.0 + 1e-6
+    # and where the ray cast sees the square, the values are right to float32 rounding
+    hits = truth.cast([rect], np.eye(4), proj, G, G, near=0.1)
+    both = covered & (hits.shape_id[..., 0] == 0)
+    assert np.abs(fb.color[..., :2][both] - hits.uv[..., 0, :][both]).max() < 1e-5
