@@ -305,8 +305,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
     if clip_depth == "zero_to_one":
         # z' = 2z - w maps 0 <= z <= w onto OpenGL's -w <= z' <= w, so assembly clips at z >= 0
-        # and its z'/w/2 + 1/2 is z/w. Exact but for one float64 rounding of z/w (about 1e-16
-        # absolute): far below float32's spacing wherever z_w > 1e-9.
+        # and its z'/w/2 + 1/2 is z/w, up to a few float64 roundings (about 1e-16 absolute): far
+        # below float32's spacing wherever z_w > 1e-9. Default mode: untouched, bit for bit.
         pos[:, 2] = 2.0 * pos[:, 2] - pos[:, 3]
     win, fix, var, tri, tbox, status = assembly.assemble(
         pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw")
