@@ -137,7 +137,7 @@ class MeshData(NamedTuple):
 
     attributes : dict of (n, c) float64 arrays: ``position`` and ``normal`` always, ``uv`` (s, t)
         when the mesh has texture coordinates, ``color`` (r, g, b, a in [0, 1]) when it has vertex
-        colours.
+        or face colours (face colours un-index the mesh: three vertices per triangle).
     faces : (m, 3) int64
     texture : the material's image as a ``pyraster.Texture`` (mipmapped, trilinear, repeat), or None
     color : the material's base colour (r, g, b, a), white when it has none
@@ -165,6 +165,13 @@ def from_trimesh(mesh) -> MeshData:
     kind = getattr(visual, "kind", None)
     if kind == "vertex":
         attributes["color"] = np.asarray(visual.vertex_colors, np.float64) / 255.0
+    elif kind == "face":
+        # A colour per triangle: un-index, so that each triangle's corners carry its own colour
+        # (shared vertices would blend the colours of the faces around them).
+        fc = np.asarray(visual.face_colors, np.float64) / 255.0
+        attributes = unindex(faces, **attributes)
+        attributes["color"] = np.repeat(fc, 3, axis=0)
+        faces = np.arange(3 * len(faces), dtype=np.int64).reshape(-1, 3)
     elif kind == "texture" and getattr(visual, "uv", None) is not None and len(visual.uv) == len(mesh.vertices):
         attributes["uv"] = np.asarray(visual.uv, np.float64)
         material = visual.material
