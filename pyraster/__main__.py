@@ -249,7 +249,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="default 800x600")
     r.add_argument("--camera", type=_camera_arg, metavar="AZ,EL[,DIST]",
                    help="orbit camera: azimuth and elevation in degrees, distance from the target "
-                        "(default 20,15 and a distance that fits the mesh)")
+                        "(default 20,15 and a distance that fits the mesh); write --camera=-30,10 "
+                        "when the first number is negative")
     r.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="explicit camera position (overrides --camera)")
     r.add_argument("--target", type=_vec3, metavar="X,Y,Z", help="point looked at (default: the mesh's centre)")
     r.add_argument("--fov", type=float, default=40.0, help="vertical field of view in degrees (default 40)")
