@@ -17,10 +17,14 @@ __version__ = "0.1.0"
 
 def __getattr__(name: str):
     # ``pr.shaders.phong`` without importing every shader set with pyraster itself.
-    if name == "shaders":
+    if name in ("shaders", "view", "notebook", "testing"):
         import importlib
 
-        return importlib.import_module(".shaders", __name__)
+        return importlib.import_module("." + name, __name__)
+    if name == "show":  # pr.show(mesh, "phong"): one line per picture in a notebook
+        from .view import show
+
+        return show
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",

@@ -299,6 +299,14 @@ class Texture:
             return x[0, ::-1].copy()
         return x[:, ::-1].copy()
 
+    def _repr_png_(self) -> bytes:
+        """Jupyter shows a 2D texture's base level inline (``pyraster.notebook.Image``)."""
+        if self.dims != 2:
+            return None  # Jupyter then falls back to repr()
+        from .notebook import Image
+
+        return Image(self).png()
+
     def __repr__(self) -> str:
         return (f"Texture({self.dims}D, size={self.size}, channels={self.channels}, "
                 f"filter={self.filter!r}, wrap={self.wrap}, levels={len(self.levels)})")

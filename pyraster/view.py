@@ -94,6 +94,12 @@ class Camera:
     def _t0(self) -> np.ndarray:
         return np.zeros(3) if self.target is None else np.asarray(self.target, np.float64)
 
+    def fit_distance(self, radius: float, aspect: float) -> float:
+        """The distance at which a sphere of ``radius`` touches the narrower side of the view."""
+        half_y = math.radians(self.fov) / 2.0
+        half_x = math.atan(math.tan(half_y) * aspect)  # the horizontal half-angle
+        return max(float(radius), 1e-9) / math.sin(min(half_x, half_y))
+
     def matrices(self, centre: Sequence[float], radius: float, aspect: float) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection) for a scene inside the sphere (``centre``, ``radius``), width/height
         ``aspect``."""
@@ -104,9 +110,7 @@ class Camera:
             eye = np.asarray(self.eye, np.float64)
         else:
             if self.distance is None:
-                # The bounding sphere touches the narrower side of the view (as scene.fit_camera).
-                half = math.radians(min(self.fov, 2 * math.degrees(math.atan(math.tan(math.radians(self.fov) / 2) * aspect)))) / 2
-                dist = radius / math.sin(half) + float(np.linalg.norm(target - centre))
+                dist = self.fit_distance(radius, aspect) + float(np.linalg.norm(target - centre))
             else:
                 dist = float(self.distance)
             az, el = math.radians(self.azimuth), math.radians(self.elevation)
