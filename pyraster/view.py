@@ -29,6 +29,7 @@ __all__ = ["SHADERS", "Camera", "Part", "Renderer", "load", "show", "default_lig
 
 SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth")
 BACKGROUND = (0.08, 0.08, 0.1, 1.0)
+FIT_MARGIN = 1.08  # a fitted camera backs off this much further, so the mesh never touches the border
 
 
 def default_lights() -> list[lighting.Light]:
@@ -98,7 +99,7 @@ class Camera:
         """The distance at which a sphere of ``radius`` touches the narrower side of the view."""
         half_y = math.radians(self.fov) / 2.0
         half_x = math.atan(math.tan(half_y) * aspect)  # the horizontal half-angle
-        return max(float(radius), 1e-9) / math.sin(min(half_x, half_y))
+        return FIT_MARGIN * max(float(radius), 1e-9) / math.sin(min(half_x, half_y))
 
     def matrices(self, centre: Sequence[float], radius: float, aspect: float) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection) for a scene inside the sphere (``centre``, ``radius``), width/height
