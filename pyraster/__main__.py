@@ -283,6 +283,8 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         parser.error(f"--camera elevation must be in (-90, 90) degrees, got {args.camera[1]:g}")
     if args.camera is not None and len(args.camera) == 3 and not args.camera[2] > 0:
         parser.error(f"--camera distance must be positive, got {args.camera[2]:g}")
+    if args.eye is not None and args.target is not None and args.eye == args.target:
+        parser.error("--eye and --target must differ")
     if args.light and len(args.light) > 4:
         parser.error(f"at most 4 --light options, got {len(args.light)}")
     try:

@@ -86,7 +86,9 @@ class Camera:
                 raise ValueError(f"Camera {name} must be 3 finite numbers or None, got {v!r}")
 
     def orbited(self, degrees: float) -> "Camera":
-        """The same camera turned ``degrees`` further about the vertical axis (a turntable step)."""
+        """The same camera turned ``degrees`` further about the vertical axis (a turntable step):
+        through the target for an orbit camera; for an explicit ``eye``, through ``target``, or
+        through the origin when no target is set."""
         if self.eye is not None:
             return dataclasses.replace(self, eye=tuple(_rotate_y(np.asarray(self.eye, np.float64) - self._t0, degrees) + self._t0))
         return dataclasses.replace(self, azimuth=self.azimuth + degrees)

@@ -21,14 +21,15 @@ def run(*args, cwd=None):
 
 
 def test_default_scene(tmp_path):
-    out = run("render", "-o", tmp_path / "s.png", "--size", "80x60", "--shader", "normals")
+    out = run("render", "-o", tmp_path / "s.png", "--size", "80x60", "--light", "0,0,1")
     assert out.returncode == 0, out.stderr
     assert "wrote" in out.stdout and "triangles" in out.stdout
-    img = iio.imread(tmp_path / "s.png")
-    assert img.shape == (60, 80, 4)
-    r, g, b = img[30, 40, :3].astype(int)  # the sphere's centre faces the camera: normal ~ +z
-    assert b > 230 and 100 < r < 190 and 100 < g < 190, (r, g, b)
-    assert (img[0, 0, :3] < 40).all()  # dark background in the corner
+    img = iio.imread(tmp_path / "s.png")[..., :3].astype(int)
+    assert img.shape == (60, 80, 3)
+    # Phong, lit from the camera: the sphere's centre faces the light (a highlight), its rim is dark.
+    assert img[30, 40].min() > 200
+    assert img[30, 40].sum() > img[30, 15].sum() + 150
+    assert (img[0, 0] < 40).all()  # dark background in the corner
 
 
 def test_shared_mesh(tmp_path):
@@ -57,7 +58,7 @@ def test_turntable_gif(tmp_path):
 
 def test_textured_obj_with_its_material(tmp_path):
     mesh = require_shared_mesh("cube_uv.obj")
-    out = run("render", mesh, "--shader", "flat", "-o", tmp_path / "cube.png", "--size", "96x96",
+    out = run("render", mesh, "-o", tmp_path / "cube.png", "--size", "96x96",
               "--camera", "30,30", "--light", "0,0,1")
     assert out.returncode == 0, out.stderr
     img = iio.imread(tmp_path / "cube.png")[..., :3].astype(int)
@@ -147,6 +148,7 @@ def test_mp4_without_plugin_says_what_to_install(tmp_path, capsys):
     (["--turntable", "-2"], "--turntable must be between"),
     (["--fov", "190"], "--fov must be in (0, 180)"),
     (["--background", "red"], "3 or 4 comma-separated numbers"),
+    (["--eye", "1,2,3", "--target", "1,2,3"], "--eye and --target must differ"),
 ])
 def test_bad_arguments_are_usage_errors(capsys, args, message):
     with pytest.raises(SystemExit) as e:
@@ -158,7 +160,7 @@ def test_bad_arguments_are_usage_errors(capsys, args, message):
 def test_camera_light_and_background_options_change_the_image(tmp_path):
     def render(*args):
         path = tmp_path / "x.png"
-        assert main(["render", "-q", "--shader", "gouraud", "--size", "48x36", "-o", str(path), *args]) == 0
+        assert main(["render", "-q", "--size", "48x36", "-o", str(path), *args]) == 0
         return iio.imread(path)[..., :3].astype(int)
 
     base = render()

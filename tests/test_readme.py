@@ -111,7 +111,7 @@ def test_readme_pytest_plugin_example_runs(tmp_path):
     (tmp_path / "test_render.py").write_text(_block("python", "image_regression.check"))
     out = _shell(_block("bash", "--pyraster-regen-goldens").strip(), tmp_path)
     assert out.returncode == 0, out.stdout + out.stderr
-    assert (tmp_path / "golden" / "test_normals_sphere.png").is_file()
+    assert (tmp_path / "golden" / "test_phong_sphere.png").is_file()
     assert (tmp_path / "golden" / "sphere_loose.png").is_file()
     assert "pyraster goldens written" in out.stdout  # the first run wrote them...
     assert out.stdout.count("1 passed") == 2  # ...the second compared them, and passed

@@ -65,7 +65,7 @@ def test_per_face_colours():
     img = view.Renderer(b, "phong", lights=FRONT).render(HEAD_ON, (48, 48)).image()
     assert _dominant(img[24, 24]) == "r"
     # an angled view sees the blue sides too: face colours stay per face, not blended per vertex
-    img = view.Renderer(b, "flat", lights=FRONT).render(view.Camera(azimuth=40.0, elevation=30.0), (48, 48)).image()
+    img = view.Renderer(b, "phong", lights=FRONT).render(view.Camera(azimuth=40.0, elevation=30.0), (48, 48)).image()
     seen = {_dominant(p) for p in img.reshape(-1, 4)}
     assert {"r", "b"} <= seen
 
@@ -73,7 +73,7 @@ def test_per_face_colours():
 def test_per_vertex_colours():
     ball = trimesh.creation.icosphere(2)
     ball.visual.vertex_colors = np.where(ball.vertices[:, :1] < 0, RED, GREEN).astype(np.uint8)
-    img = view.Renderer(ball, "gouraud", lights=FRONT).render(HEAD_ON, (64, 64)).image()
+    img = view.Renderer(ball, "phong", lights=FRONT).render(HEAD_ON, (64, 64)).image()
     assert _dominant(img[32, 16]) == "r" and _dominant(img[32, 48]) == "g"
 
 
@@ -156,7 +156,8 @@ def test_render_arguments():
 def test_fitted_camera_frames_the_mesh():
     r = view.Renderer(shader="normals")  # the unit sphere
     for az, el, size in ((0.0, 0.0, (64, 64)), (120.0, 60.0, (96, 32)), (-45.0, -30.0, (32, 96))):
-        cov = r.render(view.Camera(azimuth=az, elevation=el), size).image()[..., :3].max(axis=2) > 40
+        fb = pr.Framebuffer(*size, color="rgba32f")  # as test_shading.py draws normals: no new compile
+        cov = r.render(view.Camera(azimuth=az, elevation=el), framebuffer=fb).image()[..., :3].max(axis=2) > 40
         rows, cols = np.nonzero(cov)
         h, w = size[1], size[0]
         span = max(np.ptp(rows) + 1, 0) / h if w >= h else (np.ptp(cols) + 1) / w
@@ -176,7 +177,7 @@ def test_orbited_camera_turns_about_the_vertical():
 
 
 def test_show_reports_compilation(capsys, monkeypatch):
-    fb = pr.show(shader="normals", size=(32, 24))
+    fb = pr.show(size=(32, 24))
     assert isinstance(fb, pr.Framebuffer) and fb._repr_png_().startswith(b"\x89PNG")
     capsys.readouterr()
     real = view.Renderer.render
@@ -187,17 +188,20 @@ def test_show_reports_compilation(capsys, monkeypatch):
         return out
 
     monkeypatch.setattr(view.Renderer, "render", compiling)
-    pr.show(shader="normals", size=(32, 24))
+    pr.show(size=(32, 24))
     assert "compiled a new program variant: this frame took" in capsys.readouterr().out
-    pr.show(shader="normals", size=(32, 24), quiet=True)
+    pr.show(size=(32, 24), quiet=True)
     assert capsys.readouterr().out == ""
 
 
 def test_show_with_a_program_of_your_own():
-    from pyraster.shaders import normals
+    from pyraster.shaders import phong
 
-    fb = pr.show(None, normals.program, size=(32, 24), quiet=True)  # gets mvp and normal_matrix
-    assert fb.image()[12, 16, 2] > 200
+    # The lighting uniforms come from the Renderer; base_color is overridden by ours.
+    fb = pr.show(None, phong.program, size=(32, 24), quiet=True, uniforms={"base_color": (0.0, 0.0, 1.0)},
+                 lights=[lighting.directional((0.0, 0.0, 1.0))])
+    r, g, b = fb.image()[12, 16, :3].astype(int)
+    assert b > 200 and r == g and b > r + 100, (r, g, b)  # blue, with a white highlight added
 
 
 def test_orbit_view_rerenders_without_compiling():
