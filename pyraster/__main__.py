@@ -235,13 +235,16 @@ def info() -> str:
 def _parser() -> argparse.ArgumentParser:
     from pyraster.view import SHADERS
 
-    parser = argparse.ArgumentParser(prog="pyraster", description=__doc__.split("\n\n")[0],
-                                     epilog=__doc__.split("\n\n", 1)[1],
+    codes = __doc__.split("\n\n", 1)[1].replace("``", "")
+    parser = argparse.ArgumentParser(prog="pyraster", epilog=codes,
+                                     description="pyraster: render meshes and scenes with Python shaders "
+                                                 "compiled by Numba.",
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a mesh (default: a built-in scene) to an image or animation",
                        description="Render MESH (any file trimesh reads; a scene file keeps its nodes, "
-                                   "materials and camera) or, without one, a built-in scene.")
+                                   "materials and camera) or, without one, a built-in scene.",
+                       epilog=codes, formatter_class=argparse.RawDescriptionHelpFormatter)
     r.add_argument("mesh", nargs="?", help="OBJ, PLY, STL, OFF, GLB/glTF, ... (default: a built-in sphere)")
     r.add_argument("-o", "--output", default="pyraster.png",
                    help="image (.png, .jpg, ...) or, with --turntable, .gif/.mp4 (default pyraster.png)")
