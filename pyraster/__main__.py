@@ -3,7 +3,7 @@
 Exit codes, for scripts: 0 success; 1 an unexpected error (a bug: the traceback is printed);
 2 a bad command line (argparse's convention); 3 the mesh file is missing, unreadable, or cannot
 be drawn as asked (no texture coordinates for ``--shader textured``); 4 the output cannot be
-written (missing folder, unsupported format, no video plugin for .mp4).
+written (missing folder, unsupported format, no video plugin for .mp4); 130 interrupted (Ctrl-C).
 """
 from __future__ import annotations
 
@@ -302,6 +302,9 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         # The mesh: missing, unreadable, not triangles, or not drawable with this shader.
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("pyraster: interrupted", file=sys.stderr)
+        return 130  # the shell's code for SIGINT
     if not args.quiet:
         print(summary)
     return EXIT_OK

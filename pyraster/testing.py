@@ -10,7 +10,9 @@ enough) and a plain function for any test runner. Semantics follow pytest-mpl:
   golden) are written to ``image_failures/`` next to the test file (or ``--pyraster-results-dir``)
   and the message gives the measured difference, the tolerance and the paths;
 - ``pytest --pyraster-regen-goldens`` writes the goldens instead of comparing (review them by eye
-  and commit them); a missing golden fails with the command that creates it.
+  and commit them); a missing golden fails with the command that creates it;
+- the ini options ``pyraster_image_tolerance`` and ``pyraster_image_max_fraction`` set the
+  defaults of a project (``check(..., tolerance=, max_fraction=)`` still wins).
 
 In a test::
 
@@ -224,6 +226,10 @@ def pytest_addoption(parser) -> None:
     group.addoption("--pyraster-results-dir", default=None, metavar="DIR",
                     help="where failing image checks write actual/expected/diff PNGs "
                          "(default: image_failures/ beside each test file)")
+    parser.addini("pyraster_image_tolerance", f"default largest channel difference (0..255) that "
+                  f"image_regression ignores (default {TOLERANCE})", default=str(TOLERANCE))
+    parser.addini("pyraster_image_max_fraction", f"default fraction of pixels image_regression "
+                  f"allows to differ (default {MAX_FRACTION})", default=str(MAX_FRACTION))
 
 
 def _fixture():
@@ -234,9 +240,14 @@ def _fixture():
         """Compare images with golden PNGs: ``image_regression.check(fb_or_array[, name])``."""
         cfg = request.config
         results = cfg.getoption("--pyraster-results-dir")
+        try:
+            tolerance = int(cfg.getini("pyraster_image_tolerance"))
+            max_fraction = float(cfg.getini("pyraster_image_max_fraction"))
+        except ValueError as e:
+            raise pytest.UsageError(f"pyraster_image_tolerance / pyraster_image_max_fraction: {e}") from None
         reg = ImageRegression(Path(str(request.node.path)).parent, request.node.name,
                               bool(cfg.getoption("--pyraster-regen-goldens")),
-                              Path(results) if results else None)
+                              Path(results) if results else None, tolerance, max_fraction)
         yield reg
         _regenerated(cfg).extend(reg.regenerated)
 

@@ -75,6 +75,17 @@ def test_differences_within_tolerance_pass(pytester):
     pytester.runpytest().assert_outcomes(passed=1)
 
 
+def test_ini_defaults(pytester):
+    _write_test(pytester)
+    pytester.runpytest("--pyraster-regen-goldens")
+    _write_test(pytester, delta=5, n=80)  # every pixel off by 5
+    pytester.runpytest().assert_outcomes(failed=1)
+    pytester.makeini("[pytest]\npyraster_image_tolerance = 5\n")
+    pytester.runpytest().assert_outcomes(passed=1)
+    pytester.makeini("[pytest]\npyraster_image_max_fraction = 1.0\n")
+    pytester.runpytest().assert_outcomes(passed=1)
+
+
 def test_results_dir_option(pytester, tmp_path):
     _write_test(pytester)
     pytester.runpytest("--pyraster-regen-goldens")
