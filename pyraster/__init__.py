@@ -6,6 +6,7 @@ re-exported here; the modules themselves are the implementation.
 from __future__ import annotations
 
 from . import glsl
+from .blend import Blend
 from .compiler import ShaderError, cache_dir
 from .framebuffer import Framebuffer
 from .glsl import *  # noqa: F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
@@ -23,5 +24,5 @@ def __getattr__(name: str):
         return importlib.import_module(".shaders", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
+__all__ = ["Blend", "Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
            "Texture", "cache_dir", "glsl"] + list(glsl.__all__)

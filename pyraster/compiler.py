@@ -41,6 +41,7 @@ from numba import types as nbtypes
 from numba.core.dispatcher import Dispatcher
 
 from . import assembly, glsl, parallel, raster
+from .blend import Blend
 
 __all__ = ["ShaderError", "Variant", "compile_variant", "cache_dir"]
 
@@ -384,6 +385,7 @@ class State:
     color_format: str
     color_mask: tuple[bool, bool, bool, bool]
     interpolation: str  # "perspective" | "affine"
+    blend: Optional[Blend] = None  # None: the fragment's colour replaces the stored one
 
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -479,6 +481,53 @@ def packed_color(st: State) -> bool:
     return st.color_format == "rgba8" and all(st.color_mask) and sys.byteorder == "little"
 
 
+def _blend_factor(f: str, c: int) -> str:
+    """GL's blend factor ``f`` for channel ``c`` (0-2: RGB, 3: alpha), over the names that
+    ``_blend_code`` defines: bs0..bs3 (source), bd0..bd3 (destination), bk0..bk3 (constant)."""
+    if f == "src_alpha_saturate":
+        return "min(bs3, 1.0 - bd3)" if c < 3 else "1.0"
+    one_minus = f.startswith("one_minus_")
+    base = f[len("one_minus_"):] if one_minus else f
+    names = {"zero": "0.0", "one": "1.0", "src_color": f"bs{c}", "dst_color": f"bd{c}",
+             "constant_color": f"bk{c}", "src_alpha": "bs3", "dst_alpha": "bd3",
+             "constant_alpha": "bk3"}
+    return f"(1.0 - {names[base]})" if one_minus else names[base]
+
+
+def _blend_code(st: State, comps: list[str], indent: str) -> tuple[list[str], list[str]]:
+    """Lines that blend the fragment's colour ``comps`` with the stored pixel (``blend.py`` gives
+    the rules), and the names of the blended channels, which the colour store then writes as it
+    writes an unblended colour (clamp and round for rgba8)."""
+    b = st.blend
+    rgba8 = st.color_format == "rgba8"
+    lines = []
+    for c in range(4):
+        if rgba8:  # unsigned normalized: source (NaN too) and constant clamped to [0, 1], as GL
+            lines += [f"bs{c} = float({comps[c]})", f"bs{c} = bs{c} if bs{c} > 0.0 else 0.0",
+                      f"bs{c} = bs{c} if bs{c} < 1.0 else 1.0"]
+            k = min(max(b.color[c], 0.0), 1.0)
+        else:
+            lines.append(f"bs{c} = float({comps[c]})")
+            k = b.color[c]
+        lines.append(f"bk{c} = {k!r}")
+    if rgba8 and packed_color(st):
+        lines.append("bdw = color[py, px]")
+        lines += [f"bd{c} = float((bdw >> np.uint32({8 * c})) & np.uint32(255)) / 255.0" for c in range(4)]
+    elif rgba8:
+        lines += [f"bd{c} = float(color[py, px, {c}]) / 255.0" for c in range(4)]
+    else:
+        lines += [f"bd{c} = float(color[py, px, {c}])" for c in range(4)]
+    for c in range(4):
+        src_f, dst_f, eq = ((b.src_rgb, b.dst_rgb, b.equation_rgb) if c < 3
+                            else (b.src_alpha, b.dst_alpha, b.equation_alpha))
+        s = f"bs{c} * {_blend_factor(src_f, c)}"
+        d = f"bd{c} * {_blend_factor(dst_f, c)}"
+        expr = {"add": f"{s} + {d}", "subtract": f"{s} - {d}", "reverse_subtract": f"{d} - {s}",
+                "min": f"min(bs{c}, bd{c})", "max": f"max(bs{c}, bd{c})"}[eq]
+        lines.append(f"bl{c} = {expr}")
+    return [indent + line for line in lines], [f"bl{c}" for c in range(4)]
+
+
 def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: int, fs_arity: int,
                  fs_ret_len: int, can_discard: bool, st: State) -> str:
     I24 = " " * 24
@@ -544,6 +593,9 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
     shade.append(f"{I24}{', '.join(comps[:fs_ret_len])} = res")
     if late:
         shade.append(late)
+    if st.blend is not None:
+        blend_lines, comps = _blend_code(st, comps, I24)
+        shade += blend_lines
     if packed_color(st):
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         for c in range(4):

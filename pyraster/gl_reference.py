@@ -23,7 +23,8 @@ Inputs
   numpy (row-major, mathematical) convention, so ``u_mvp * v`` in GLSL equals
   ``u_mvp @ v`` in numpy; they are transposed to GL's column-major order here.
 - Fixed-function state: culling, front face, depth function / write, clear
-  values.  Blending is always off; the viewport is the whole framebuffer.
+  values, blending (a ``pyraster.Blend``; off by default); the viewport is the
+  whole framebuffer.
 
 Outputs
 -------
@@ -463,6 +464,7 @@ class GLRenderer:
         clear_depth: float = 1.0,
         read_depth: bool = False,
         clear: bool = True,
+        blend: Any = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Clear, draw a prepared vertex array as triangles and read back.
 
@@ -485,6 +487,10 @@ class GLRenderer:
             Also return the depth buffer.
         clear : bool
             Clear before drawing (``False`` accumulates over earlier draws).
+        blend : pyraster.Blend or None
+            Blend state (``glBlendFuncSeparate``, ``glBlendEquationSeparate``); ``None`` is off.
+            moderngl cannot set ``glBlendColor``, so a constant colour other than GL's default
+            (0, 0, 0, 0) raises ``ValueError``.
 
         Returns
         -------
@@ -500,6 +506,15 @@ class GLRenderer:
         fbo.viewport = (0, 0, self.width, self.height)
         ctx.disable(moderngl.BLEND)
         ctx.scissor = None
+        if blend is not None:
+            if blend.uses_constant() and tuple(blend.color) != (0.0, 0.0, 0.0, 0.0):
+                raise ValueError("moderngl cannot set glBlendColor: only the default constant "
+                                 "colour (0, 0, 0, 0) can be compared")
+            ctx.enable(moderngl.BLEND)
+            ctx.blend_func = tuple(_GL_BLEND_FACTORS[f] for f in (blend.src_rgb, blend.dst_rgb,
+                                                                  blend.src_alpha, blend.dst_alpha))
+            ctx.blend_equation = (_GL_BLEND_EQUATIONS[blend.equation_rgb],
+                                  _GL_BLEND_EQUATIONS[blend.equation_alpha])
 
         if cull not in ("none", "back", "front"):
             raise ValueError(f"cull must be 'none', 'back' or 'front', got {cull!r}")
@@ -595,6 +610,18 @@ class GLRenderer:
 
     def __exit__(self, *exc: Any) -> None:
         self.release()
+
+
+# GL enum values (moderngl passes them through; it names only some of them).
+_GL_BLEND_FACTORS = {
+    "zero": 0, "one": 1, "src_color": 0x0300, "one_minus_src_color": 0x0301, "src_alpha": 0x0302,
+    "one_minus_src_alpha": 0x0303, "dst_alpha": 0x0304, "one_minus_dst_alpha": 0x0305,
+    "dst_color": 0x0306, "one_minus_dst_color": 0x0307, "src_alpha_saturate": 0x0308,
+    "constant_color": 0x8001, "one_minus_constant_color": 0x8002, "constant_alpha": 0x8003,
+    "one_minus_constant_alpha": 0x8004,
+}
+_GL_BLEND_EQUATIONS = {"add": 0x8006, "min": 0x8007, "max": 0x8008, "subtract": 0x800A,
+                       "reverse_subtract": 0x800B}
 
 
 _RENDERERS: dict[tuple[int, int, bool, int], GLRenderer] = {}

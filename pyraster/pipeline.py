@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import dataclasses
 import keyword
-from typing import Any, Callable, Mapping, Optional, Sequence
+from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
 from . import assembly, binning, compiler
+from .blend import Blend, as_blend
 from .compiler import ShaderError, State
 from .framebuffer import Framebuffer
 
@@ -199,7 +200,8 @@ def _as_indices(indices: Any, n: int) -> np.ndarray:
 def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, Any],
          indices: Any = None, uniforms: Optional[Mapping[str, Any]] = None, *,
          cull: str = "none", front_face: str = "ccw", depth_func: Optional[str] = "less",
-         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True)) -> DrawStats:
+         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True),
+         blend: Union[None, str, Blend] = None) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -223,6 +225,12 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     depth_write : bool
     color_mask : four bools
         Which of R, G, B, A are written.
+    blend : None, {"alpha", "premultiplied", "additive", "min", "max"} or Blend
+        How the fragment's colour combines with the stored one (after the depth test); None
+        overwrites. The names are presets of ``pyraster.Blend`` (``blend.PRESETS``): "alpha" is
+        straight-alpha "over" (RGB: src_alpha, one_minus_src_alpha; alpha: one,
+        one_minus_src_alpha), "premultiplied" is "over" for colours multiplied by their alpha
+        (one, one_minus_src_alpha), "additive" (one, one), "min" and "max" per channel.
 
     Returns
     -------
@@ -243,6 +251,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     mask = tuple(bool(m) for m in color_mask)
     if len(mask) != 4:
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
+    blend_state = as_blend(blend)
     if type(attributes).__module__.startswith("trimesh"):  # a trimesh.Trimesh, drawn directly
         from .meshes import from_trimesh
 
@@ -281,7 +290,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
                   depth_format=framebuffer.depth_format if depth_func is not None else None,
                   color_format=framebuffer.color_format, color_mask=mask,
-                  interpolation=program.interpolation)
+                  interpolation=program.interpolation, blend=blend_state)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, spec, uvals, state)
     stats = DrawStats(triangles=tris.shape[0], compiled=variant.compiled_now)
     if tris.shape[0] == 0:
