@@ -5,7 +5,7 @@ re-exported here; the modules themselves are the implementation.
 """
 from __future__ import annotations
 
-from . import glsl
+from . import glsl, painter
 from .blend import Blend
 from .compiler import ShaderError, cache_dir
 from .framebuffer import Framebuffer
@@ -25,4 +25,4 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = ["Blend", "Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
-           "Texture", "cache_dir", "glsl"] + list(glsl.__all__)
+           "Texture", "cache_dir", "glsl", "painter"] + list(glsl.__all__)

@@ -358,8 +358,9 @@ def guard_band_factors(width: int, height: int) -> tuple[float, float]:
 
 
 def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
-             cull: int, front_ccw: bool):
-    """Run projection, clipping, culling and setup. Returns (win, fix, var, tri, tbox, status)."""
+             cull: int, front_ccw: bool, owners: bool = False):
+    """Run projection, clipping, culling and setup. Returns (win, fix, var, tri, tbox, status),
+    and with ``owners`` also owner : (T,) int64, the input triangle each output one came from."""
     n = pos_clip.shape[0]
     gx, gy = guard_band_factors(width, height)
     win = np.empty((n, 4))
@@ -387,4 +388,6 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
         parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
                      height, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
                      grain=PARALLEL_GRAIN)
+    if owners:
+        return win, fix, var, tri, tbox, status, np.repeat(np.arange(m, dtype=np.int64), ntri)
     return win, fix, var, tri, tbox, status

@@ -3,8 +3,9 @@
 Stage: orchestration ("start reading here"). ``draw`` checks every input that will reach compiled
 code, fetches the program variant from ``compiler.py``, then runs
 
-    vertex shader (generated) -> assembly.py (clip, cull, set up) -> binning.py -> raster.py
-    (generated: coverage, interpolation, fragment shader, depth test, colour write)
+    vertex shader (generated) -> assembly.py (clip, cull, set up) -> [painter.py: drawing order,
+    only with ``painter=``] -> binning.py -> raster.py (generated: coverage, interpolation,
+    fragment shader, depth test, blend, colour write)
 
 Nothing is written to the framebuffer unless validation and compilation succeed.
 """
@@ -16,7 +17,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from . import assembly, binning, compiler
+from . import assembly, binning, compiler, painter as painter_stage
 from .blend import Blend, as_blend
 from .compiler import ShaderError, State
 from .framebuffer import Framebuffer
@@ -118,6 +119,13 @@ class DrawStats:
     outside: int = 0  # entirely outside the view volume or the framebuffer
     fragments: int = 0  # fragments that passed every test and were written
     compiled: bool = False  # this draw generated and compiled a new variant
+    # painter="exact" (see painter.py): the user's triangle indices of each cycle or intersection
+    # found, the triangles that splitting added (also counted in ``drawn``), the candidate pairs
+    # tested and the occlusion edges found (summed over the rounds of splitting)
+    cycles: tuple = ()
+    splits: int = 0
+    painter_pairs: int = 0
+    painter_edges: int = 0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -201,7 +209,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          indices: Any = None, uniforms: Optional[Mapping[str, Any]] = None, *,
          cull: str = "none", front_face: str = "ccw", depth_func: Optional[str] = "less",
          depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True),
-         blend: Union[None, str, Blend] = None) -> DrawStats:
+         blend: Union[None, str, Blend] = None, painter: Optional[str] = None,
+         painter_key: str = "far", on_cycle: str = "split") -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -231,6 +240,20 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         straight-alpha "over" (RGB: src_alpha, one_minus_src_alpha; alpha: one,
         one_minus_src_alpha), "premultiplied" is "over" for colours multiplied by their alpha
         (one, one_minus_src_alpha), "additive" (one, one), "min" and "max" per channel.
+    painter : None, "sort" or "exact"
+        Hidden surfaces by drawing order (``pyraster.painter``), after clipping and culling:
+        triangles are drawn back to front, for overwriting without a depth buffer or for
+        blending translucent ones. "sort" orders by ``painter_key`` (fast, wrong where a
+        triangle farther by the key is in front of another); "exact" builds the occlusion graph
+        of overlapping triangles and sorts it topologically (the z-buffer's image, ties aside).
+        The depth test, if set, still runs. Assumes nearer is smaller window depth.
+    painter_key : "far" or "centroid"
+        The sort key: a triangle's farthest vertex depth, or its centroid's.
+    on_cycle : "split", "zbuffer" or "error"
+        For "exact", when triangles form a cycle or intersect (no order exists; ``stats.cycles``
+        names them either way): split them along one another's plane until an order exists,
+        draw each cycle's triangles together and let the depth test resolve them (needs
+        ``depth_func``), or raise ``pyraster.painter.CycleError`` before anything is drawn.
 
     Returns
     -------
@@ -252,6 +275,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     if len(mask) != 4:
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
     blend_state = as_blend(blend)
+    painter_stage._check_options(painter, painter_key, on_cycle)
+    if painter == "exact" and on_cycle == "zbuffer" and depth_func is None:
+        raise ValueError("on_cycle='zbuffer' resolves cycles with the depth test: set depth_func "
+                         "(e.g. 'less') on a framebuffer with a depth attachment")
     if type(attributes).__module__.startswith("trimesh"):  # a trimesh.Trimesh, drawn directly
         from .meshes import from_trimesh
 
@@ -301,14 +328,19 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     pos = np.empty((n, 4))
     var = np.empty((n, variant.nvar))
     variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
-    win, fix, var, tri, tbox, status = assembly.assemble(
-        pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw")
+    win, fix, var, tri, tbox, status, owner = assembly.assemble(
+        pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw", owners=True)
     counts = np.bincount(status, minlength=8)
     stats.clipped = int(counts[assembly.ST_CLIPPED])
     stats.culled = int(counts[assembly.ST_CULLED])
     stats.degenerate = int(counts[assembly.ST_DEGENERATE])
     stats.nonfinite = int(counts[assembly.ST_NONFINITE])
     stats.outside = int(counts[assembly.ST_OUTSIDE])
+    if painter is not None and tri.shape[0]:
+        win, fix, var, tri, tbox, owner, order = painter_stage.arrange(
+            win, fix, var, tri, tbox, owner, W, H, painter, painter_key, on_cycle)
+        stats.cycles, stats.splits = order.cycles, order.splits
+        stats.painter_pairs, stats.painter_edges = order.pairs, order.edges
     stats.drawn = int(tri.shape[0])
     if tri.shape[0] == 0:
         return stats
