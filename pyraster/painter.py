@@ -98,7 +98,8 @@ class Order:
         The user's triangle index of each drawn triangle, in drawing order (a clipped or split
         triangle appears once per piece).
     cycles : tuple of tuples of int
-        Each cycle or intersection found: the user's triangle indices in it, sorted.
+        Each cycle or intersection of the input (a strongly connected component of its occlusion
+        graph): the user's triangle indices in it, sorted; components in drawing order.
     splits : int
         Triangles added by splitting.
     pairs : int
@@ -215,10 +216,6 @@ def _relation(fix, tri, planes, tbox, a, b, poly, tmp):
         n = m
         if n == 0:
             return REL_NONE
-    # Coverage uses snapped vertices, depth the unsnapped plane: near a vertex the two triangles
-    # share, or a cut, the snapped overlap can reach up to ~1/512 px past where the planes cross.
-    # Depth differences that this can explain (the difference's slope times 1/256 px) are ties.
-    eps = DEPTH_EPS + (abs(planes[a, 3] - planes[b, 3]) + abs(planes[a, 4] - planes[b, 4])) / SUBPIXEL
     lo = 0.0
     hi = 0.0
     for j in range(n):
@@ -227,15 +224,23 @@ def _relation(fix, tri, planes, tbox, a, b, poly, tmp):
         d = _depth_at(planes, a, x, y) - _depth_at(planes, b, x, y)  # > 0: a is farther
         lo = min(lo, d)
         hi = max(hi, d)
-    if hi > eps and lo < -eps:
+    if hi > DEPTH_EPS and lo < -DEPTH_EPS:
         # The overlap polygon bounds the shared pixel centres; only those decide (the issue's
-        # "A occludes B at some pixel"): a crossing outside every shared centre is no crossing.
+        # "A occludes B at some pixel"): a crossing that no shared centre sees is no crossing.
         lo, hi = _shared_centres_range(fix, tri, planes, tbox, a, b)
-    if hi > eps and lo < -eps:
-        return REL_INTERSECT
-    if hi > eps:
+    if hi > DEPTH_EPS and lo < -DEPTH_EPS:
+        # Both orders occur at shared centres. Coverage uses snapped vertices and depth the
+        # unsnapped planes, so near a vertex the two share, or along a cut, the snapped overlap
+        # can reach past where the planes cross by up to ~1/512 px: differences that this
+        # explains (the difference's slope times 1/256 px) are not a crossing, and the larger
+        # side wins. Beyond that, the triangles intersect.
+        eps = DEPTH_EPS + (abs(planes[a, 3] - planes[b, 3]) + abs(planes[a, 4] - planes[b, 4])) / SUBPIXEL
+        if hi > eps and lo < -eps:
+            return REL_INTERSECT
+        return REL_A_BEHIND if hi >= -lo else REL_B_BEHIND
+    if hi > DEPTH_EPS:
         return REL_A_BEHIND
-    if lo < -eps:
+    if lo < -DEPTH_EPS:
         return REL_B_BEHIND
     return REL_NONE
 
@@ -529,50 +534,99 @@ def _components(T: int, edges: np.ndarray, rank: np.ndarray):
 # Splitting along a plane (homogeneous clipping in window space)
 
 class _Splitter:
-    """Appends pieces of triangles cut by planes ``z = depth_P(x, y)``; new vertices are shared
-    between triangles cut by the same plane along the same edge."""
+    """Cuts triangles along planes ``z = depth_P(x, y)`` and keeps the result watertight.
+
+    A cut vertex on the edge between vertices A and B is computed from the endpoint whose
+    window position sorts first, with the homogeneous parameter from there, so every triangle
+    with that edge (a neighbour, or a duplicate vertex of an unindexed mesh) can get a vertex at
+    bit-identical coordinates, interpolating its own varyings. ``fix_t_junctions`` then
+    subdivides every triangle that has a cut vertex inside one of its edges: without it a piece
+    and its uncut neighbour would meet at a snapped vertex on one side and a straight edge on the
+    other, leaving pixel-wide cracks or double hits along the edge.
+    """
 
     def __init__(self, win, fix, var, width, height):
         self.win, self.fix, self.var = win, fix, var
+        self.n0 = win.shape[0]
         self.width, self.height = width, height
         self.new_win: list = []
         self.new_fix: list = []
         self.new_var: list = []
-        self.cache: dict = {}
+        self.cache: dict = {}  # (a, b, t) -> vertex id
+        self.lines: dict = {}  # (key A, key B) -> {position key of a cut: its parameter t in (0, 1)}
+        self.members: dict = {}  # position key -> {line: parameter} (endpoints: 0 and 1)
+        self.source: dict = {}  # cut vertex id -> (a, b): the endpoints it was interpolated from
 
-    def _vertex(self, u: int, v: int, su: float, sv: float, plane_id: int) -> int:
-        """The vertex where edge u-v (su > 0 > sv, scaled plane distances) meets the plane."""
-        key = (u, v, plane_id)
-        got = self.cache.get(key)
+    def key(self, i: int) -> tuple:
+        """A vertex's window position, exactly (x, y, z, 1/w as floats)."""
+        return tuple(float(c) for c in self.win[i]) if i < self.n0 else self.new_win[i - self.n0]
+
+    def _win(self, i: int) -> np.ndarray:
+        return self.win[i] if i < self.n0 else np.array(self.new_win[i - self.n0])
+
+    def _var(self, i: int) -> np.ndarray:
+        return self.var[i] if i < self.n0 else self.new_var[i - self.n0]
+
+    def fixed(self, i: int) -> tuple[int, int]:
+        return (int(self.fix[i, 0]), int(self.fix[i, 1])) if i < self.n0 else self.new_fix[i - self.n0]
+
+    def _interp(self, a: int, b: int, t: float) -> int:
+        """The vertex at homogeneous parameter t from a to b (linear in clip space, so varyings
+        stay perspective-correct, as in the clipper)."""
+        got = self.cache.get((a, b, t))
         if got is not None:
             return got
-        win, var = self.win, self.var
-        wu, wv = 1.0 / win[u, 3], 1.0 / win[v, 3]
-        hu = np.array([win[u, 0] * wu, win[u, 1] * wu, win[u, 2] * wu, wu])  # homogeneous window coords
-        hv = np.array([win[v, 0] * wv, win[v, 1] * wv, win[v, 2] * wv, wv])
-        t = su / (su - sv)  # from the positive endpoint, as the clipper goes from the inside one
-        h = hu + t * (hv - hu)
-        vv = var[u] + t * (var[v] - var[u])  # linear in clip space: perspective-correct
+        wa, wb = self._win(a), self._win(b)
+        ha = np.array([wa[0], wa[1], wa[2], 1.0]) / wa[3]  # homogeneous window coordinates
+        hb = np.array([wb[0], wb[1], wb[2], 1.0]) / wb[3]
+        h = ha + t * (hb - ha)
+        v = self._var(a) + t * (self._var(b) - self._var(a))
         iw = 1.0 / h[3]
-        xw, yw = h[0] * iw, h[1] * iw
-        zw = min(max(h[2] * iw, 0.0), 1.0)
-        idx = self.win.shape[0] + len(self.new_win)
-        self.new_win.append((xw, yw, zw, iw))
+        xw, yw = float(h[0] * iw), float(h[1] * iw)
+        zw = min(max(float(h[2] * iw), 0.0), 1.0)
+        idx = self.n0 + len(self.new_win)
+        self.new_win.append((xw, yw, zw, float(iw)))
         self.new_fix.append((int(np.rint(xw * SUBPIXEL)), int(np.rint(yw * SUBPIXEL))))
-        self.new_var.append(vv)
-        self.cache[key] = idx
+        self.new_var.append(v)
+        self.cache[(a, b, t)] = idx
+        self.source[idx] = (a, b)
         return idx
 
-    def _fix(self, i: int) -> tuple[int, int]:
-        n = self.fix.shape[0]
-        return tuple(self.fix[i]) if i < n else self.new_fix[i - n]
+    def cut(self, a: int, b: int, sa: float, sb: float) -> int:
+        """The vertex where edge a-b meets the plane (``sa``, ``sb``: homogeneous distances of
+        opposite signs), registered on the edge's line."""
+        ka, kb = self.key(a), self.key(b)
+        if kb < ka:
+            a, b, sa, sb, ka, kb = b, a, sb, sa, kb, ka
+        t = sa / (sa - sb)
+        line = (ka, kb)
+        cuts = self.lines.setdefault(line, {})
+        self.members.setdefault(ka, {})[line] = 0.0
+        self.members.setdefault(kb, {})[line] = 1.0
+        x = self._interp(a, b, t)
+        kx = self.key(x)
+        if kx in cuts:  # two planes cut at the same point (to the last bit): one vertex, one t
+            return self._interp(a, b, cuts[kx])
+        cuts[kx] = t
+        self.members.setdefault(kx, {})[line] = t
+        return x
 
-    def split(self, tri_row, s: np.ndarray, plane_id: int) -> list:
+    def piece(self, a: int, b: int, c: int):
+        """(ids with positive area, pixel box), or None when it covers nothing."""
+        (X0, Y0), (X1, Y1), (X2, Y2) = self.fixed(a), self.fixed(b), self.fixed(c)
+        area = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
+        if area == 0:
+            return None  # a sliver the snap closed
+        box = _pixel_box(X0, Y0, X1, Y1, X2, Y2, self.width, self.height)
+        if box[0] > box[2] or box[1] > box[3]:
+            return None
+        return ((a, b, c) if area > 0 else (a, c, b)), box
+
+    def split(self, tri_row, s: np.ndarray) -> list:
         """Pieces (vertex ids, box) of one triangle whose vertices have signed plane distances
         ``s`` (window depth minus the plane's; both signs present beyond DEPTH_EPS)."""
         ids = [int(x) for x in tri_row]
-        w = [1.0 / self.win[i, 3] for i in ids]
-        h = [s[k] * w[k] for k in range(3)]  # the distance scaled by w is linear in clip space
+        h = [s[k] / self._win(ids[k])[3] for k in range(3)]  # scaled by w: linear in clip space
         side = [1 if s[k] > DEPTH_EPS else (-1 if s[k] < -DEPTH_EPS else 0) for k in range(3)]
         pos: list = []
         neg: list = []
@@ -583,25 +637,75 @@ class _Splitter:
             if side[k] <= 0:
                 neg.append(ids[k])
             if side[k] * side[kn] < 0:
-                if side[k] > 0:
-                    x = self._vertex(ids[k], ids[kn], h[k], h[kn], plane_id)
-                else:
-                    x = self._vertex(ids[kn], ids[k], h[kn], h[k], plane_id)
+                x = self.cut(ids[k], ids[kn], h[k], h[kn])
                 pos.append(x)
                 neg.append(x)
-        pieces = []
+        out = []
         for poly in (pos, neg):
             for j in range(1, len(poly) - 1):
-                a, b, c = poly[0], poly[j], poly[j + 1]
-                (X0, Y0), (X1, Y1), (X2, Y2) = self._fix(a), self._fix(b), self._fix(c)
-                area = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
-                if area == 0:
-                    continue  # nothing to cover: a sliver the snap closed
-                box = _pixel_box(X0, Y0, X1, Y1, X2, Y2, self.width, self.height)
-                if box[0] > box[2] or box[1] > box[3]:
-                    continue
-                pieces.append(((a, b, c) if area > 0 else (a, c, b), box))
-        return pieces
+                p = self.piece(poly[0], poly[j], poly[j + 1])
+                if p is not None:
+                    out.append(p)
+        return out
+
+    def _inner(self, p: int, q: int) -> list:
+        """Cut vertices strictly inside edge p-q, from p to q, made with this edge's own
+        endpoints' varyings; [] when there are none."""
+        kp, kq = self.key(p), self.key(q)
+        lp, lq = self.members.get(kp), self.members.get(kq)
+        if not lp or not lq:
+            return []
+        for line, tp in lp.items():
+            tq = lq.get(line)
+            if tq is None:
+                continue
+            lo, hi = min(tp, tq), max(tp, tq)
+            ts = sorted(t for k, t in self.lines[line].items() if lo < t < hi and k != kp and k != kq)
+            if not ts:
+                return []
+            # The line's endpoints as this edge's family has them: its own ids, or the ones
+            # its cut vertices came from.
+            if tp in (0.0, 1.0) and tq in (0.0, 1.0):
+                a, b = (p, q) if tp == 0.0 else (q, p)
+            else:
+                a, b = self.source[p if tp not in (0.0, 1.0) else q]
+            verts = [self._interp(a, b, t) for t in ts]
+            return verts if tp < tq else verts[::-1]
+        return []
+
+    def fix_t_junctions(self, tris: list) -> list:
+        """Subdivide, from the opposite vertex, every triangle with cut vertices inside an edge."""
+        out = []
+        work = list(tris)
+        budget = 1000 + 100 * sum(len(v) for v in self.lines.values())  # each cut splits finitely often
+        while work:
+            budget -= 1
+            if budget < 0:
+                raise RuntimeError("painter: T-junction subdivision does not terminate (a bug)")
+            (ids, box) = work.pop()
+            done = True
+            for k in range(3):
+                p, q, w = ids[k], ids[(k + 1) % 3], ids[(k + 2) % 3]
+                inner = self._inner(p, q)
+                if inner:
+                    chain = [p] + inner + [q]
+                    for j in range(len(chain) - 1):
+                        got = self.piece(chain[j], chain[j + 1], w)
+                        if got is not None:
+                            work.append(got)
+                    done = False
+                    break
+            if done:
+                out.append((ids, box))
+        return out
+
+    def on_lines(self, n: int) -> np.ndarray:
+        """Which of the first n vertices sit on a cut line (as an endpoint or a cut)."""
+        if not self.members:
+            return np.zeros(n, np.bool_)
+        keys = np.array(list(self.members), np.float64)
+        view = lambda a: np.ascontiguousarray(a).view(np.dtype((np.void, 32))).ravel()  # noqa: E731
+        return np.isin(view(self.win[:n]), view(keys))
 
     def arrays(self, win, fix, var):
         if not self.new_win:
@@ -678,9 +782,8 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
         for c in cyclic[np.argsort(pos[cyclic])]:
             members = np.flatnonzero(comp == c)
             groups.append(members[np.argsort(rank[members])])
-        for name in _names(groups, owner):
-            if name not in found:
-                found.append(name)
+        if info.rounds == 1:  # the input's own cycles; later rounds only see pieces of them
+            found = _names(groups, owner)
         if not groups or on_cycle == "zbuffer":
             # Components in topological order, each one's members by the key: a cycle's triangles
             # are drawn together and resolved by the depth test (``on_cycle="zbuffer"``).
@@ -698,35 +801,37 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
                              "on_cycle='zbuffer'", tuple(found))
         splitter = _Splitter(win, fix, var, width, height)
         remove = np.zeros(T, np.bool_)
-        new_tri: list = []
-        new_box: list = []
-        new_owner: list = []
-        progress = False
+        pieces: list = []  # (ids, box, owner)
         for g in groups:
             # Cut along the plane of the member that straddles most others (first by key on ties).
-            best, best_cut = -1, []
+            best_cut: list = []
             for p in g:
                 cut = [(int(q), s) for q in g if q != p and not remove[q]
                        for s in [_straddle(win, tri, planes, p, q)] if s is not None]
                 if len(cut) > len(best_cut):
-                    best, best_cut = int(p), cut
+                    best_cut = cut
             for q, s in best_cut:
-                pieces = splitter.split(tri[q], s, best)
                 remove[q] = True
-                progress = True
-                for ids, box in pieces:
-                    new_tri.append(ids)
-                    new_box.append(box)
-                    new_owner.append(owner[q])
-        if not progress:
+                pieces += [(ids, box, owner[q]) for ids, box in splitter.split(tri[q], s)]
+        if not remove.any():
             raise CycleError(f"painter='exact': the cycles among triangles {_names(groups, owner)} "
                              "cannot be removed by splitting (no member's plane cuts another); use "
                              "on_cycle='zbuffer'", tuple(found))
+        # Uncut triangles with a cut vertex inside an edge (neighbours of cut ones) are
+        # subdivided too, and so are pieces that another plane's cut touches.
+        on = splitter.on_lines(win.shape[0])
+        touch = ~remove & (on[tri].sum(axis=1) >= 2)
+        for t in np.flatnonzero(touch):
+            remove[t] = True
+            pieces.append((tuple(int(v) for v in tri[t]), tuple(int(v) for v in tbox[t]), owner[t]))
+        fixed = []
+        for ids, box, own in pieces:
+            fixed += [(i, b, own) for i, b in splitter.fix_t_junctions([(ids, box)])]
         win, fix, var = splitter.arrays(win, fix, var)
         keep = ~remove
-        tri = np.concatenate([tri[keep], np.array(new_tri, np.int32).reshape(-1, 3)])
-        tbox = np.concatenate([tbox[keep], np.array(new_box, np.int32).reshape(-1, 4)])
-        owner = np.concatenate([owner[keep], np.array(new_owner, np.int64)])
+        tri = np.concatenate([tri[keep], np.array([f[0] for f in fixed], np.int32).reshape(-1, 3)])
+        tbox = np.concatenate([tbox[keep], np.array([f[1] for f in fixed], np.int32).reshape(-1, 4)])
+        owner = np.concatenate([owner[keep], np.array([f[2] for f in fixed], np.int64)])
     info.cycles = tuple(found)
     info.splits = int(tri.shape[0]) - drawn_before
     info.triangles = owner.copy()

@@ -199,6 +199,49 @@ def test_deterministic_whatever_the_thread_count():
     assert all(g[:3] == got[0][:3] and np.array_equal(g[3], got[0][3]) for g in got)
 
 
+def _segment_distance(c, a, b):
+    d = b - a
+    u = np.clip(np.dot(c - a, d) / np.dot(d, d), 0.0, 1.0)
+    return float(np.linalg.norm(a + u * d - c))
+
+
+def test_random_intersecting_scenes():
+    # Twelve large random triangles, random depths and w: many intersections and cycles.
+    size, n = 48, 12
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        win = rng.uniform(0, size, (3 * n, 2))
+        z_ndc = rng.uniform(-0.9, 0.9, 3 * n)
+        pos = win_to_clip(win, size, size, z=z_ndc, w=rng.uniform(0.5, 2.0, 3 * n))
+        attrs = {"position": pos,
+                 "color": np.repeat(np.c_[rng.integers(0, 256, (n, 3)) / 255.0, np.ones(n)], 3, axis=0)}
+        ref = zbuffer(attrs, None, size)
+        img, stats = painter(attrs, None, size, "exact", on_cycle="zbuffer", depth_func="less")
+        assert np.array_equal(img, ref) and stats.cycles
+        img, stats = painter(attrs, None, size, "exact")
+        assert stats.splits > 0
+        # Split pieces have snapped vertices, so a pixel centre that close to an original edge,
+        # or to the line where two triangles' depth planes cross (the cut), may change owner.
+        planes = [np.linalg.solve(np.c_[win[3 * t:3 * t + 3], np.ones(3)], z_ndc[3 * t:3 * t + 3] / 2 + 0.5)
+                  for t in range(n)]
+        for y, x in np.argwhere(np.any(img != ref, axis=2)):
+            c = np.array([x + 0.5, y + 0.5])
+            edge = min(_segment_distance(c, win[3 * t + k], win[3 * t + (k + 1) % 3])
+                       for t in range(n) for k in range(3))
+            cross = min(abs((planes[i] - planes[j]) @ np.r_[c, 1.0]) / np.hypot(*(planes[i] - planes[j])[:2])
+                        for i in range(n) for j in range(i + 1, n))
+            assert min(edge, cross) < 1 / 128, (seed, x, y, edge, cross)
+
+
+def test_opaque_order_independent():
+    # The z-buffer and the exact painter give the same image whatever the submission order.
+    attrs, idx = _sticks()
+    ref = zbuffer(attrs, idx, S2)
+    perm = np.random.default_rng(1).permutation(len(idx))
+    assert np.array_equal(zbuffer(attrs, idx[perm], S2), ref)
+    assert np.array_equal(painter(attrs, idx[perm], S2, "exact")[0], ref)
+
+
 # ----------------------------------------------------------------------------------------------
 # Translucent: painter order + blending
 
