@@ -28,6 +28,13 @@ clipping, setup and binning; Numba's small internal temporaries are not seen); "
 what the frame works on: the framebuffer's colour and depth plus the attribute and index arrays.
 The process's peak resident set size (``ru_maxrss``) is printed after the tables.
 
+Painter rows (pyraster only): the small-tris scene at growing triangle counts, drawn with the
+z-buffer (depth test less), with ``painter="sort"`` and with ``painter="exact"`` (both without a
+depth test), frames alternating; "order ms" is ``pyraster.painter.order`` alone (setup and the
+ordering, exact mode), with the candidate pairs it tested (pairs sharing a bin with overlapping
+boxes; all pairs would be n(n-1)/2), the occlusion edges, cycles and splits, and the fraction of
+pixels equal to the z-buffer image for each mode.
+
 ``--big`` adds the row "big-4k": 1,000,000 small triangles (as small-tris) at 3840x2160,
 pyraster only, 3 timed frames.
 
@@ -316,6 +323,46 @@ class GLBench:
         self.renderer.release()
 
 
+def painter_rows(size: int, counts: Sequence[int], repeat: int) -> list[list[str]]:
+    """The painter table: z-buffer against painter "sort" and "exact" as the triangle count grows."""
+    import pyraster as pr
+
+    out = []
+    for n in counts:
+        spec = small_tris(size, n, seed=2)
+        d = spec.draws[0]
+        fb = pr.Framebuffer(size, size)
+        images: dict[str, np.ndarray] = {}
+        stats: dict[str, Any] = {}
+
+        def frame(mode: Optional[str]) -> Callable[[], None]:
+            def run() -> None:
+                fb.clear(CLEAR, 1.0)
+                stats[mode] = pr.draw(fb, spec.program, d.attributes, d.indices, d.uniforms,
+                                      depth_func="less" if mode is None else None, painter=mode)
+                images[mode] = fb.color.copy()
+            return run
+
+        frames = [frame(None), frame("sort"), frame("exact")]
+        for f in frames:
+            f()  # warm-up: compile or load the kernels
+        times = time_frames(frames, repeat)
+        pos_clip = np.c_[d.attributes["position"], np.ones(len(d.attributes["position"]))]
+        otimes = []
+        for _ in range(max(3, repeat // 3)):
+            t = time.perf_counter()
+            o = pr.painter.order(pos_clip, d.indices, size, size)
+            otimes.append(time.perf_counter() - t)
+        ms = [statistics.median(t) * 1e3 for t in times]
+        same = {m: float(np.mean(np.all(images[m] == images[None], axis=2))) for m in ("sort", "exact")}
+        out.append([str(n), _f(ms[0]), _f(ms[1]), _f(ms[2]), _f(ms[2] / ms[0], 2),
+                    _f(statistics.median(otimes) * 1e3), f"{o.pairs} ({o.pairs / n:.1f}/tri)",
+                    str(o.edges), str(len(o.cycles)), str(o.splits), str(o.bin_size),
+                    _pct(same["sort"]), _pct(same["exact"])])
+        print(f"  done painter {n}", file=sys.stderr, flush=True)
+    return out
+
+
 def gl_unavailable_reason() -> Optional[str]:
     """None if llvmpipe can be used, else why not."""
     try:
@@ -555,6 +602,13 @@ def main(argv: Optional[list[str]] = None) -> int:
                      _f(r.data_mb, 1), notes])
     print(table(header, body, args.markdown))
     print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
+    print()
+
+    counts = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
+    print(table(["painter: small-tris", "z-buffer ms", "sort ms", "exact ms", "exact / z-buffer",
+                 "order ms", "candidate pairs", "edges", "cycles", "splits", "bin px",
+                 "sort = z-buffer", "exact = z-buffer"],
+                painter_rows(size, counts, repeat), args.markdown))
     print()
 
     crow = []

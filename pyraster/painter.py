@@ -282,9 +282,10 @@ def _shared_centres_range(fix, tri, planes, tbox, a, b):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _pair_part(part, nparts, bin_start, items, tbox, bin_size, ntx, fix, tri, planes):
-    """The occlusion edges found in this part's bins: (edges (E, 2) behind -> front, intersecting
-    pairs (I, 2), counts [pairs tested, overlapping])."""
+def _pair_part(part, nparts, bin_start, items, tbox, bin_size, ntx, fix, tri, planes, dirty):
+    """The occlusion edges found in this part's bins among pairs with a ``dirty`` member (new
+    since the last graph): (edges (E, 2) behind -> front, intersecting pairs (I, 2), counts
+    [pairs tested, overlapping])."""
     cap = 1024
     edges = np.empty((cap, 2), np.int64)
     ne = 0
@@ -302,6 +303,8 @@ def _pair_part(part, nparts, bin_start, items, tbox, bin_size, ntx, fix, tri, pl
             a = items[p]
             for q in range(p + 1, e):
                 b = items[q]
+                if not (dirty[a] or dirty[b]):
+                    continue  # both unchanged since the last round: their edge is kept
                 x0 = max(tbox[a, 0], tbox[b, 0])
                 y0 = max(tbox[a, 1], tbox[b, 1])
                 if x0 > min(tbox[a, 2], tbox[b, 2]) or y0 > min(tbox[a, 3], tbox[b, 3]):
@@ -456,7 +459,8 @@ def _kahn(ncomp, cstart, cadj, prio):
 
 
 def _csr(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    o = np.lexsort((dst, src))
+    """Adjacency lists, each sorted: the same arrays whatever order the edges came in."""
+    o = np.argsort(src.astype(np.int64) * max(n, 1) + dst, kind="stable")
     start = np.zeros(n + 1, np.int64)
     np.cumsum(np.bincount(src, minlength=n), out=start[1:])
     return start, np.ascontiguousarray(dst[o], dtype=np.int64)
@@ -491,8 +495,9 @@ def _pair_bin_size(tbox: np.ndarray) -> int:
     return size
 
 
-def _graph(win, fix, tri, tbox, width, height):
-    """The occlusion graph: edges (E, 2) behind -> in front, intersecting pairs, counts."""
+def _graph(win, fix, tri, tbox, width, height, dirty):
+    """The occlusion graph's edges (E, 2) behind -> in front among pairs with a dirty member,
+    the intersecting pairs, the depth planes and counts."""
     T = tri.shape[0]
     planes = np.empty((T, 5))
     parallel.run(_planes, win, fix, tri, planes, items=T, grain=8192)
@@ -503,16 +508,15 @@ def _graph(win, fix, tri, tbox, width, height):
     results: dict[int, Any] = {}
 
     def part(p: int, n: int) -> None:  # each part keeps its own lists; merged in part order below
-        results[p] = _pair_part(p, n, bin_start, items, tbox, size, ntx, fix, tri, planes)
+        results[p] = _pair_part(p, n, bin_start, items, tbox, size, ntx, fix, tri, planes, dirty)
 
     parallel.run(part, items=busy, grain=64)
     got = [results[p] for p in sorted(results)]
     edges = np.concatenate([g[0] for g in got]) if got else np.empty((0, 2), np.int64)
     inter = np.concatenate([g[1] for g in got]) if got else np.empty((0, 2), np.int64)
     counts = sum(g[2] for g in got) if got else np.zeros(2, np.int64)
-    # Canonical order (the parts' interleaving depends on the thread count).
-    edges = np.unique(edges, axis=0) if edges.size else edges
-    inter = np.unique(np.sort(inter, axis=1), axis=0) if inter.size else inter
+    # Each pair is tested once, so there are no duplicates; the order of the parts' edges
+    # depends on the thread count, but nothing downstream does (_csr sorts them).
     return edges, inter, planes, int(counts[0]), int(counts[1]), size
 
 
@@ -556,6 +560,7 @@ class _Splitter:
         self.lines: dict = {}  # (key A, key B) -> {position key of a cut: its parameter t in (0, 1)}
         self.members: dict = {}  # position key -> {line: parameter} (endpoints: 0 and 1)
         self.source: dict = {}  # cut vertex id -> (a, b): the endpoints it was interpolated from
+        self.ncuts = 0
 
     def key(self, i: int) -> tuple:
         """A vertex's window position, exactly (x, y, z, 1/w as floats)."""
@@ -608,6 +613,7 @@ class _Splitter:
         if kx in cuts:  # two planes cut at the same point (to the last bit): one vertex, one t
             return self._interp(a, b, cuts[kx])
         cuts[kx] = t
+        self.ncuts += 1
         self.members.setdefault(kx, {})[line] = t
         return x
 
@@ -677,7 +683,7 @@ class _Splitter:
         """Subdivide, from the opposite vertex, every triangle with cut vertices inside an edge."""
         out = []
         work = list(tris)
-        budget = 1000 + 100 * sum(len(v) for v in self.lines.values())  # each cut splits finitely often
+        budget = 1000 + 100 * self.ncuts  # each cut splits finitely often
         while work:
             budget -= 1
             if budget < 0:
@@ -701,11 +707,16 @@ class _Splitter:
 
     def on_lines(self, n: int) -> np.ndarray:
         """Which of the first n vertices sit on a cut line (as an endpoint or a cut)."""
+        on = np.zeros(n, np.bool_)
         if not self.members:
-            return np.zeros(n, np.bool_)
+            return on
+        # Prefilter on the snapped position (one int64 per vertex), then compare exactly.
         keys = np.array(list(self.members), np.float64)
-        view = lambda a: np.ascontiguousarray(a).view(np.dtype((np.void, 32))).ravel()  # noqa: E731
-        return np.isin(view(self.win[:n]), view(keys))
+        snapped = np.rint(keys[:, :2] * SUBPIXEL).astype(np.int64)
+        code = lambda f: (f[:, 0] + (1 << 26)) * (1 << 28) + (f[:, 1] + (1 << 26))  # noqa: E731
+        for i in np.flatnonzero(np.isin(code(self.fix[:n]), code(snapped))):
+            on[i] = self.key(int(i)) in self.members
+        return on
 
     def arrays(self, win, fix, var):
         if not self.new_win:
@@ -763,25 +774,27 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
         return win, fix, var, tri, tbox, owner, info
     found: list = []
     drawn_before = T
+    dirty = np.ones(T, np.bool_)  # triangles whose pairs must be tested: all, then new pieces
+    kept_edges = np.empty((0, 2), np.int64)  # edges among triangles unchanged since the last round
     while True:
         info.rounds += 1
         T = tri.shape[0]
         rank = _sort_rank(win, tri, key)
-        edges, inter, planes, pairs, overlaps, size = _graph(win, fix, tri, tbox, width, height)
+        new_edges, inter, planes, pairs, overlaps, size = _graph(win, fix, tri, tbox, width, height, dirty)
+        edges = np.concatenate([kept_edges, new_edges])
         info.pairs += pairs
         info.overlaps += overlaps
-        info.edges += int(edges.shape[0]) - int(inter.shape[0])  # an intersection is not an order
+        info.edges += int(new_edges.shape[0]) - int(inter.shape[0])  # an intersection is not an order
         info.bin_size = size
         comp, ncomp, corder = _components(T, edges, rank)
         sizes = np.bincount(comp, minlength=ncomp)
-        cyclic = np.flatnonzero(sizes > 1)
         # Each problem group's members, in key order; groups in drawing order (deterministic).
         pos = np.empty(ncomp, np.int64)
         pos[corder] = np.arange(ncomp)
-        groups = []
-        for c in cyclic[np.argsort(pos[cyclic])]:
-            members = np.flatnonzero(comp == c)
-            groups.append(members[np.argsort(rank[members])])
+        inside = np.flatnonzero(sizes[comp] > 1)
+        inside = inside[np.lexsort((rank[inside], pos[comp[inside]]))]  # by group, then by key
+        cut_at = np.flatnonzero(np.diff(comp[inside])) + 1
+        groups = np.split(inside, cut_at) if inside.size else []
         if info.rounds == 1:  # the input's own cycles; later rounds only see pieces of them
             found = _names(groups, owner)
         if not groups or on_cycle == "zbuffer":
@@ -829,6 +842,10 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
             fixed += [(i, b, own) for i, b in splitter.fix_t_junctions([(ids, box)])]
         win, fix, var = splitter.arrays(win, fix, var)
         keep = ~remove
+        renum = np.cumsum(keep) - 1  # old index -> new index, for the triangles kept
+        both = keep[edges[:, 0]] & keep[edges[:, 1]]
+        kept_edges = renum[edges[both]]
+        dirty = np.r_[np.zeros(int(keep.sum()), np.bool_), np.ones(len(fixed), np.bool_)]
         tri = np.concatenate([tri[keep], np.array([f[0] for f in fixed], np.int32).reshape(-1, 3)])
         tbox = np.concatenate([tbox[keep], np.array([f[1] for f in fixed], np.int32).reshape(-1, 4)])
         owner = np.concatenate([owner[keep], np.array([f[2] for f in fixed], np.int64)])
