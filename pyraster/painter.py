@@ -267,7 +267,8 @@ def _shared_centres_range(fix, tri, planes, tbox, a, b):
     e2, g2, k2 = edge_setup(fix[j0, 0], fix[j0, 1], fix[j1, 0], fix[j1, 1], y0)
     for py in range(y0, y1 + 1):
         xl, xr = row_span(x0, x1, a0, c0, a1, c1, a2, c2)
-        xl, xr = row_span(xl, xr, e0, k0, e1, k1, e2, k2)
+        if xl <= xr:
+            xl, xr = row_span(xl, xr, e0, k0, e1, k1, e2, k2)
         for px in range(xl, xr + 1):
             d = _depth_at(planes, a, px + 0.5, py + 0.5) - _depth_at(planes, b, px + 0.5, py + 0.5)
             lo = min(lo, d)

@@ -178,3 +178,4 @@ def test_presets_match_llvmpipe(name):
     equal = np.mean(fb.color == gl_img)
     print(f"{name}: max |pyraster - llvmpipe| per blend = {worst}/255; last layer {equal:.2%} equal")
     assert worst <= 1
+

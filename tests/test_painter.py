@@ -334,3 +334,44 @@ def test_cycle_error_leaves_framebuffer_untouched():
     with pytest.raises(CycleError):
         pr.draw(fb, PROGRAM, attrs, idx, depth_func=None, painter="exact", on_cycle="error")
     assert np.array_equal(fb.color, before)
+
+
+def test_readme_painter_example_runs(tmp_path):
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if 'painter="exact"' in b][0]
+    (tmp_path / "example.py").write_text(block)
+    out = subprocess.run([sys.executable, "example.py"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith("((0, 1),)")  # the intersecting pair, named
+    import imageio.v3 as iio
+
+    img = iio.imread(tmp_path / "translucent.png").astype(int)
+    # Where they overlap, the nearer one is blended last: blue over red left of x = 0 (the tilted
+    # blue one is nearer there), red over blue right of it.
+    left, right = img[128, 100], img[128, 156]
+    assert left[2] > left[0] and right[0] > right[2], (left, right)
+
+
+def test_blending_deterministic_whatever_the_thread_count():
+    # Blending depends on the order of the fragments at a pixel: tiles keep submission order.
+    size, n = 300, 200  # several 128 px tiles
+    rng = np.random.default_rng(7)
+    pos = win_to_clip(rng.uniform(-20, size + 20, (3 * n, 2)), size, size)
+    attrs = {"position": pos, "color": np.repeat(rng.uniform(0, 1, (n, 4)), 3, axis=0)}
+    before = numba.get_num_threads()
+    images = []
+    try:
+        for k in sorted({1, before}):
+            numba.set_num_threads(k)
+            fb = pr.Framebuffer(size, size, depth=None).clear((0.0, 0.0, 0.0, 1.0))
+            pr.draw(fb, PROGRAM, attrs, depth_func=None, blend="alpha")
+            images.append(fb.color.copy())
+    finally:
+        numba.set_num_threads(before)
+    assert all(np.array_equal(images[0], im) for im in images)
