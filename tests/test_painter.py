@@ -375,3 +375,19 @@ def test_blending_deterministic_whatever_the_thread_count():
     finally:
         numba.set_num_threads(before)
     assert all(np.array_equal(images[0], im) for im in images)
+
+
+def test_clipped_triangles_are_ordered_and_named_by_user_index():
+    # A floor crossing the near plane (clipped into a fan of several triangles) under a small
+    # upright triangle; painter order of the clipped pieces, and the user's indices in cycles.
+    mvp = scene.perspective(60.0, 1.0, 0.1, 10.0) @ scene.look_at((0.0, 0.5, 0.0), (0.0, 0.0, -2.0))
+    world = np.array([[-3.0, 0.0, 1.0], [3.0, 0.0, 1.0], [0.0, 0.0, -8.0],      # floor, behind the eye too
+                      [-0.5, -0.2, -2.0], [0.5, -0.2, -2.0], [0.0, 0.6, -2.0]])  # pokes through the floor
+    pos = np.c_[world, np.ones(6)] @ mvp.T
+    attrs = {"position": pos, "color": np.repeat(PALETTE[:2], 3, axis=0)}
+    size = 32
+    ref = zbuffer(attrs, None, size)
+    img, stats = painter(attrs, None, size, "exact")
+    assert stats.clipped == 1 and stats.cycles == ((0, 1),) and stats.splits > 0
+    assert (ref[..., 0] > 0).sum() > 100 and (ref[..., 1] > 0).sum() > 20  # both in view
+    assert np.array_equal(img, ref)
