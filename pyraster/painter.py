@@ -27,32 +27,37 @@ Two levels:
    difference is decided at the polygon's vertices: one sign gives an edge, behind -> in front.
    Where the vertices give both signs, the pixel centres both triangles cover decide (exact
    coverage, as the rasterizer's): both signs there mean the triangles intersect (or cross
-   in depth at some pixel) and no order of the two is right. Candidate pairs come from screen bins (only
-   triangles sharing a bin can overlap; ``binning.bin_triangles`` with a bin size chosen from the
-   triangles' sizes), each pair tested once, in the bin that holds the top-left corner of the
-   intersection of their boxes. The strongly connected components of the graph (intersecting
+   in depth at some pixel) and no order of the two is right. Candidate pairs come from screen
+   bins (only triangles sharing a bin can overlap; ``binning.bin_triangles`` with a bin size
+   chosen from the triangles' sizes), each pair tested once, in the bin that holds the
+   top-left corner of the intersection of their boxes. The strongly connected components of the graph (intersecting
    pairs count as two-way edges) are the cycles. Without any, a topological sort (Kahn's, the
    "sort" order breaking ties, so it is deterministic) is the drawing order, and any
    topological order gives the z-buffer's image. With cycles, ``on_cycle`` chooses:
    ``"split"`` cuts, in each cycle, the members that straddle one member's plane along that
-   plane (homogeneous clipping against a plane in window space, as the clipper in
-   ``assembly.py`` does for the view volume: linear in clip coordinates, so varyings stay
-   perspective-correct, and a new vertex is computed from the endpoint on the positive side, so
-   neighbours cut by the same plane share bit-identical vertices), then rebuilds the graph,
-   until no cycle is left; ``"zbuffer"`` draws each cycle's triangles one after the other at its
-   place in the order and lets the draw's depth test sort them out; ``"error"`` raises
-   ``CycleError``. No mode draws a cyclic scene in an order that cannot be right.
+   plane, then rebuilds the graph (testing only pairs with a new piece) until no cycle is
+   left; ``"zbuffer"`` draws each cycle's triangles one after the other at its place in the
+   order and lets the draw's depth test sort them out; ``"error"`` raises ``CycleError``. No
+   mode draws a cyclic scene in an order that cannot be right.
 
-Ties, documented rather than hidden: a depth difference counts only beyond ``DEPTH_EPS`` plus
-the difference's slope times 1/256 px (the most that snapping can move coverage against the
-unsnapped depth planes, near a vertex two triangles share or along a cut). Where two triangles'
-depths differ by less over their whole overlap (coplanar, touching) no edge is made and the
-order is the sort's, so the later triangle shows where the z-buffer with "less" keeps the
-earlier one; a pixel centre within about 1/256 px of where two planes cross may show the other
-triangle than the z-buffer does (measured: none in the tests' scenes).
-Pieces of a split triangle get snapped vertices like any vertex, so a pixel centre within 1/512
-pixel of the original edge where a cut meets it can change owner (as for triangles clipped at
-the near plane).
+Splitting is homogeneous clipping against a plane, as the clipper in ``assembly.py`` does for
+the view volume, done here in homogeneous window coordinates (x w, y w, z w, w), a linear image
+of clip space where the plane ``z = depth_P(x, y)`` is linear: varyings stay perspective-correct.
+A cut vertex is interpolated from the endpoint whose window position sorts first, so every
+triangle with that edge (a neighbour, or a duplicate vertex of an unindexed mesh) gets a vertex
+at bit-identical coordinates with its own varyings, and triangles with a cut vertex inside an
+edge are subdivided there: the pieces and their neighbours stay watertight (no T-junctions).
+
+Ties, documented rather than hidden: a pair's depth difference counts only beyond
+``DEPTH_EPS``. Where two triangles' depths differ by less over their whole overlap (coplanar,
+touching) no edge is made and the order is the sort's, so the later triangle shows where the
+z-buffer with "less" keeps the earlier one. Where both signs occur at shared pixel centres but
+within the difference's slope times 1/256 px (what snapping can explain: coverage uses snapped
+vertices, depth the unsnapped planes, near a vertex two triangles share or along a cut), it is
+no intersection and the larger side decides. Pieces of a split triangle get snapped vertices
+like any vertex (as triangles clipped at the near plane do), so pixel centres within about
+1/128 px of a cut or of an original edge may change owner: 13 of 163,840 pixels on 40 random
+scenes of 12 large intersecting triangles, none in the cycle-free and designed test scenes.
 
 Not here: depth testing (``raster.py``), blending (``blend.py``).
 """
