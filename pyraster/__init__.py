@@ -5,7 +5,8 @@ re-exported here; the modules themselves are the implementation.
 """
 from __future__ import annotations
 
-from . import glsl
+from . import glsl, painter
+from .blend import Blend
 from .compiler import ShaderError, cache_dir
 from .framebuffer import Framebuffer
 from .glsl import *  # noqa: F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
@@ -27,5 +28,5 @@ def __getattr__(name: str):
         return show
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
-           "Texture", "cache_dir", "glsl"] + list(glsl.__all__)
+__all__ = ["Blend", "Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
+           "Texture", "cache_dir", "glsl", "painter"] + list(glsl.__all__)
