@@ -42,6 +42,7 @@ MAX_POLY = 3 + NUM_PLANES  # each plane adds at most one vertex to a convex poly
 ST_OK, ST_CULLED, ST_DEGENERATE, ST_NONFINITE, ST_OUTSIDE, ST_CLIPPED = 0, 1, 2, 3, 4, 5
 
 CULL_NONE, CULL_BACK, CULL_FRONT = 0, 1, 2
+CENTRE_RANGE = (SUBPIXEL // 2, SUBPIXEL // 2)  # single-sampled: the pixel centre, in 1/256 px
 PARALLEL_GRAIN = 8192  # vertices or triangles below which a second thread costs more than it saves
 
 
@@ -164,17 +165,20 @@ def _keep(area2, cull, front_ccw):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height):
-    """Pixels whose centre (px + 0.5, py + 0.5) can lie inside: x0, y0, x1, y1, clipped to the frame."""
-    half = SUBPIXEL // 2
+def _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi):
+    """Pixels with a sample point that can lie inside: x0, y0, x1, y1, clipped to the frame.
+
+    Sample points lie at px + [slo, shi] / 256 on each axis: the centre (128, 128) without
+    multisampling, [32, 224] for the 4x pattern (``SAMPLE_RANGE``).
+    """
     xmin = min(X0, min(X1, X2))
     xmax = max(X0, max(X1, X2))
     ymin = min(Y0, min(Y1, Y2))
     ymax = max(Y0, max(Y1, Y2))
-    bx0 = max(-((half - xmin) // SUBPIXEL), 0)  # ceil((xmin - half) / SUBPIXEL)
-    by0 = max(-((half - ymin) // SUBPIXEL), 0)
-    bx1 = min((xmax - half) // SUBPIXEL, width - 1)
-    by1 = min((ymax - half) // SUBPIXEL, height - 1)
+    bx0 = max(-((shi - xmin) // SUBPIXEL), 0)  # ceil((xmin - shi) / SUBPIXEL)
+    by0 = max(-((shi - ymin) // SUBPIXEL), 0)
+    bx1 = min((xmax - slo) // SUBPIXEL, width - 1)
+    by1 = min((ymax - slo) // SUBPIXEL, height - 1)
     return bx0, by0, bx1, by1
 
 
@@ -226,7 +230,7 @@ def _clip_polygon(pos_clip, var, i0, i1, i2, gx, gy, mask):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _classify(fix, i0, i1, i2, cull, front_ccw, width, height):
+def _classify(fix, i0, i1, i2, cull, front_ccw, width, height, slo, shi):
     """Status of an unclipped triangle: ST_OK, ST_CULLED, ST_DEGENERATE or ST_OUTSIDE."""
     X0, Y0 = fix[i0, 0], fix[i0, 1]
     X1, Y1 = fix[i1, 0], fix[i1, 1]
@@ -236,14 +240,14 @@ def _classify(fix, i0, i1, i2, cull, front_ccw, width, height):
         return ST_DEGENERATE
     if not _keep(a, cull, front_ccw):
         return ST_CULLED
-    bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height)
+    bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
     if bx0 > bx1 or by0 > by1:
         return ST_OUTSIDE
     return ST_OK
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width, height,
+def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width, height, slo, shi,
                  out_win, out_fix, out_var, out_tri, out_box, vbase, tbase, write):
     """Clip one triangle and emit its surviving fan triangles; returns (new vertices, triangles).
 
@@ -270,7 +274,7 @@ def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width
         if not _keep(a, cull, front_ccw):
             continue
         bx0, by0, bx1, by1 = _pixel_box(F[0, 0], F[0, 1], F[j, 0], F[j, 1], F[j + 1, 0], F[j + 1, 1],
-                                        width, height)
+                                        width, height, slo, shi)
         if bx0 > bx1 or by0 > by1:
             continue
         if write:
@@ -294,7 +298,7 @@ def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                ntri, nvert, status):
+                slo, shi, ntri, nvert, status):
     """Pass 1: for each input triangle, how many triangles and new vertices it will produce."""
     dummy_f = np.empty((0, 4))
     dummy_i = np.empty((0, 2), np.int64)
@@ -314,13 +318,13 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
             status[t] = ST_OUTSIDE
             continue
         if (c0 | c1 | c2) == 0:
-            s = _classify(fix, i0, i1, i2, cull, front_ccw, width, height)
+            s = _classify(fix, i0, i1, i2, cull, front_ccw, width, height, slo, shi)
             status[t] = s
             if s == ST_OK:
                 ntri[t] = 1
             continue
         nv, nt = _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c0 | c1 | c2, cull, front_ccw,
-                              width, height, dummy_f, dummy_i, dummy_v, dummy_t, dummy_b, 0, 0, False)
+                              width, height, slo, shi, dummy_f, dummy_i, dummy_v, dummy_t, dummy_b, 0, 0, False)
         status[t] = ST_CLIPPED
         ntri[t] = nt
         nvert[t] = nv
@@ -328,7 +332,7 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                ntri, nvert, tri_off, vert_off, nbase, win_all, fix_all, var_all, tri, tbox):
+                slo, shi, ntri, nvert, tri_off, vert_off, nbase, win_all, fix_all, var_all, tri, tbox):
     """Pass 2: write triangle records (and clipped vertices after the first ``nbase``)."""
     lo, hi = _part(indices.shape[0], part, nparts)
     for t in range(lo, hi):
@@ -344,11 +348,11 @@ def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
                 tri[o, 0], tri[o, 1], tri[o, 2] = i0, i1, i2
             else:
                 tri[o, 0], tri[o, 1], tri[o, 2] = i0, i2, i1
-            bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height)
+            bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
             tbox[o, 0], tbox[o, 1], tbox[o, 2], tbox[o, 3] = bx0, by0, bx1, by1
         else:
             c = code[i0] | code[i1] | code[i2]
-            _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c, cull, front_ccw, width, height,
+            _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c, cull, front_ccw, width, height, slo, shi,
                          win_all, fix_all, var_all, tri, tbox, nbase + vert_off[t], o, True)
 
 
@@ -358,8 +362,16 @@ def guard_band_factors(width: int, height: int) -> tuple[float, float]:
 
 
 def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
-             cull: int, front_ccw: bool):
-    """Run projection, clipping, culling and setup. Returns (win, fix, var, tri, tbox, status)."""
+             cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE,
+             parents: bool = False):
+    """Run projection, clipping, culling and setup. Returns (win, fix, var, tri, tbox, status),
+    and with ``parents`` also ``parent`` (T,) int32: the input triangle each output one comes from
+    (the pieces of a clipped triangle keep their parent's index).
+
+    ``sample_range`` is (lo, hi), the sample points' offsets within a pixel in 1/256 px
+    (``CENTRE_RANGE``, or ``raster.MSAA4_RANGE``), for the pixel boxes.
+    """
+    slo, shi = sample_range
     n = pos_clip.shape[0]
     gx, gy = guard_band_factors(width, height)
     win = np.empty((n, 4))
@@ -372,7 +384,7 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     nvert = np.empty(m, np.int64)
     status = np.empty(m, np.uint8)
     parallel.run(setup_count, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                 ntri, nvert, status, items=m, grain=PARALLEL_GRAIN)
+                 slo, shi, ntri, nvert, status, items=m, grain=PARALLEL_GRAIN)
     tri_off = np.cumsum(ntri) - ntri
     vert_off = np.cumsum(nvert) - nvert
     T = int(ntri.sum())
@@ -385,6 +397,9 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     tbox = np.empty((T, 4), np.int32)
     if T:
         parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
-                     height, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
+                     height, slo, shi, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
                      grain=PARALLEL_GRAIN)
+    if parents:  # which input triangle each output one came from: ntri[t] copies of t, in order
+        parent = np.repeat(np.arange(m, dtype=np.int32), ntri)
+        return win, fix, var, tri, tbox, status, parent
     return win, fix, var, tri, tbox, status

@@ -384,6 +384,10 @@ class State:
     color_format: str
     color_mask: tuple[bool, bool, bool, bool]
     interpolation: str  # "perspective" | "affine"
+    # What is written where: (attachment name, fragment shader output slot or -1 for a built-in,
+    # the attachment's format), in the order of the kernel's ``targets`` (after "color").
+    outputs: tuple[tuple[str, int, str], ...] = (("color", 0, "rgba8"),)
+    samples: int = 1  # MSAA samples per pixel: 1, or 4 (raster.MSAA4_POSITIONS)
 
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -479,9 +483,134 @@ def packed_color(st: State) -> bool:
     return st.color_format == "rgba8" and all(st.color_mask) and sys.byteorder == "little"
 
 
+def _unorm8_code(value: str, c: int) -> list[str]:
+    """Channel ``c`` of an RGBA8 store as ``ch{c}``: clamped to [0, 1] (NaN becomes 0)."""
+    return [f"ch{c} = float({value})",
+            f"ch{c} = ch{c} if ch{c} > 0.0 else 0.0",  # NaN becomes 0
+            f"ch{c} = ch{c} if ch{c} < 1.0 else 1.0"]
+
+
+def _color_store_code(comps: list[str], st: State, idx: str) -> list[str]:
+    """Store RGBA ``comps`` into the colour attachment at ``color[idx]`` (unindented lines)."""
+    out = []
+    if packed_color(st):
+        # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
+        for c in range(4):
+            out += _unorm8_code(comps[c], c)
+        packed = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
+        out.append(f"color[{idx}] = {packed}")
+        return out
+    for c in range(4):
+        if not st.color_mask[c]:
+            continue
+        if st.color_format == "rgba8":
+            out += _unorm8_code(comps[c], c) + [f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]
+        else:
+            out.append(f"color[{idx}, {c}] = np.float32({comps[c]})")
+    return out
+
+
+def _target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> list[str]:
+    """Store ``comps`` into the extra render target ``tg`` of format ``fmt`` at ``tg[idx]``."""
+    from .framebuffer import ATTACHMENT_FORMATS
+
+    ch = ATTACHMENT_FORMATS[fmt][1]
+    if fmt == "rgba8":
+        out = []
+        for c in range(4):
+            out += _unorm8_code(comps[c], c) + [f"{tg}[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]
+        return out
+    if fmt == "r32i":
+        return [f"{tg}[{idx}] = np.int32({comps[0]})"]
+    if ch == 1:
+        return [f"{tg}[{idx}] = np.float32({comps[0]})"]
+    return [f"{tg}[{idx}, {c}] = np.float32({comps[c]})" for c in range(ch)]
+
+
+# Built-in outputs: what each needs per triangle and per pixel (``_builtin_code``).
+_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
+          "depth_linear": {"ndc", "dlin"}, "normal": {"pid", "normal"}, "barycentric": {"pid", "ndc", "bary"},
+          "uv": {"pid", "ndc", "bary", "uv"}, "knn": {"pid", "ndc", "dlin"}}
+BUILTINS = tuple(_NEEDS)
+
+
+def _builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dict[str, list[str]]]:
+    """Code for the built-in outputs in ``names``: (per-draw prologue, per-triangle setup,
+    per-pixel values, components of each output). Only what the requested outputs need is made.
+
+    Conventions (documented in ``pipeline.draw``): ids are the user's input triangle index
+    (``parent``, from assembly); depth_linear is -z_eye of the surface point, from the inverse of
+    the draw's projection applied to the pixel's NDC position (x, y at the pixel centre, z as
+    interpolated), exact for perspective, orthographic and off-axis projections alike;
+    barycentrics are perspective-correct and belong to the input triangle, so clipping does not
+    change them: with its clip-space columns h_k = (x_k, y_k, w_k), a point of NDC (xn, yn) has
+    barycentrics proportional to (h_1 x h_2, h_2 x h_0, h_0 x h_1) . (xn, yn, 1) (Olano & Greer's
+    2D homogeneous rasterization), needing no per-vertex data beyond the clip positions.
+    """
+    need = set()
+    for n in names:
+        need |= _NEEDS[n]
+    pro, tri, pix = [], [], []
+    if need & {"ndc", "normal"}:
+        pro += ["ndc_sx = 2.0 / width", "ndc_sy = 2.0 / height"]
+    rows = (0, 1, 2, 3) if "normal" in need else ((2, 3) if "dlin" in need else ())
+    for r in rows:
+        pro += [f"ip{r}{c} = inv_proj[{r}, {c}]" for c in range(4)]
+    if "pid" in need:
+        tri.append("pid = parent[ti]  # the user's triangle, also for pieces of a clipped one")
+        if need & {"normal", "bary", "uv"}:
+            tri += [f"j{k} = indices[pid, {k}]" for k in range(3)]
+    if "normal" in need:
+        # eye-space positions of the input triangle's vertices: inverse projection of clip space
+        for k in range(3):
+            tri += [f"hc{k}_{c} = pos_clip[j{k}, {c}]" for c in range(4)]
+            for r in range(4):
+                tri.append(f"he{k}_{r} = " + " + ".join(f"ip{r}{c} * hc{k}_{c}" for c in range(4)))
+            tri += [f"ex{k} = he{k}_0 / he{k}_3", f"ey{k} = he{k}_1 / he{k}_3", f"ez{k} = he{k}_2 / he{k}_3"]
+        tri += ["nx = (ey1 - ey0) * (ez2 - ez0) - (ez1 - ez0) * (ey2 - ey0)",  # (e1 - e0) x (e2 - e0)
+                "ny = (ez1 - ez0) * (ex2 - ex0) - (ex1 - ex0) * (ez2 - ez0)",
+                "nz = (ex1 - ex0) * (ey2 - ey0) - (ey1 - ey0) * (ex2 - ex0)",
+                "nl = math.sqrt(nx * nx + ny * ny + nz * nz)",
+                "nl = 1.0 / nl if nl > 0.0 else 0.0",
+                "nx *= nl", "ny *= nl", "nz *= nl"]
+    if "bary" in need:
+        for k in range(3):
+            tri += [f"hx{k} = pos_clip[j{k}, 0]", f"hy{k} = pos_clip[j{k}, 1]", f"hw{k} = pos_clip[j{k}, 3]"]
+        for k, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
+            tri += [f"kx{k} = hy{a} * hw{b} - hw{a} * hy{b}", f"ky{k} = hw{a} * hx{b} - hx{a} * hw{b}",
+                    f"kw{k} = hx{a} * hy{b} - hy{a} * hx{b}"]
+    if "uv" in need:
+        tri += [f"tu{k} = uvattr[j{k}, 0]\ntv{k} = uvattr[j{k}, 1]" for k in range(3)]
+    if "ndc" in need:
+        pix += ["xn = (px + 0.5) * ndc_sx - 1.0", "yn = 1.0 - fy * ndc_sy"]
+    if "dlin" in need:
+        pix += ["zn = z * 2.0 - 1.0",
+                "dlin = -(ip20 * xn + ip21 * yn + ip22 * zn + ip23) / (ip30 * xn + ip31 * yn + ip32 * zn + ip33)"]
+    if "bary" in need:
+        pix += [f"al{k} = kx{k} * xn + ky{k} * yn + kw{k}" for k in range(3)]
+        pix += ["asum = al0 + al1 + al2", "asum = 1.0 / asum if asum != 0.0 else 0.0"]
+        pix += [f"bc{k} = al{k} * asum" for k in range(3)]
+    if "uv" in need:
+        pix += ["ou = bc0 * tu0 + bc1 * tu1 + bc2 * tu2", "ov = bc0 * tv0 + bc1 * tv1 + bc2 * tv2"]
+    comps = {"triangle_id": ["pid"], "draw_id": ["draw_id"], "depth_window": ["z"],
+             "depth_ndc": ["z * 2.0 - 1.0"], "depth_linear": ["dlin"], "normal": ["nx", "ny", "nz"],
+             "barycentric": ["bc0", "bc1", "bc2"], "uv": ["ou", "ov"]}
+    return pro, tri, pix, comps
+
+
+def _lines(code: list[str], n: int) -> str:
+    return _indent("\n".join(code), n) if code else ""
+
+
 def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: int, fs_arity: int,
-                 fs_ret_len: int, can_discard: bool, st: State) -> str:
+                 fs_outs: list, can_discard: bool, st: State) -> str:
+    """The tile kernel's source for this program and state.
+
+    ``fs_outs`` has, per fragment shader output, its length (None for a scalar); ``st.outputs``
+    says which outputs (of the shader, or built-in) go to which attachment.
+    """
     I24 = " " * 24
+    S = st.samples
     load = "\n".join(f"            t{j}_0 = var[i0, {j}]\n            t{j}_1 = var[i1, {j}]\n"
                      f"            t{j}_2 = var[i2, {j}]" for j in range(nvar)) or "            pass"
     weights = (
@@ -522,48 +651,141 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
         dy = structured([f"dy{j}" for j in range(nvar)])
         interp.append(f"{I24}dv = ({dx}, {dy})")
 
-    depth_test = depth_write = ""
-    if st.depth_func is not None:
-        cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d="depth[py, px]")
-        enc = _DEPTH_ENCODE[st.depth_format].format(z="z")
-        depth_test = f"{I24}zb = {enc}\n{I24}if not ({cond}):\n{I24}    continue"
-        if st.depth_write:
-            depth_write = f"{I24}depth[py, px] = zb"
-    early = late = ""
-    if not can_discard:
-        early = "\n".join(x for x in (depth_test, depth_write) if x)
-    else:
-        late = "\n".join(x for x in (depth_test, depth_write) if x)
-
-    args = "v, u" + (", (px + 0.5, fy, z, ws)" if fs_arity >= 3 else "") + (", dv" if fs_arity == 4 else "")
-    shade = [f"{I24}res = _pr_fs({args})"]
-    if can_discard:
-        shade.append(f"{I24}if res is None:\n{I24}    continue")
-    # Unpacking (not indexing) is what Numba can lower once an optional result is known not None.
-    comps = [f"out{c}" for c in range(fs_ret_len)] + (["1.0"] if fs_ret_len == 3 else [])
-    shade.append(f"{I24}{', '.join(comps[:fs_ret_len])} = res")
-    if late:
-        shade.append(late)
-    if packed_color(st):
-        # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
-        for c in range(4):
-            shade.append(f"{I24}ch{c} = float({comps[c]})\n"
-                         f"{I24}ch{c} = ch{c} if ch{c} > 0.0 else 0.0\n"  # NaN becomes 0
-                         f"{I24}ch{c} = ch{c} if ch{c} < 1.0 else 1.0")
-        packed = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
-        shade.append(f"{I24}color[py, px] = {packed}")
-    for c in range(4):
-        if packed_color(st) or not st.color_mask[c]:
-            continue
-        if st.color_format == "rgba8":
-            shade.append(f"{I24}ch{c} = float({comps[c]})\n"
-                         f"{I24}ch{c} = ch{c} if ch{c} > 0.0 else 0.0\n"  # NaN becomes 0
-                         f"{I24}ch{c} = ch{c} if ch{c} < 1.0 else 1.0\n"
-                         f"{I24}color[py, px, {c}] = np.uint8(np.rint(ch{c} * 255.0))")
+    # Which outputs go where. The fragment shader runs only when one of its outputs is written or
+    # when it can discard (which decides coverage): a draw of built-ins alone costs no shading.
+    builtin_names = {name for name, slot, _ in st.outputs if slot < 0}
+    run_shader = can_discard or any(slot >= 0 for _, slot, _ in st.outputs)
+    pro, tri_setup, pix, bcomps = _builtin_code(builtin_names)
+    extra = [name for name, _, _ in st.outputs if name != "color"]
+    tg_index = {}  # output name -> its target's variable
+    k = 0
+    for name in extra:
+        if name == "knn":
+            pro += [f"knn_id = targets[{k}]", f"knn_depth = targets[{k + 1}]"]
+            k += 2
         else:
-            shade.append(f"{I24}color[py, px, {c}] = np.float32({comps[c]})")
-    return raster.RASTER_TEMPLATE.format(load=load, weights=weights, interp="\n".join(interp),
-                                         early=early or f"{I24}pass", shade="\n".join(shade))
+            tg_index[name] = f"tg{k}"
+            pro.append(f"tg{k} = targets[{k}]")
+            k += 1
+    knn = []
+    if "knn" in builtin_names:
+        # The K nearest fragments of the pixel whatever the depth test, nearest first; a fragment
+        # that ties with a stored one goes after it, so the order is submission order on ties.
+        knn = ["kd = np.float32(dlin)",
+               "kl = knn_depth.shape[2] - 1",
+               "if kd < knn_depth[py, px, kl]:",
+               "    kj = kl",
+               "    while kj > 0 and knn_depth[py, px, kj - 1] > kd:",
+               "        knn_depth[py, px, kj] = knn_depth[py, px, kj - 1]",
+               "        knn_id[py, px, kj] = knn_id[py, px, kj - 1]",
+               "        kj -= 1",
+               "    knn_depth[py, px, kj] = kd",
+               "    knn_id[py, px, kj] = np.int32(pid)"]
+
+    # Depth test: at the centre, or per sample (MSAA: coverage ``cv`` and depth per sample, the
+    # mask ``m`` of samples that pass).
+    depth_code: list[str] = []
+    span = "                xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)"
+    coverage = ""
+    if S == 1:
+        if st.depth_func is not None:
+            cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d="depth[py, px]")
+            enc = _DEPTH_ENCODE[st.depth_format].format(z="z")
+            depth_code = [f"zb = {enc}", f"if not ({cond}):", "    continue"]
+            if st.depth_write:
+                depth_code.append("depth[py, px] = zb")
+    else:
+        half = raster.SUBPIXEL // 2
+        pos = raster.MSAA4_POSITIONS
+        for s, (ox, oy) in enumerate(pos):
+            for e in range(3):
+                load += f"\n            e{e}_{s} = (d{e} * {oy - half} + a{e} * {ox - half}) // SUBPIXEL"
+        load += ("\n            dzx = fa0 * z0 + fa1 * z1 + fa2 * z2"
+                 "\n            dzy = fb0 * z0 + fb1 * z1 + fb2 * z2")
+        for s, (ox, oy) in enumerate(pos):
+            load += f"\n            zo{s} = dzx * {(ox - half) / raster.SUBPIXEL!r} + dzy * {(oy - half) / raster.SUBPIXEL!r}"
+        span_l = ["xl = bx1 + 1", "xr = bx0 - 1"]
+        for s in range(S):
+            span_l += [f"sl, sr = row_span(bx0, bx1, a0, c0 + e0_{s}, a1, c1 + e1_{s}, a2, c2 + e2_{s})",
+                       "if sl <= sr:", "    xl = min(xl, sl)", "    xr = max(xr, sr)"]
+        span = _lines(span_l, 16)
+        cov = ["cv = 0"]
+        for s in range(S):
+            cov += [f"if a0 * px + c0 + e0_{s} >= 0 and a1 * px + c1 + e1_{s} >= 0 and a2 * px + c2 + e2_{s} >= 0:",
+                    f"    cv |= {1 << s}"]
+        cov += ["if cv == 0:", "    continue"]
+        coverage = _lines(cov, 24)
+        if st.depth_func is not None:
+            depth_code = ["m = 0", "zr = l0 * z0 + l1 * z1 + l2 * z2"]
+            enc = _DEPTH_ENCODE[st.depth_format].format(z="zs")
+            for s in range(S):
+                cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d=f"depth[py, px, {s}]")
+                depth_code += [f"if cv & {1 << s}:", f"    zs = min(max(zr + zo{s}, 0.0), 1.0)",
+                               f"    zb = {enc}", f"    if {cond}:", f"        m |= {1 << s}"]
+                if st.depth_write:
+                    depth_code.append(f"        depth[py, px, {s}] = zb")
+            depth_code += ["if m == 0:", "    continue"]
+        else:
+            depth_code = ["m = cv"]
+
+    early: list[str] = []
+    shade: list[str] = []
+    # Built-in values are computed where the first consumer needs them: before the depth test for
+    # the K-nearest list (it sees every fragment), else only for fragments that pass.
+    if knn and not can_discard:
+        early += pix + knn
+        pix = []
+    if not can_discard:
+        early += depth_code
+    if run_shader:
+        args = "v, u" + (", (px + 0.5, fy, z, ws)" if fs_arity >= 3 else "") + (", dv" if fs_arity == 4 else "")
+        shade.append(f"res = _pr_fs({args})")
+        if can_discard:
+            shade += ["if res is None:", "    continue"]
+        # Unpacking (not indexing) is what Numba can lower once an optional result is known not None.
+        def unpack(src: str, slot: int) -> None:
+            n = fs_outs[slot]
+            names = [f"o{slot}_{c}" for c in range(1 if n is None else n)]
+            shade.append(f"{', '.join(names)}{',' if n == 1 else ''} = {src}")
+        if len(fs_outs) == 1:
+            unpack("res", 0)
+        else:
+            shade.append(", ".join(f"r{j}" for j in range(len(fs_outs))) + " = res")
+            for j in range(len(fs_outs)):
+                if any(slot == j for _, slot, _ in st.outputs):
+                    unpack(f"r{j}", j)
+    else:
+        interp = [f"{I24}pass"]
+    if can_discard:
+        if knn:
+            shade += pix + knn
+            pix = []
+        shade += depth_code
+    shade += pix
+    stores: list[str] = []
+    idx = "py, px" if S == 1 else "py, px, s"
+    for name, slot, fmt in st.outputs:
+        if name == "knn":
+            continue
+        if slot >= 0:
+            n = fs_outs[slot]
+            comps = [f"o{slot}_{c}" for c in range(1 if n is None else n)]
+            if len(comps) == 3 and (name == "color" or fmt == "rgba8"):
+                comps.append("1.0")
+        else:
+            comps = bcomps[name]
+        if name == "color":
+            stores += _color_store_code(comps, st, idx)
+        else:
+            stores += _target_store_code(tg_index[name], fmt, comps, idx)
+    if S > 1 and stores:
+        stores = [f"for s in range({S}):", "    if (m >> s) & 1:"] + ["        " + x for x in stores]
+    shade += stores
+    load += "".join("\n            " + x.replace("\n", "\n            ") for x in tri_setup)
+    return raster.RASTER_TEMPLATE.format(
+        prologue=_lines(pro, 4) or "    pass", load=load, weights=weights, interp="\n".join(interp),
+        span=span, coverage=coverage or f"{I24}pass", early=_lines(early, 24) or f"{I24}pass",
+        shade=_lines(shade, 24) or f"{I24}pass")
 
 
 _HEADER = '''"""Generated by pyraster: one compiled program variant. Do not edit; delete to recompile.
@@ -621,8 +843,9 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
     vsrc = _source_for(vs, "vs")
     fsrc = _source_for(fs, "fs")
+    fs_outputs = getattr(_pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
     key_text = "\n".join([_FINGERPRINT, vsrc.text, fsrc.text, repr(attr_spec), repr(uniform_names),
-                          str(utype), repr(state)])
+                          str(utype), repr(state), repr(fs_outputs)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:20]
     with _lock:
         if key in _loaded:
@@ -653,6 +876,50 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now)
         _loaded[key] = var
         return var
+
+
+def _check_outputs(fs, fdef, fret, base, state: State) -> list:
+    """Per fragment shader output, its length (None for a scalar), checked against the formats
+    of the attachments it is written to; raises ShaderError naming the shader otherwise."""
+    from .framebuffer import ATTACHMENT_FORMATS
+
+    names = getattr(_pyfunc(fs), "__pyraster_outputs__", ("color",))
+    where = f"fragment shader {fdef.name!r} ({_where(fs)})"
+    if len(names) == 1:
+        elems = [base]
+    elif isinstance(base, nbtypes.BaseTuple) and len(base) == len(names):
+        elems = list(base)
+    else:
+        raise ShaderError(f"{where} declares the outputs {names}, so it must return a tuple of "
+                          f"{len(names)} values (or None to discard); it returns {fret}")
+    outs = []
+    for t in elems:
+        if isinstance(t, (nbtypes.Number, nbtypes.Boolean)):
+            outs.append(None)
+        elif isinstance(t, nbtypes.BaseTuple) and all(isinstance(e, (nbtypes.Number, nbtypes.Boolean)) for e in t):
+            outs.append(len(t))
+        else:
+            outs.append(-1)  # refused below if written
+    for name, slot, fmt in state.outputs:
+        if slot < 0:
+            continue
+        t, n = elems[slot], outs[slot]
+        what = f"{where}: output {names[slot]!r}"
+        if name == "color" or fmt == "rgba8":
+            if n not in (3, 4):
+                raise ShaderError(f"{what} goes to a colour attachment ({fmt}) and must be an RGBA or "
+                                  f"RGB tuple of numbers; it is {t}")
+            continue
+        ch = ATTACHMENT_FORMATS[fmt][1]
+        if n not in ((None, 1) if ch == 1 else (ch,)):
+            raise ShaderError(f"{what} goes to a {fmt} attachment and must be "
+                              + ("a number" if ch == 1 else f"a tuple of {ch} numbers") + f"; it is {t}")
+        if fmt == "r32i":
+            leaves = [t] if n is None else list(t)
+            if not all(isinstance(e, nbtypes.Integer) for e in leaves):
+                raise ShaderError(f"{what} goes to an r32i attachment and must be an integer (ids are "
+                                  f"never converted from floats); it is {t}")
+    return outs
 
 
 def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, state,
@@ -694,13 +961,11 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
     fret = _type_function(fs, fdisp, tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret
-    if not (_is_vec_of(base, 4) or _is_vec_of(base, 3)):
-        raise ShaderError(f"fragment shader {fdef.name!r} ({_where(fs)}) must return an RGBA (or RGB) "
-                          f"tuple of numbers, or None to discard; it returns {fret}")
+    fs_outs = _check_outputs(fs, fdef, fret, base, state)
     vcode, nvar = _vertex_code(attr_spec, pos_only, vstruct, used_groups)
-    rcode = _raster_code(vstruct, pos_only, used_groups, nvar, len(fparams), len(base), can_discard,
+    rcode = _raster_code(vstruct, pos_only, used_groups, nvar, len(fparams), fs_outs, can_discard,
                          state)
-    meta = {"nvar": nvar, "can_discard": can_discard, "varyings": str(vstruct_t),
+    meta = {"nvar": nvar, "can_discard": can_discard, "fs_outputs": fs_outs, "varyings": str(vstruct_t),
             "used_groups": sorted(used_groups)}
     parts = [
         _HEADER.format(vs=_where(vs), fs=_where(fs)),

@@ -16,9 +16,9 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from . import assembly, binning, compiler
+from . import assembly, binning, compiler, raster
 from .compiler import ShaderError, State
-from .framebuffer import Framebuffer
+from .framebuffer import BUILTIN_OUTPUTS, K_NEAREST_OUTPUTS, Framebuffer
 
 __all__ = ["Program", "DrawStats", "draw", "vertex", "fragment"]
 
@@ -40,9 +40,15 @@ def vertex(fn: Callable) -> Callable:
     return fn
 
 
-def fragment(fn: Callable) -> Callable:
+def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color",)) -> Callable:
     """Mark ``fn(varyings, uniforms[, frag_coord[, derivatives]]) -> (r, g, b, a)`` as a fragment
     shader.
+
+    With ``outputs`` naming several outputs (GLSL's ``layout(location = N) out``), ``fn`` returns a
+    tuple of that many values in that order, each written to the framebuffer attachment of that
+    name (``"color"`` is the colour attachment); each value is a number or a tuple of numbers
+    matching its attachment's format (ints for ``r32i``). The name of a built-in output (see
+    ``draw``) may be used, and the shader's value then replaces the built-in.
 
     Returning ``None`` discards the fragment. ``frag_coord`` is GLSL's ``gl_FragCoord``:
     (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row. ``derivatives`` is
@@ -53,8 +59,25 @@ def fragment(fn: Callable) -> Callable:
     >>> @fragment
     ... def fs(v, u):
     ...     return (v[0][0], v[0][1], v[0][2], 1.0)
+    >>> @fragment(outputs=("color", "normal_smooth"))
+    ... def fs2(v, u):
+    ...     return (v[0][0], v[0][1], v[0][2], 1.0), v[1]   # colour, then an rgb32f attachment
     """
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        raise TypeError(f"outputs must be a sequence of names, got {type(outputs).__name__}") from None
+    if not outputs or len(set(outputs)) != len(outputs):
+        raise ValueError(f"outputs must be distinct names, at least one; got {outputs!r}")
+    for name in outputs:
+        if not isinstance(name, str) or not name.isidentifier() or name in ("depth", "knn"):
+            raise ValueError(f"fragment output name {name!r} must be an identifier other than 'depth' and 'knn'")
+    if fn is None:
+        return lambda f: fragment(f, outputs=outputs)
     fn.__pyraster_stage__ = "fragment"
+    compiler._pyfunc(fn).__pyraster_outputs__ = outputs
     return fn
 
 
@@ -83,6 +106,8 @@ class Program:
         self.vertex_shader = vertex_shader
         self.fragment_shader = fragment_shader
         self.interpolation = interpolation
+        # the fragment shader's outputs, in the order it returns them (see ``fragment``)
+        self.outputs: tuple[str, ...] = getattr(compiler._pyfunc(fragment_shader), "__pyraster_outputs__", ("color",))
         vdef = compiler._function_ast(vertex_shader)
         fdef = compiler._function_ast(fragment_shader)
         vp = compiler._params(vdef)
@@ -196,10 +221,73 @@ def _as_indices(indices: Any, n: int) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.int64)
 
 
+_NEEDS_PARENT = {"triangle_id", "normal", "barycentric", "uv", "knn"}
+_NEEDS_PROJECTION = {"depth_linear", "normal", "knn"}
+
+
+def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set]:
+    """(State.outputs, built-in names) for what a draw writes; validates names and attachments."""
+    if outputs is None:
+        outputs = program.outputs
+    elif isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        raise TypeError(f"outputs must be a sequence of names, got {type(outputs).__name__}") from None
+    if len(set(outputs)) != len(outputs) or not all(isinstance(o, str) for o in outputs):
+        raise ValueError(f"outputs must be distinct names, got {outputs!r}")
+    spec, builtins = [], set()
+    for name in outputs:
+        if name in program.outputs:
+            slot = program.outputs.index(name)
+        elif name in compiler.BUILTINS:
+            slot = -1
+            builtins.add(name)
+        else:
+            raise ValueError(f"output {name!r} is neither an output of the fragment shader "
+                             f"{program.outputs} nor a built-in output {sorted(compiler.BUILTINS)}")
+        if name == "knn":
+            if not fb.k_nearest:
+                raise ValueError("output 'knn' needs a framebuffer made with k_nearest=K")
+            spec.append((name, slot, "knn"))
+            continue
+        if name == "depth" or name in K_NEAREST_OUTPUTS or name not in fb.formats:
+            raise ValueError(f"output {name!r} has no attachment of that name in the framebuffer; it has "
+                             f"{sorted(n for n in fb.formats if n not in ('depth',) + K_NEAREST_OUTPUTS)} "
+                             f"(add it with Framebuffer(..., attachments=...))")
+        fmt = fb.formats[name][0]
+        if slot < 0 and fmt != BUILTIN_OUTPUTS[name][0]:  # only "color" can get here
+            raise ValueError(f"the built-in output {name!r} needs format {BUILTIN_OUTPUTS[name][0]!r}")
+        spec.append((name, slot, fmt))
+    return tuple(spec), builtins
+
+
+def _inverse_projection(projection, why: set) -> np.ndarray:
+    if projection is None:
+        raise ValueError(f"the output(s) {sorted(why)} need the camera: pass projection=, the (4, 4) "
+                         "matrix the vertex shader applies last")
+    try:
+        p = np.asarray(projection, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"projection must be a (4, 4) numeric array: {e}") from None
+    if p.shape != (4, 4) or not np.all(np.isfinite(p)):
+        raise ValueError(f"projection must be a finite (4, 4) array, got shape {p.shape}")
+    try:
+        inv = np.linalg.inv(p)
+    except np.linalg.LinAlgError:
+        raise ValueError("projection must be invertible") from None
+    if not np.all(np.isfinite(inv)) or np.linalg.cond(p) > 1e12:
+        raise ValueError(f"projection is too close to singular (condition number {np.linalg.cond(p):.3g})")
+    return np.ascontiguousarray(inv)
+
+
 def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, Any],
          indices: Any = None, uniforms: Optional[Mapping[str, Any]] = None, *,
          cull: str = "none", front_face: str = "ccw", depth_func: Optional[str] = "less",
-         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True)) -> DrawStats:
+         depth_write: bool = True, color_mask: Sequence[bool] = (True, True, True, True),
+         outputs: Optional[Sequence[str]] = None, draw_id: int = 0,
+         projection: Optional[Any] = None) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -223,6 +311,37 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     depth_write : bool
     color_mask : four bools
         Which of R, G, B, A are written.
+    outputs : sequence of str, optional
+        What this draw writes, each into the framebuffer attachment of the same name (default:
+        the fragment shader's outputs, ``("color",)`` for a plain shader). A name is one of the
+        fragment shader's outputs or a built-in, computed without any shader code:
+
+        - ``triangle_id`` (r32i): the index of the input triangle (a row of ``indices``); pieces
+          of a clipped triangle keep their parent's index. -1 where nothing was drawn.
+        - ``draw_id`` (r32i): the ``draw_id`` argument.
+        - ``depth_linear`` (r32f): eye-space depth in scene units, -z_eye of the surface point
+          (``projection`` required): the inverse projection of the pixel's NDC position, so
+          right for perspective, orthographic and off-axis cameras. +inf where nothing was drawn.
+        - ``depth_window`` (r32f): window depth in [0, 1] (what a float32 depth buffer holds);
+          ``depth_ndc`` (r32f): 2 * depth_window - 1.
+        - ``normal`` (rgb32f): the eye-space unit face normal (``projection`` required), from
+          the input triangle's vertices in their given order, (e1 - e0) x (e2 - e0): towards the
+          camera for counter-clockwise triangles. For smooth normals, write a shader output.
+        - ``barycentric`` (rgb32f): perspective-correct barycentric coordinates of the pixel
+          centre in the input triangle (weights of ``indices[t, 0..2]``; they sum to 1).
+        - ``uv`` (rg32f): the ``uv`` attribute, interpolated perspective-correct.
+        - ``knn``: the K nearest fragments of each pixel (a framebuffer made with
+          ``k_nearest=K``): ``knn_id`` their triangle ids, ``knn_depth`` their linear depths,
+          nearest first, whatever the depth test (``projection`` required).
+
+        Like colour, outputs are written only for fragments that pass the depth test and are not
+        discarded; an output not asked for costs nothing, and a draw of built-ins alone does not
+        run the fragment shader unless it can discard.
+    draw_id : int
+        Written by the ``draw_id`` output (any 32-bit integer).
+    projection : (4, 4) array, optional
+        The projection matrix the vertex shader applies last (clip = projection @ eye), needed by
+        ``depth_linear``, ``normal`` and ``knn``; it must be invertible.
 
     Returns
     -------
@@ -269,6 +388,19 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     if missing:
         raise KeyError(f"the shaders read uniform(s) {missing} that were not given; given: {sorted(uniforms)}")
 
+    out_spec, builtins = _output_spec(framebuffer, program, outputs)
+    if "draw_id" in builtins and (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
+                                  or not -2**31 <= int(draw_id) < 2**31):
+        raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
+    inv_proj = np.zeros((4, 4))
+    if builtins & _NEEDS_PROJECTION:
+        inv_proj = _inverse_projection(projection, builtins & _NEEDS_PROJECTION)
+    if "uv" in builtins:
+        if "uv" not in attributes:
+            raise KeyError(f"the built-in output 'uv' reads the attribute 'uv', which was not given; "
+                           f"given: {sorted(attributes)}")
+        if np.ndim(attributes["uv"]) != 2 or np.shape(attributes["uv"])[1] != 2:
+            raise ValueError(f"the built-in output 'uv' needs an (n, 2) attribute 'uv', got shape {np.shape(attributes['uv'])}")
     arrays = {name: _as_attribute(name, attributes[name]) for name in attributes}
     lengths = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(lengths.values())) > 1:
@@ -281,11 +413,64 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
                   depth_format=framebuffer.depth_format if depth_func is not None else None,
                   color_format=framebuffer.color_format, color_mask=mask,
-                  interpolation=program.interpolation)
+                  interpolation=program.interpolation, outputs=out_spec, samples=framebuffer.samples)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, spec, uvals, state)
     stats = DrawStats(triangles=tris.shape[0], compiled=variant.compiled_now)
     if tris.shape[0] == 0:
         return stats
+
+    u = variant.uniforms(uvals)
+    f = framebuffer.supersample
+    W, H = framebuffer.width * f, framebuffer.height * f  # supersampled: render at f times the size
+    pos = np.empty((n, 4))
+    var = np.empty((n, variant.nvar))
+    variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
+    want_parent = any(name in _NEEDS_PARENT for name, slot, _ in out_spec if slot < 0)
+    srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
+    win, fix, var, tri, tbox, status, *parent = assembly.assemble(
+        pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw", sample_range=srange,
+        parents=want_parent)
+    counts = np.bincount(status, minlength=8)
+    stats.clipped = int(counts[assembly.ST_CLIPPED])
+    stats.culled = int(counts[assembly.ST_CULLED])
+    stats.degenerate = int(counts[assembly.ST_DEGENERATE])
+    stats.nonfinite = int(counts[assembly.ST_NONFINITE])
+    stats.outside = int(counts[assembly.ST_OUTSIDE])
+    stats.drawn = int(tri.shape[0])
+    if tri.shape[0] == 0:
+        return stats
+    tile = binning.TILE_SIZE  # read once: binning and the tile kernel must agree
+    bin_start, items = binning.bin_triangles(tbox, W, H, tile)
+    ntx, nty = binning.tile_grid(W, H, tile)
+    frags = np.zeros(ntx * nty, np.int64)
+
+    def target(name: str) -> np.ndarray:
+        a = framebuffer.target(name)
+        # single-sampled storage of a supersampled framebuffer: drop its sample axis of length 1
+        return a.reshape(a.shape[:2] + a.shape[3:]) if framebuffer.antialiased and framebuffer.samples == 1 else a
+
+    depth = target("depth") if state.depth_func is not None else np.zeros((1, 1), np.float32)
+    color = target("color")
+    if compiler.packed_color(state):
+        color = color.view(np.uint32).reshape(color.shape[:-1])
+    targets = []
+    for name, _, _ in out_spec:
+        if name == "knn":
+            targets += [target("knn_id"), target("knn_depth")]
+        elif name != "color":
+            targets.append(target(name))
+    aux = (parent[0] if parent else np.zeros(0, np.int32),
+           pos if want_parent else np.zeros((0, 4)),
+           tris if want_parent else np.zeros((0, 3), np.int64),
+           inv_proj,
+           arrays["uv"] if "uv" in builtins else np.zeros((0, 2)),
+           int(draw_id))
+    busy = int(np.count_nonzero(np.diff(bin_start)))
+    variant.raster(tile, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
+                   color, depth, frags, tuple(targets), *aux, tiles=busy)
+    stats.fragments = int(frags.sum())
+    framebuffer.resolve()
+    return stats
 
     u = variant.uniforms(uvals)
     W, H = framebuffer.width, framebuffer.height

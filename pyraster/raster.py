@@ -32,7 +32,16 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE"]
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE",
+           "MSAA4_POSITIONS", "MSAA4_RANGE"]
+
+# The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
+# (0.625, 0.875) as llvmpipe has it, with y measured up from the pixel's bottom edge (GL window
+# coordinates): measured, llvmpipe's 4x coverage equals ours exactly with y up and differs with y
+# down (tests/test_antialiasing.py). Here in 1/256 px from the pixel's top-left corner, y down as
+# our rows; all on the 1/256 grid, so per-sample coverage uses the exact integer edge functions.
+MSAA4_POSITIONS = ((96, 224), (224, 160), (32, 96), (160, 32))
+MSAA4_RANGE = (32, 224)  # the extreme offsets on either axis, for pixel boxes (assembly.assemble)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -101,12 +110,19 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {load}     per-triangle loads of the varyings the fragment shader reads
 #   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
 #   {interp}   the interpolated varyings and the tuple ``v`` passed to the fragment shader
+#   {prologue} per-draw bindings (the extra render targets, out of the ``targets`` tuple)
+#   {span}     the row's covered pixels [xl, xr]: at centres, or the union over the samples (MSAA)
+#   {coverage} per-pixel sample coverage mask ``cv`` (MSAA only)
 #   {early}    depth test before shading (when the fragment shader cannot discard)
-#   {shade}    the fragment shader call, discard, late depth test and the colour write
+#   {shade}    the fragment shader call, discard, late depth test and the output writes
+# The arguments after ``frags`` feed the built-in outputs (``compiler._builtin_code``); a draw that
+# requests none passes empty arrays, which the generated code never reads.
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
-               var, u, color, depth, frags):
+               var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
+               draw_id):
+{prologue}
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx
         tx = t - ty * ntx
@@ -167,7 +183,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q2 = win[i2, 3]
 {load}
             for py in range(by0, by1 + 1):
-                xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)
+{span}
                 if xl <= xr:
                     fy = py + 0.5
                     fx = xl + 0.5
@@ -181,6 +197,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l2 = l2s + fa2 * o
                         z = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(z, 0.0), 1.0)
+{coverage}
 {early}
 {weights}
 {interp}
