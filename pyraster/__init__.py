@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from . import glsl
 from .compiler import ShaderError, cache_dir
-from .framebuffer import Framebuffer
+from .framebuffer import Attachment, Framebuffer, visualize
 from .glsl import *  # noqa: F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
 from .pipeline import DrawStats, Program, draw, fragment, vertex
 from .textures import Texture
@@ -23,5 +23,5 @@ def __getattr__(name: str):
         return importlib.import_module(".shaders", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
+__all__ = ["Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
            "Texture", "cache_dir", "glsl"] + list(glsl.__all__)

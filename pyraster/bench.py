@@ -31,13 +31,21 @@ The process's peak resident set size (``ru_maxrss``) is printed after the tables
 ``--big`` adds the row "big-4k": 1,000,000 small triangles (as small-tris) at 3840x2160,
 pyraster only, 3 timed frames.
 
+Extra outputs and anti-aliasing (the mesh scene; not with ``--quick`` unless ``--outputs``):
+median ms per frame of the same draw writing colour only (the baseline), colour plus one
+built-in output (``triangle_id``, ``depth_linear``, ``normal``, ``barycentric``), colour plus all
+four, ``triangle_id`` alone, MSAA 4x (colour, resolved every frame) and SSAA 2x, each on its own
+framebuffer holding just what it writes (clear included); beside them llvmpipe's single-sampled
+frame and its MSAA 4x frame (multisampled renderbuffers, resolved by a blit before the read), all
+timed alternating in one loop. Ratios are to pyraster's colour-only frame.
+
 Compile-cost rows: the first diffuse image in a fresh ``python`` process with an empty
 ``PYRASTER_CACHE_DIR`` (generate + compile) and again with that folder (load from disk), and
 the first draw of a second ``Program`` built from the same shader functions in this process
 (must compile nothing: ``stats.compiled`` is False).
 
 Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--quick] [--big]
-[--threads N] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
+[--outputs] [--threads N] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
 """
 from __future__ import annotations
 
@@ -316,6 +324,45 @@ class GLBench:
         self.renderer.release()
 
 
+def gl_msaa_frame(spec: SceneSpec, r: Any) -> Callable[[], np.ndarray]:
+    """llvmpipe frame of a one-draw scene on the multisampled renderer ``r``: clear, draw, resolve
+    (blit into the single-sampled framebuffer), read. ``.release()`` frees its buffers."""
+    import moderngl
+
+    prog = r.program(*spec.glsl)
+    d = spec.draws[0]
+    h = r.prepare(prog, {d.gl_names[k]: np.asarray(a, np.float32) for k, a in d.attributes.items()},
+                  d.indices)
+    r.set_uniforms(prog, d.uniforms)
+    size = r.width
+    out = np.empty((size, size, 4), np.uint8)
+
+    def frame() -> np.ndarray:
+        with r.ctx:
+            r.fbo.use()
+            r.ctx.disable(moderngl.BLEND)
+            if spec.cull == "none":
+                r.ctx.disable(moderngl.CULL_FACE)
+            else:
+                r.ctx.enable(moderngl.CULL_FACE)
+                r.ctx.cull_face = spec.cull
+            r.ctx.front_face = "ccw"
+            r.fbo.depth_mask = True
+            r.fbo.clear(*CLEAR, depth=1.0)
+            if spec.depth_func is None:
+                r.ctx.disable(moderngl.DEPTH_TEST)
+            else:
+                r.ctx.enable(moderngl.DEPTH_TEST)
+                r.ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
+            h.vao.render(moderngl.TRIANGLES, vertices=h.vertices)
+            r.ctx.copy_framebuffer(r.resolve_fbo, r.fbo)  # the MSAA resolve
+            r.resolve_fbo.read_into(out, viewport=(0, 0, size, size), components=4, alignment=1)
+            return out[::-1]
+
+    frame.release = h.release
+    return frame
+
+
 def gl_unavailable_reason() -> Optional[str]:
     """None if llvmpipe can be used, else why not."""
     try:
@@ -416,6 +463,74 @@ def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench],
     return row
 
 
+# (label, framebuffer keyword arguments, draw outputs); None: the default colour-only draw
+OUTPUT_VARIANTS = [
+    ("colour only", {}, None),
+    ("+ triangle_id", {"attachments": ("triangle_id",)}, ("color", "triangle_id")),
+    ("+ depth_linear", {"attachments": ("depth_linear",)}, ("color", "depth_linear")),
+    ("+ normal", {"attachments": ("normal",)}, ("color", "normal")),
+    ("+ barycentric", {"attachments": ("barycentric",)}, ("color", "barycentric")),
+    ("+ all four", {"attachments": ("triangle_id", "depth_linear", "normal", "barycentric")},
+     ("color", "triangle_id", "depth_linear", "normal", "barycentric")),
+    ("triangle_id alone", {"attachments": ("triangle_id",)}, ("triangle_id",)),
+    ("MSAA 4x colour", {"samples": 4}, None),
+    ("SSAA 2x colour", {"supersample": 2}, None),
+]
+
+
+def bench_outputs(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) -> list[list[str]]:
+    """Rows of the extra-outputs table for ``spec`` (one draw): see the module docstring."""
+    import pyraster as pr
+
+    from . import gl_reference, scene
+
+    d = spec.draws[0]
+    _, proj = scene.fit_camera(d.attributes["position"], aspect=1.0)
+    labels, frames, firsts = [], [], []
+    for label, fbkw, outputs in OUTPUT_VARIANTS:
+        fb = pr.Framebuffer(size, size, depth="depth24", **fbkw)
+        extra = {} if outputs is None else {"outputs": outputs, "projection": proj}
+
+        def frame(fb=fb, extra=extra) -> np.ndarray:
+            fb.clear(CLEAR, 1.0)
+            pr.draw(fb, spec.program, d.attributes, d.indices, d.uniforms, cull=spec.cull,
+                    depth_func=spec.depth_func, **extra)
+            return fb.color
+
+        t = time.perf_counter()
+        frame()
+        firsts.append((time.perf_counter() - t) * 1e3)
+        labels.append(label)
+        frames.append(frame)
+    if gl is not None:
+        frames.append(gl.frame(spec))
+        labels.append("llvmpipe, single-sampled")
+        ms = gl_reference.GLRenderer(size, size, depth=True, samples=4)
+        gl_msaa = gl_msaa_frame(spec, ms)
+
+        frames.append(gl_msaa)
+        labels.append("llvmpipe, MSAA 4x")
+        for f in frames[-2:]:
+            f()
+    times = time_frames(frames, repeat)
+    msaa_note = ""
+    if gl is not None:  # how close the two MSAA images are
+        i = labels.index("MSAA 4x colour")
+        cov, close = agreement(frames[i]().copy(), frames[-1]().copy())
+        msaa_note = f"vs llvmpipe MSAA: {_pct(close)} of channels within 2/255"
+    med = [statistics.median(t) * 1e3 for t in times]
+    base = med[0]
+    rows = []
+    for i, label in enumerate(labels):
+        pr_side = i < len(OUTPUT_VARIANTS)
+        rows.append([label, _f(med[i]), _f(med[i] / base, 2), _f(firsts[i], 1) if pr_side else "-",
+                     msaa_note if label == "MSAA 4x colour" else ""])
+    if gl is not None:
+        gl_msaa.release()
+        ms.release()
+    return rows
+
+
 def second_program(spec: SceneSpec, size: int) -> tuple[Optional[float], Optional[bool], Optional[str]]:
     """First draw of a new Program from ``spec.program``'s shader functions: (ms, compiled, error)."""
     import pyraster as pr
@@ -493,6 +608,8 @@ def main(argv: Optional[list[str]] = None) -> int:
                     help="256x256, 10k small triangles, icosphere(4), repeat 3 (smoke test)")
     ap.add_argument("--big", action="store_true",
                     help="add a 3840x2160 row with 1,000,000 small triangles (pyraster only)")
+    ap.add_argument("--outputs", action="store_true",
+                    help="run the extra-outputs / anti-aliasing table also with --quick")
     ap.add_argument("--threads", type=int, default=None,
                     help="numba threads (also LP_NUM_THREADS for llvmpipe unless already set)")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
@@ -526,6 +643,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     specs: list[Callable[[], SceneSpec]] = [
         lambda: small_tris(size, ntris), fill_8x, lambda: mesh_scene(size, subdiv, args.mesh)]
     rows: list[Row] = []
+    failed_outputs = False
     mesh_spec: Optional[SceneSpec] = None
     for make in specs:
         try:
@@ -557,6 +675,16 @@ def main(argv: Optional[list[str]] = None) -> int:
     print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
     print()
 
+    if mesh_spec is not None and (args.outputs or not args.quick):
+        try:
+            orows = bench_outputs(mesh_spec, size, repeat, gl)
+            print(table(["mesh scene, one draw", "ms", "ratio to colour only", "first draw ms", "notes"], orows,
+                        args.markdown))
+        except Exception as e:  # noqa: BLE001 - report and go on
+            print(f"# extra outputs table failed: {type(e).__name__}: {e}")
+            failed_outputs = True
+        print()
+
     crow = []
     with tempfile.TemporaryDirectory(prefix="pyraster-bench-cache-") as cache:
         for label in ("cold (empty PYRASTER_CACHE_DIR)", "warm (same cache dir)"):
@@ -575,7 +703,7 @@ def main(argv: Optional[list[str]] = None) -> int:
                 crow, args.markdown))
     if gl is not None:
         gl.release()
-    failed = any(r.error for r in rows)
+    failed = any(r.error for r in rows) or failed_outputs
     return 1 if failed else 0
 
 

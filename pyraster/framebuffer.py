@@ -390,5 +390,6 @@ def visualize(a: np.ndarray) -> np.ndarray:
     f = np.nan_to_num(f, nan=0.0, posinf=0.0, neginf=0.0)
     if (f < 0).any():
         f = (f + 1.0) * 0.5
-    out[..., :f.shape[2]] = np.rint(np.clip(f[..., :3], 0, 1) * 255).astype(np.uint8)
+    ch = min(f.shape[2], 3)
+    out[..., :ch] = np.rint(np.clip(f[..., :ch], 0, 1) * 255).astype(np.uint8)
     return out

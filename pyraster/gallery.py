@@ -1,7 +1,8 @@
 """The README gallery: one scene through each shading set, rendered by pyraster itself.
 
 Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
-gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, of a coarse torus
+gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, and aux_color.png,
+aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of a coarse torus
 lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
 on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat shading shows its
 facets and Gouraud smears the highlight that Phong keeps.
@@ -67,6 +68,24 @@ def render_all(out_dir: str | Path) -> list[Path]:
     path = out / "textured.png"
     fb.save(str(path))
     written.append(path)
+
+    # Auxiliary buffers of one draw: the Phong torus on a floor with MSAA 4x, writing colour,
+    # eye-space depth, triangle ids and face normals at once (ids and depth resolve by the
+    # nearest sample, colour by averaging).
+    fb = pr.Framebuffer(W, H, samples=4, attachments=("triangle_id", "depth_linear", "normal"))
+    fb.clear((0.1, 0.1, 0.12, 1.0))
+    aux = ("color", "triangle_id", "depth_linear", "normal")
+    floor = scene.plane(6.0, 4)
+    pr.draw(fb, phong.program, {"position": floor.positions + (0.0, -0.45, 0.0),
+                                "normal": floor.normals}, floor.faces,
+            lighting.uniforms(model, view, proj, lights, lighting.Material(color=(0.6, 0.65, 0.7))),
+            outputs=aux, projection=proj, cull="back")
+    pr.draw(fb, phong.program, smooth, mesh.faces, lit, outputs=aux, projection=proj, cull="back")
+    for name, file in (("color", "aux_color.png"), ("depth_linear", "aux_depth.png"),
+                       ("triangle_id", "aux_ids.png"), ("normal", "aux_normal.png")):
+        path = out / file
+        fb.save(str(path), name)
+        written.append(path)
     return written
 
 
