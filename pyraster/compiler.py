@@ -483,11 +483,12 @@ def packed_color(st: State) -> bool:
     return st.color_format == "rgba8" and all(st.color_mask) and sys.byteorder == "little"
 
 
-def _unorm8_code(value: str, c: int) -> list[str]:
-    """Channel ``c`` of an RGBA8 store as ``ch{c}``: clamped to [0, 1] (NaN becomes 0)."""
-    return [f"ch{c} = float({value})",
-            f"ch{c} = ch{c} if ch{c} > 0.0 else 0.0",  # NaN becomes 0
-            f"ch{c} = ch{c} if ch{c} < 1.0 else 1.0"]
+def _unorm8_code(value: str, c: int, var: str = "ch") -> list[str]:
+    """Channel ``c`` of an RGBA8 store as ``{var}{c}``: clamped to [0, 1] (NaN becomes 0)."""
+    v = f"{var}{c}"
+    return [f"{v} = float({value})",
+            f"{v} = {v} if {v} > 0.0 else 0.0",  # NaN becomes 0
+            f"{v} = {v} if {v} < 1.0 else 1.0"]
 
 
 def _color_store_code(comps: list[str], st: State, idx: str) -> list[str]:
@@ -498,7 +499,7 @@ def _color_store_code(comps: list[str], st: State, idx: str) -> list[str]:
         for c in range(4):
             out += _unorm8_code(comps[c], c)
         packed = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
-        out.append(f"color[{idx}] = {packed}")
+        out += [f"pk = {packed}", f"color[{idx}] = pk"]
         return out
     for c in range(4):
         if not st.color_mask[c]:
@@ -518,7 +519,7 @@ def _target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> list[st
     if fmt == "rgba8":
         out = []
         for c in range(4):
-            out += _unorm8_code(comps[c], c) + [f"{tg}[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]
+            out += _unorm8_code(comps[c], c, f"{tg}c") + [f"{tg}[{idx}, {c}] = np.uint8(np.rint({tg}c{c} * 255.0))"]
         return out
     if fmt == "r32i":
         return [f"{tg}[{idx}] = np.int32({comps[0]})"]
@@ -704,15 +705,15 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
                  "\n            dzy = fb0 * z0 + fb1 * z1 + fb2 * z2")
         for s, (ox, oy) in enumerate(pos):
             load += f"\n            zo{s} = dzx * {(ox - half) / raster.SUBPIXEL!r} + dzy * {(oy - half) / raster.SUBPIXEL!r}"
-        span_l = ["xl = bx1 + 1", "xr = bx0 - 1"]
-        for s in range(S):
-            span_l += [f"sl, sr = row_span(bx0, bx1, a0, c0 + e0_{s}, a1, c1 + e1_{s}, a2, c2 + e2_{s})",
-                       "if sl <= sr:", "    xl = min(xl, sl)", "    xr = max(xr, sr)"]
-        span = _lines(span_l, 16)
-        cov = ["cv = 0"]
-        for s in range(S):
-            cov += [f"if a0 * px + c0 + e0_{s} >= 0 and a1 * px + c1 + e1_{s} >= 0 and a2 * px + c2 + e2_{s} >= 0:",
-                    f"    cv |= {1 << s}"]
+        # One span per row that holds every pixel with a covered sample: each edge taken at its
+        # most permissive sample offset (a superset of the union; ``cv`` below is exact).
+        for e in range(3):
+            load += f"\n            em{e} = max(max(e{e}_0, e{e}_1), max(e{e}_2, e{e}_3))"
+        span = "                xl, xr = row_span(bx0, bx1, a0, c0 + em0, a1, c1 + em1, a2, c2 + em2)"
+        cov = [f"E{e} = a{e} * px + c{e}" for e in range(3)]
+        cov.append("cv = (" + "\n      | ".join(
+            f"(np.int64((E0 + e0_{s} >= 0) & (E1 + e1_{s} >= 0) & (E2 + e2_{s} >= 0)) << {s})"
+            for s in range(S)) + ")")
         cov += ["if cv == 0:", "    continue"]
         coverage = _lines(cov, 24)
         if st.depth_func is not None:
@@ -779,7 +780,10 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
         else:
             stores += _target_store_code(tg_index[name], fmt, comps, idx)
     if S > 1 and stores:
-        stores = [f"for s in range({S}):", "    if (m >> s) & 1:"] + ["        " + x for x in stores]
+        # The values once per pixel (one shading), then a store per covered sample that passed.
+        values = [x for x in stores if f"[{idx}" not in x]
+        writes = [x for x in stores if f"[{idx}" in x]
+        stores = values + [f"for s in range({S}):", "    if (m >> s) & 1:"] + ["        " + x for x in writes]
     shade += stores
     load += "".join("\n            " + x.replace("\n", "\n            ") for x in tri_setup)
     return raster.RASTER_TEMPLATE.format(

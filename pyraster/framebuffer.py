@@ -25,6 +25,7 @@ import io
 from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
+from numba import njit
 
 MAX_SIZE = 32768  # per side; keeps window coordinates well inside the guard band's exact range
 MAX_SUPERSAMPLE = 16  # per axis; 256 samples a pixel is already far past visible benefit
@@ -116,6 +117,8 @@ def _attachment_spec(name: str, spec) -> tuple[str, float, str]:
     resolve = spec.resolve or res0 or ("nearest" if integer else "average")
     if resolve not in RESOLVE_MODES:
         raise ValueError(f"attachment {name!r}: resolve must be one of {RESOLVE_MODES}, got {resolve!r}")
+    if integer and resolve != "nearest":
+        raise ValueError(f"attachment {name!r}: r32i attachments (ids) resolve by 'nearest', never by averaging")
     return spec.format, clear, resolve
 
 
@@ -301,29 +304,30 @@ class Framebuffer:
         """
         if not self.antialiased:
             return self
-        H, W, f, S = self.height, self.width, self.supersample, self.samples
+        from . import parallel
 
-        def grouped(a: np.ndarray) -> np.ndarray:
-            # (H*f, W*f, S, ...) -> (H, W, f*f*S, ...): all samples of a pixel on one axis
-            rest = a.shape[3:]
-            g = a.reshape((H, f, W, f, S) + rest).swapaxes(1, 2)
-            return g.reshape((H, W, f * f * S) + rest)
+        H, W, f = self.height, self.width, self.supersample
 
-        if self.depth is not None:
-            pick = np.argmin(grouped(self._samples["depth"]), axis=2)  # first minimum on ties
+        pick = np.empty((H, W, 3), np.int64)  # storage row, column and sample of each pixel's pick
+        if self.depth is None:  # the first sample
+            pick[..., 0] = np.arange(H)[:, None] * f
+            pick[..., 1] = np.arange(W)[None, :] * f
+            pick[..., 2] = 0
         else:
-            pick = np.zeros((H, W), np.intp)
+            d = self._samples["depth"]
+            parallel.run(_resolve_pick, d, f, pick, items=H, grain=64)
         for name, (fmt, _, mode) in self.formats.items():
-            g = grouped(self._samples[name])
+            src = self._samples[name]
+            src = src.reshape(src.shape[:3] + (-1,))
             out = self.attachments[name]
+            out = out.reshape((H, W, -1))
             if mode == "nearest":
-                idx = pick.reshape((H, W, 1) + (1,) * (g.ndim - 3))
-                out[...] = np.take_along_axis(g, idx, axis=2)[:, :, 0]
-            elif g.dtype == np.uint8:
-                n = g.shape[2]  # rounded mean of integers, exact: (sum + n/2) // n
-                out[...] = ((g.astype(np.int64).sum(axis=2) + n // 2) // n).astype(np.uint8)
+                parallel.run(_resolve_nearest, src, f, pick, out, items=H, grain=64)
+            elif src.dtype == np.uint8:  # rgba8: whole pixels as 32-bit words
+                parallel.run(_resolve_mean_rgba8, src.view(np.uint32)[..., 0], f,
+                             out.view(np.uint32)[..., 0], items=H, grain=64)
             else:
-                out[...] = g.astype(np.float64).mean(axis=2).astype(out.dtype)
+                parallel.run(_resolve_mean, src, f, out, items=H, grain=64)
         return self
 
     def depth_values(self) -> np.ndarray:
@@ -393,3 +397,86 @@ def visualize(a: np.ndarray) -> np.ndarray:
     ch = min(f.shape[2], 3)
     out[..., :ch] = np.rint(np.clip(f[..., :ch], 0, 1) * 255).astype(np.uint8)
     return out
+
+
+# Resolve kernels, over a share of the output rows (``parallel.run``). Storage is (H*f, W*f, S, C):
+# the samples of output pixel (y, x) are rows y*f .. y*f+f-1, columns x*f .. x*f+f-1, all S.
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _resolve_pick(part, nparts, depth, f, pick):
+    """Per output pixel, the storage (row, column, sample) with the smallest depth: the first in
+    the order rows, columns, samples on ties."""
+    H, W = pick.shape[:2]
+    S = depth.shape[2]
+    for y in range(H * part // nparts, H * (part + 1) // nparts):
+        for x in range(W):
+            best = depth[y * f, x * f, 0]
+            br, bc, bs = y * f, x * f, 0
+            for r in range(y * f, y * f + f):
+                for c in range(x * f, x * f + f):
+                    for s in range(S):
+                        v = depth[r, c, s]
+                        if v < best:
+                            best, br, bc, bs = v, r, c, s
+            pick[y, x, 0] = br
+            pick[y, x, 1] = bc
+            pick[y, x, 2] = bs
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _resolve_nearest(part, nparts, src, f, pick, out):
+    H, W, C = out.shape
+    for y in range(H * part // nparts, H * (part + 1) // nparts):
+        for x in range(W):
+            r, q, s = pick[y, x, 0], pick[y, x, 1], pick[y, x, 2]
+            for c in range(C):
+                out[y, x, c] = src[r, q, s, c]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _resolve_mean_rgba8(part, nparts, src, f, out):
+    """Rounded mean of RGBA8 samples, exact in integers: (sum + n/2) // n per channel. Pixels are
+    read as one 32-bit word (4 bytes, in memory order) and their bytes summed in registers."""
+    H, W = out.shape
+    S = src.shape[2]
+    n = f * f * S
+    h = n // 2
+    # (t + h) // n as floor((t + h + 0.5) / n) by a multiplication: the half keeps the exact
+    # quotient at least 0.5 / n away from an integer, far beyond the product's rounding error.
+    rn = 1.0 / n
+    for y in range(H * part // nparts, H * (part + 1) // nparts):
+        for x in range(W):
+            t0 = t1 = t2 = t3 = np.uint32(0)
+            for fy in range(f):
+                for fx in range(f):
+                    for s in range(S):
+                        w = src[y * f + fy, x * f + fx, s]
+                        t0 += w & np.uint32(255)
+                        t1 += (w >> np.uint32(8)) & np.uint32(255)
+                        t2 += (w >> np.uint32(16)) & np.uint32(255)
+                        t3 += w >> np.uint32(24)
+            q0 = np.uint32((t0 + h + 0.5) * rn)  # truncation = floor: positive
+            q1 = np.uint32((t1 + h + 0.5) * rn)
+            q2 = np.uint32((t2 + h + 0.5) * rn)
+            q3 = np.uint32((t3 + h + 0.5) * rn)
+            out[y, x] = q0 | (q1 << np.uint32(8)) | (q2 << np.uint32(16)) | (q3 << np.uint32(24))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _resolve_mean(part, nparts, src, f, out):
+    """Mean in float64, samples summed in a fixed order (deterministic), stored as float32."""
+    H, W, C = out.shape
+    S = src.shape[2]
+    n = f * f * S
+    acc = np.empty((W, C), np.float64)
+    for y in range(H * part // nparts, H * (part + 1) // nparts):
+        acc[:] = 0.0
+        for fy in range(f):
+            for x in range(W):
+                for fx in range(f):
+                    for s in range(S):
+                        for c in range(C):
+                            acc[x, c] += src[y * f + fy, x * f + fx, s, c]
+        for x in range(W):
+            for c in range(C):
+                out[y, x, c] = acc[x, c] / n
