@@ -6,12 +6,15 @@ Everything about specialisation lives here, and nothing else knows how it works:
 1. *Analysis* (Python ``ast``): which attributes and uniforms the shaders read, which varyings the
    fragment shader reads (only those are stored and interpolated), which globals they use.
 2. *Typing* (Numba): the vertex shader is typed on the attribute and uniform types to learn the
-   structure of its varyings; the fragment shader on those, to learn its colour type and whether it
-   can discard (it returns ``None``). Errors here name the user's function and line.
+   structure of its varyings; the fragment shader on those, to learn the types of its outputs
+   (checked against the formats of the attachments they go to) and whether it can discard (it
+   returns ``None``). Errors here name the user's function and line.
 3. *Code generation*: a Python module per variant, keyed by a hash of the shaders' source (copied
    with the plain functions and constants they use), the input types and the fixed-function state
-   that reaches per-pixel code, written to the cache folder and imported. Its kernels use
-   ``cache=True``, so a new process loads the machine code from disk instead of compiling (Numba
+   that reaches per-pixel code (which outputs go to which attachments, the sample count), written
+   to the cache folder and imported. The tile kernel contains only the outputs a draw writes:
+   built-in outputs come from ``_builtin_code``, stores from one function per attachment kind.
+   Its kernels use ``cache=True``, so a new process loads the machine code from disk instead of compiling (Numba
    does not cache closures over user functions; a generated module with top-level functions is
    what its cache supports). The shader copies are typed in that module's namespace and the
    kernels call those same dispatchers, so each shader is compiled once.

@@ -155,7 +155,7 @@ class Framebuffer:
     >>> fb.color.shape, fb.depth.dtype
     ((2, 4, 4), dtype('float32'))
     >>> fb = Framebuffer(4, 2, attachments=("triangle_id", "depth_linear"), samples=4)
-    >>> fb["triangle_id"][0, 0], fb["depth_linear"][0, 0], fb.sample_data("triangle_id").shape
+    >>> int(fb["triangle_id"][0, 0]), float(fb["depth_linear"][0, 0]), fb.sample_data("triangle_id").shape
     (-1, inf, (2, 4, 4))
     """
 

@@ -4,7 +4,8 @@ Stage: orchestration ("start reading here"). ``draw`` checks every input that wi
 code, fetches the program variant from ``compiler.py``, then runs
 
     vertex shader (generated) -> assembly.py (clip, cull, set up) -> binning.py -> raster.py
-    (generated: coverage, interpolation, fragment shader, depth test, colour write)
+    (generated: coverage, interpolation, fragment shader, depth test, output writes)
+    -> framebuffer.resolve (anti-aliased framebuffers only)
 
 Nothing is written to the framebuffer unless validation and compilation succeed.
 """
@@ -310,7 +311,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         Depth comparison (incoming vs stored); None disables the depth test and depth writes.
     depth_write : bool
     color_mask : four bools
-        Which of R, G, B, A are written.
+        Which of R, G, B, A of the colour attachment are written.
     outputs : sequence of str, optional
         What this draw writes, each into the framebuffer attachment of the same name (default:
         the fragment shader's outputs, ``("color",)`` for a plain shader). A name is one of the
@@ -336,7 +337,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
 
         Like colour, outputs are written only for fragments that pass the depth test and are not
         discarded; an output not asked for costs nothing, and a draw of built-ins alone does not
-        run the fragment shader unless it can discard.
+        run the fragment shader unless it can discard. On a multisampled framebuffer every output
+        is evaluated once per pixel, at its centre (as the fragment shader), and stored in each
+        sample that is covered and passes the per-sample depth test; ``Framebuffer.resolve`` then
+        runs at the end of the draw.
     draw_id : int
         Written by the ``draw_id`` output (any 32-bit integer).
     projection : (4, 4) array, optional
@@ -389,8 +393,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         raise KeyError(f"the shaders read uniform(s) {missing} that were not given; given: {sorted(uniforms)}")
 
     out_spec, builtins = _output_spec(framebuffer, program, outputs)
-    if "draw_id" in builtins and (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
-                                  or not -2**31 <= int(draw_id) < 2**31):
+    if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
+            or not -2**31 <= int(draw_id) < 2**31):
         raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
     inv_proj = np.zeros((4, 4))
     if builtins & _NEEDS_PROJECTION:

@@ -14,14 +14,19 @@ Rules (as OpenGL implementations, llvmpipe among them):
   with the triangle above it), so a pixel on a shared edge is drawn exactly once;
 - within each tile row, the covered span is solved from the three edge functions (no per-pixel
   inside test);
+- multisampling (4x, ``MSAA4_POSITIONS``): coverage and depth per sample with the same exact
+  edge functions and fill rule, the fragment shader once per pixel at its centre, its outputs
+  stored in the covered samples that pass (the resolve is ``framebuffer.py``'s);
 - coverage uses the snapped vertices; interpolation uses the unsnapped window positions (as
   llvmpipe's plane equations do): depth is affine in screen space (window z interpolated with
   screen barycentrics), varyings perspective-correct (weights l_i / w_i, renormalised) unless the
   program asks for "affine".
 
 Inputs (from ``assembly.py`` and ``binning.py``): tri (T, 3), tbox (T, 4), fix (n, 2), win (n, 4),
-var (n, k), bin_start, bin_items. Outputs: the framebuffer's colour (H, W, 4) and depth (H, W),
-and per-tile fragment counts. Not here: clipping, culling, binning.
+var (n, k), bin_start, bin_items; for built-in outputs, parent (T,), the clip positions and
+indices of the input triangles. Outputs: the framebuffer's colour (H, W, 4), depth (H, W) and
+extra render targets (with a sample axis after W when multisampled), and per-tile fragment
+counts. Not here: clipping, culling, binning, the anti-aliasing resolve.
 """
 from __future__ import annotations
 

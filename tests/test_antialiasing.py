@@ -86,7 +86,7 @@ def test_ssaa_equals_a_downsampled_large_render():
         np.testing.assert_array_equal(fb[name], np.take_along_axis(s, pick, 2)[..., 0])
 
 
-@pytest.mark.parametrize("mode", [{"samples": 4}, {"supersample": 2}])
+@pytest.mark.parametrize("mode", [{"samples": 4}, {"supersample": 2}, {"samples": 4, "supersample": 2}])
 def test_ids_never_mix_at_edges(mode):
     W, H = 48, 36
     clip, col = scene_clip(13, 80, 1.0)

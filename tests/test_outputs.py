@@ -8,6 +8,11 @@ the near plane, whose pieces keep their parent's id).
 """
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+from pathlib import Path
+
 import numba
 import numpy as np
 import pytest
@@ -236,3 +241,15 @@ def test_integer_targets_need_integer_outputs():
         pr.draw(fb, pr.Program(vs, labels), {"position": square(1.0, lambda x: -2 + 0 * x)}, FACES,
                 {"mvp": np.eye(4)})
     assert np.all(fb["label"] == -1)
+
+
+def test_readme_outputs_example_runs(tmp_path):
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    block = [b for b in re.findall(r"```python\n(.*?)```", readme.read_text(), re.S) if "triangle_id" in b][0]
+    (tmp_path / "example.py").write_text(block)
+    out = subprocess.run([sys.executable, "example.py"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    tid, depth = out.stdout.split()
+    assert int(tid) >= 0 and abs(float(depth) - 2.0) < 0.05  # the sphere's front, 2 units away
+    assert (tmp_path / "ids.png").is_file()
