@@ -7,11 +7,12 @@ high-resolution reference share the second).
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
 import pyraster as pr
-from pyraster import gl_reference, scene
+from pyraster import binning, gl_reference, scene
 
 
 @pr.vertex
@@ -153,3 +154,22 @@ def test_msaa_with_a_discarding_shader_tests_depth_after_shading():
             assert np.all(col[3 * ids[ids >= 0], 0] >= 0.5)
             assert np.all(fb.sample_data("depth")[ids < 0] == 1.0)
             assert (ids >= 0).sum() > 100
+
+
+def test_msaa_bytes_do_not_depend_on_threads_or_tiles():
+    W, H = 72, 40
+    clip, col = scene_clip(16, 150, 0.8)
+    ref = framebuffer(W, H, samples=4)
+    draw(ref, clip, col)
+    threads, tile = numba.get_num_threads(), binning.TILE_SIZE
+    try:
+        numba.set_num_threads(1)
+        binning.TILE_SIZE = 16
+        fb = framebuffer(W, H, samples=4)
+        draw(fb, clip, col)
+    finally:
+        numba.set_num_threads(threads)
+        binning.TILE_SIZE = tile
+    for name in ref.attachments:
+        assert ref.sample_data(name).tobytes() == fb.sample_data(name).tobytes(), name
+        assert ref[name].tobytes() == fb[name].tobytes(), name
