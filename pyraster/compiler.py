@@ -907,6 +907,10 @@ def _check_outputs(fs, fdef, fret, base, state: State) -> list:
             outs.append(len(t))
         else:
             outs.append(-1)  # refused below if written
+    if len(names) == 1 and outs[0] is None and isinstance(fret, nbtypes.Optional):
+        # Numba can take an optional result apart only by unpacking a tuple
+        raise ShaderError(f"{where} can discard, so it must return its one number as a 1-tuple, "
+                          f"(value,), or None; it returns {fret}")
     for name, slot, fmt in state.outputs:
         if slot < 0:
             continue

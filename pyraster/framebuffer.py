@@ -169,8 +169,7 @@ class Framebuffer:
             raise ValueError(f"color format must be one of {sorted(COLOR_FORMATS)}, got {color!r}")
         if depth is not None and depth not in DEPTH_FORMATS:
             raise ValueError(f"depth format must be one of {sorted(DEPTH_FORMATS)} or None, got {depth!r}")
-        for name, v, allowed in (("samples", samples, None), ("supersample", supersample, MAX_SUPERSAMPLE),
-                                 ("k_nearest", k_nearest, 64)):
+        for name, v in (("samples", samples), ("supersample", supersample), ("k_nearest", k_nearest)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
                 raise TypeError(f"{name} must be an int, got {type(v).__name__}")
         if samples not in MSAA_SAMPLES:

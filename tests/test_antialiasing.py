@@ -173,3 +173,30 @@ def test_msaa_bytes_do_not_depend_on_threads_or_tiles():
     for name in ref.attachments:
         assert ref.sample_data(name).tobytes() == fb.sample_data(name).tobytes(), name
         assert ref[name].tobytes() == fb[name].tobytes(), name
+
+
+def test_resolve_per_attachment():
+    # hand-made samples of one 2x1 pixel framebuffer, MSAA 4x with 2x supersampling: 16 samples
+    fb = pr.Framebuffer(2, 1, samples=4, supersample=2, attachments={
+        "tid": "r32i", "val": "r32f", "val_nearest": pr.Attachment("r32f", resolve="nearest")})
+    rng = np.random.default_rng(3)
+    depth = rng.permutation(32).reshape(2, 4, 4).astype(np.float32) / 32  # (H*f, W*f, S)
+    val = rng.uniform(0, 1, (2, 4, 4)).astype(np.float32)
+    col = rng.integers(0, 256, (2, 4, 4, 4)).astype(np.uint8)
+    fb.sample_data("depth")[...] = depth
+    fb.sample_data("val")[...] = val
+    fb.sample_data("val_nearest")[...] = val
+    fb.sample_data("tid")[...] = np.arange(32).reshape(2, 4, 4)
+    fb.sample_data("color")[...] = col
+    fb.resolve()
+    for x in range(2):
+        block = (slice(0, 2), slice(2 * x, 2 * x + 2))
+        k = np.argmin(depth[block])
+        assert fb["tid"][0, x] == np.arange(32).reshape(2, 4, 4)[block].ravel()[k]
+        assert fb["val_nearest"][0, x] == val[block].ravel()[k]
+        assert fb.depth[0, x] == depth[block].min()
+        np.testing.assert_allclose(fb["val"][0, x], val[block].astype(np.float64).mean(), rtol=1e-6)
+        want = (col[block].reshape(-1, 4).astype(int).sum(0) + 8) // 16
+        np.testing.assert_array_equal(fb.color[0, x], want)
+    with pytest.raises(ValueError, match="never by averaging"):
+        pr.Framebuffer(2, 2, attachments={"ids": pr.Attachment("r32i", resolve="average")})

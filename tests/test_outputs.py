@@ -253,3 +253,16 @@ def test_readme_outputs_example_runs(tmp_path):
     tid, depth = out.stdout.split()
     assert int(tid) >= 0 and abs(float(depth) - 2.0) < 0.05  # the sphere's front, 2 units away
     assert (tmp_path / "ids.png").is_file()
+
+
+def test_a_discarding_shader_returns_one_number_as_a_1_tuple():
+    @pr.fragment(outputs=("value",))
+    def maybe(v, u):
+        if v[0][0] < 0.0:
+            return None
+        return v[0][0]
+
+    fb = pr.Framebuffer(8, 8, attachments={"value": "r32f"})
+    with pytest.raises(pr.ShaderError, match="1-tuple"):
+        pr.draw(fb, pr.Program(vs, maybe), {"position": square(1.0, lambda x: -2 + 0 * x)}, FACES,
+                {"mvp": np.eye(4)})
