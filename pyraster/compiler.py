@@ -917,6 +917,9 @@ def _check_outputs(fs, fdef, fret, base, state: State) -> list:
         t, n = elems[slot], outs[slot]
         what = f"{where}: output {names[slot]!r}"
         if name == "color" or fmt == "rgba8":
+            if n not in (3, 4) and len(names) == 1:
+                raise ShaderError(f"{where} must return an RGBA (or RGB) tuple of numbers, or None to "
+                                  f"discard; it returns {fret}")
             if n not in (3, 4):
                 raise ShaderError(f"{what} goes to a colour attachment ({fmt}) and must be an RGBA or "
                                   f"RGB tuple of numbers; it is {t}")
