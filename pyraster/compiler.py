@@ -14,9 +14,9 @@ Everything about specialisation lives here, and nothing else knows how it works:
    that reaches per-pixel code (which outputs go to which attachments, the sample count), written
    to the cache folder and imported. The tile kernel contains only the outputs a draw writes:
    built-in outputs come from ``_builtin_code``, stores from one function per attachment kind.
-   Its kernels use ``cache=True``, so a new process loads the machine code from disk instead of compiling (Numba
-   does not cache closures over user functions; a generated module with top-level functions is
-   what its cache supports). The shader copies are typed in that module's namespace and the
+   Its kernels use ``cache=True``, so a new process loads the machine code from disk instead of
+   compiling (Numba does not cache closures over user functions; a generated module with
+   top-level functions is what its cache supports). The shader copies are typed in that module's namespace and the
    kernels call those same dispatchers, so each shader is compiled once.
 
 The kernels are plain ``nogil`` functions over a share of the work; ``parallel.py`` runs them.
@@ -555,7 +555,7 @@ def _builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dic
     for n in names:
         need |= _NEEDS[n]
     pro, tri, pix = [], [], []
-    if need & {"ndc", "normal"}:
+    if "ndc" in need:  # NDC of pixel centres, as the viewport transform inverted
         pro += ["ndc_sx = 2.0 / width", "ndc_sy = 2.0 / height"]
     rows = (0, 1, 2, 3) if "normal" in need else ((2, 3) if "dlin" in need else ())
     for r in rows:
