@@ -200,3 +200,30 @@ def test_resolve_per_attachment():
         np.testing.assert_array_equal(fb.color[0, x], want)
     with pytest.raises(ValueError, match="never by averaging"):
         pr.Framebuffer(2, 2, attachments={"ids": pr.Attachment("r32i", resolve="average")})
+
+
+@pr.vertex
+def vs_obj(a, u):
+    return (a.position[0], a.position[1], 0.0, 1.0), (a.position[0],)
+
+
+@pr.fragment(outputs=("color", "tint"))
+def fs_tint(v, u):
+    if v[0] > 0.5:  # the right quarter of the square is cut away
+        return None
+    return (0.25, 0.5, 1.0, 1.0), (1.0, 0.0, 0.0, 1.0)
+
+
+def test_msaa_float_colour_rgba8_target_no_depth_and_discard():
+    # a square on pixel edges [2, 14]^2 of 16x16: its pixels have all 4 samples (never on an edge)
+    fb = pr.Framebuffer(16, 16, color="rgba32f", depth=None, samples=4, attachments={"tint": "rgba8"})
+    s = 12 / 16
+    pos = np.array([[-s, -s], [s, -s], [s, s], [-s, s]])
+    pr.draw(fb, pr.Program(vs_obj, fs_tint), {"position": pos}, [[0, 1, 2], [0, 2, 3]], depth_func=None)
+    inside = np.zeros((16, 16), bool)
+    inside[2:14, 2:14] = True
+    kept = inside.copy()
+    kept[:, 12:] = False  # x_ndc > 0.5: pixel centres from column 12 on; all samples there too
+    np.testing.assert_array_equal(fb.color[kept], [[0.25, 0.5, 1.0, 1.0]] * kept.sum())
+    np.testing.assert_array_equal(fb["tint"][kept], [[255, 0, 0, 255]] * kept.sum())
+    assert np.all(fb.color[~kept] == 0) and np.all(fb["tint"][~kept] == 0)

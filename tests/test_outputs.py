@@ -266,3 +266,22 @@ def test_a_discarding_shader_returns_one_number_as_a_1_tuple():
     with pytest.raises(pr.ShaderError, match="1-tuple"):
         pr.draw(fb, pr.Program(vs, maybe), {"position": square(1.0, lambda x: -2 + 0 * x)}, FACES,
                 {"mvp": np.eye(4)})
+
+
+@pr.fragment
+def fs_cut(v, u):
+    if v[0][0] > 2.0:  # discards the right column of the squares
+        return None
+    return (1.0, 1.0, 1.0, 1.0)
+
+
+def test_k_nearest_sees_no_discarded_fragment():
+    proj = scene.orthographic(-4, 4, -4, 4, 0.5, 10.0)
+    pos = np.concatenate([square(3.0, lambda x, d=d: -d + 0 * x) for d in (4.0, 2.0, 3.0)])
+    faces = np.concatenate([FACES + 4 * k for k in range(3)])
+    fb = pr.Framebuffer(8, 8, k_nearest=4)
+    pr.draw(fb, pr.Program(vs, fs_cut), {"position": pos}, faces, {"mvp": proj}, outputs=("knn",),
+            projection=proj)
+    d = fb["knn_depth"]
+    np.testing.assert_array_equal(d[1:7, 1:6], np.broadcast_to([2.0, 3.0, 4.0, np.inf], (6, 5, 4)))
+    assert np.all(np.isinf(d[:, 6:])) and np.all(fb["knn_id"][:, 6:] == -1)  # x_eye > 2: discarded
