@@ -494,41 +494,45 @@ def _unorm8_code(value: str, c: int, var: str = "ch") -> list[str]:
             f"{v} = {v} if {v} < 1.0 else 1.0"]
 
 
-def _color_store_code(comps: list[str], st: State, idx: str) -> list[str]:
-    """Store RGBA ``comps`` into the colour attachment at ``color[idx]`` (unindented lines)."""
-    out = []
+def _color_store_code(comps: list[str], st: State, idx: str) -> tuple[list[str], list[str]]:
+    """Store RGBA ``comps`` into the colour attachment at ``color[idx]``: (lines computing the
+    values, once per pixel; lines writing them, run per covered sample under MSAA). Unindented.
+    Code reading the destination (blending) belongs to the second list."""
+    values, writes = [], []
     if packed_color(st):
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         for c in range(4):
-            out += _unorm8_code(comps[c], c)
+            values += _unorm8_code(comps[c], c)
         packed = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
-        out += [f"pk = {packed}", f"color[{idx}] = pk"]
-        return out
+        return values + [f"pk = {packed}"], [f"color[{idx}] = pk"]
     for c in range(4):
         if not st.color_mask[c]:
             continue
         if st.color_format == "rgba8":
-            out += _unorm8_code(comps[c], c) + [f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]
+            values += _unorm8_code(comps[c], c)
+            writes.append(f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))")
         else:
-            out.append(f"color[{idx}, {c}] = np.float32({comps[c]})")
-    return out
+            writes.append(f"color[{idx}, {c}] = np.float32({comps[c]})")
+    return values, writes
 
 
-def _target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> list[str]:
-    """Store ``comps`` into the extra render target ``tg`` of format ``fmt`` at ``tg[idx]``."""
+def _target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> tuple[list[str], list[str]]:
+    """Store ``comps`` into the extra render target ``tg`` of format ``fmt`` at ``tg[idx]``:
+    (value lines, write lines), as ``_color_store_code``. Targets are never blended."""
     from .framebuffer import ATTACHMENT_FORMATS
 
     ch = ATTACHMENT_FORMATS[fmt][1]
     if fmt == "rgba8":
-        out = []
+        values, writes = [], []
         for c in range(4):
-            out += _unorm8_code(comps[c], c, f"{tg}c") + [f"{tg}[{idx}, {c}] = np.uint8(np.rint({tg}c{c} * 255.0))"]
-        return out
+            values += _unorm8_code(comps[c], c, f"{tg}c")
+            writes.append(f"{tg}[{idx}, {c}] = np.uint8(np.rint({tg}c{c} * 255.0))")
+        return values, writes
     if fmt == "r32i":
-        return [f"{tg}[{idx}] = np.int32({comps[0]})"]
+        return [], [f"{tg}[{idx}] = np.int32({comps[0]})"]
     if ch == 1:
-        return [f"{tg}[{idx}] = np.float32({comps[0]})"]
-    return [f"{tg}[{idx}, {c}] = np.float32({comps[c]})" for c in range(ch)]
+        return [], [f"{tg}[{idx}] = np.float32({comps[0]})"]
+    return [], [f"{tg}[{idx}, {c}] = np.float32({comps[c]})" for c in range(ch)]
 
 
 # Built-in outputs: what each needs per triangle and per pixel (``_builtin_code``).
@@ -766,7 +770,8 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
             pix = []
         shade += depth_code
     shade += pix
-    stores: list[str] = []
+    values: list[str] = []
+    writes: list[str] = []
     idx = "py, px" if S == 1 else "py, px, s"
     for name, slot, fmt in st.outputs:
         if name == "knn":
@@ -779,15 +784,15 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
         else:
             comps = bcomps[name]
         if name == "color":
-            stores += _color_store_code(comps, st, idx)
+            v, w = _color_store_code(comps, st, idx)
         else:
-            stores += _target_store_code(tg_index[name], fmt, comps, idx)
-    if S > 1 and stores:
-        # The values once per pixel (one shading), then a store per covered sample that passed.
-        values = [x for x in stores if f"[{idx}" not in x]
-        writes = [x for x in stores if f"[{idx}" in x]
-        stores = values + [f"for s in range({S}):", "    if (m >> s) & 1:"] + ["        " + x for x in writes]
-    shade += stores
+            v, w = _target_store_code(tg_index[name], fmt, comps, idx)
+        values += v
+        writes += w
+    if S > 1 and writes:
+        # The values once per pixel (one shading), then the writes per covered sample that passed.
+        writes = [f"for s in range({S}):", "    if (m >> s) & 1:"] + ["        " + x for x in writes]
+    shade += values + writes
     load += "".join("\n            " + x.replace("\n", "\n            ") for x in tri_setup)
     return raster.RASTER_TEMPLATE.format(
         prologue=_lines(pro, 4) or "    pass", load=load, weights=weights, interp="\n".join(interp),
