@@ -23,5 +23,6 @@ def __getattr__(name: str):
         return importlib.import_module(".shaders", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
+__all__ = ["Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex", "fragment",
+           "ShaderError",
            "Texture", "cache_dir", "glsl"] + list(glsl.__all__)

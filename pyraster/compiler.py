@@ -16,8 +16,9 @@ Everything about specialisation lives here, and nothing else knows how it works:
    built-in outputs come from ``_builtin_code``, stores from one function per attachment kind.
    Its kernels use ``cache=True``, so a new process loads the machine code from disk instead of
    compiling (Numba does not cache closures over user functions; a generated module with
-   top-level functions is what its cache supports). The shader copies are typed in that module's namespace and the
-   kernels call those same dispatchers, so each shader is compiled once.
+   top-level functions is what its cache supports). The shader copies are typed in that
+   module's namespace and the kernels call those same dispatchers, so each shader is compiled
+   once.
 
 The kernels are plain ``nogil`` functions over a share of the work; ``parallel.py`` runs them.
 """

@@ -475,33 +475,3 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     stats.fragments = int(frags.sum())
     framebuffer.resolve()
     return stats
-
-    u = variant.uniforms(uvals)
-    W, H = framebuffer.width, framebuffer.height
-    pos = np.empty((n, 4))
-    var = np.empty((n, variant.nvar))
-    variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
-    win, fix, var, tri, tbox, status = assembly.assemble(
-        pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw")
-    counts = np.bincount(status, minlength=8)
-    stats.clipped = int(counts[assembly.ST_CLIPPED])
-    stats.culled = int(counts[assembly.ST_CULLED])
-    stats.degenerate = int(counts[assembly.ST_DEGENERATE])
-    stats.nonfinite = int(counts[assembly.ST_NONFINITE])
-    stats.outside = int(counts[assembly.ST_OUTSIDE])
-    stats.drawn = int(tri.shape[0])
-    if tri.shape[0] == 0:
-        return stats
-    tile = binning.TILE_SIZE  # read once: binning and the tile kernel must agree
-    bin_start, items = binning.bin_triangles(tbox, W, H, tile)
-    ntx, nty = binning.tile_grid(W, H, tile)
-    frags = np.zeros(ntx * nty, np.int64)
-    depth = framebuffer.depth if state.depth_func is not None else np.zeros((1, 1), np.float32)
-    color = framebuffer.color
-    if compiler.packed_color(state):
-        color = color.view(np.uint32).reshape(H, W)
-    busy = int(np.count_nonzero(np.diff(bin_start)))
-    variant.raster(tile, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
-                   color, depth, frags, tiles=busy)
-    stats.fragments = int(frags.sum())
-    return stats
