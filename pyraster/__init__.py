@@ -8,7 +8,7 @@ from __future__ import annotations
 from . import glsl, painter
 from .blend import Blend
 from .compiler import ShaderError, cache_dir
-from .framebuffer import Framebuffer
+from .framebuffer import Attachment, Framebuffer, visualize
 from .glsl import *  # noqa: F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
 from .pipeline import DrawStats, Program, draw, fragment, vertex
 from .textures import Texture
@@ -28,5 +28,5 @@ def __getattr__(name: str):
         return show
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
-__all__ = ["Blend", "Framebuffer", "Program", "DrawStats", "draw", "vertex", "fragment", "ShaderError",
-           "Texture", "cache_dir", "glsl", "painter"] + list(glsl.__all__)
+__all__ = ["Blend", "Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex",
+           "fragment", "ShaderError", "Texture", "cache_dir", "glsl", "painter"] + list(glsl.__all__)

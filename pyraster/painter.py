@@ -71,7 +71,7 @@ import numpy as np
 from numba import njit
 
 from . import binning, parallel
-from .assembly import SUBPIXEL, _pixel_box
+from .assembly import CENTRE_RANGE, SUBPIXEL, _pixel_box
 from .raster import edge_setup, row_span
 
 __all__ = ["Order", "CycleError", "order", "arrange", "MODES", "KEYS", "ON_CYCLE"]
@@ -629,7 +629,7 @@ class _Splitter:
         area = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
         if area == 0:
             return None  # a sliver the snap closed
-        box = _pixel_box(X0, Y0, X1, Y1, X2, Y2, self.width, self.height)
+        box = _pixel_box(X0, Y0, X1, Y1, X2, Y2, self.width, self.height, *CENTRE_RANGE)
         if box[0] > box[2] or box[1] > box[3]:
             return None
         return ((a, b, c) if area > 0 else (a, c, b)), box
@@ -908,8 +908,8 @@ def order(pos_clip: Any, indices: Any, width: int, height: int, *, mode: str = "
     tris = _as_indices(indices, pos.shape[0])
     var = np.empty((pos.shape[0], 0))
     win, fix, var, tri, tbox, status, owner = assembly.assemble(
-        pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw", owners=True)
-    return arrange(win, fix, var, tri, tbox, owner, width, height, mode, key, on_cycle)[-1]
+        pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw", parents=True)
+    return arrange(win, fix, var, tri, tbox, owner.astype(np.int64), width, height, mode, key, on_cycle)[-1]
 
 
 def _check_options(mode: Optional[str], key: str, on_cycle: str) -> None:

@@ -14,14 +14,19 @@ Rules (as OpenGL implementations, llvmpipe among them):
   with the triangle above it), so a pixel on a shared edge is drawn exactly once;
 - within each tile row, the covered span is solved from the three edge functions (no per-pixel
   inside test);
+- multisampling (4x, ``MSAA4_POSITIONS``): coverage and depth per sample with the same exact
+  edge functions and fill rule, the fragment shader once per pixel at its centre, its outputs
+  stored in the covered samples that pass (the resolve is ``framebuffer.py``'s);
 - coverage uses the snapped vertices; interpolation uses the unsnapped window positions (as
   llvmpipe's plane equations do): depth is affine in screen space (window z interpolated with
   screen barycentrics), varyings perspective-correct (weights l_i / w_i, renormalised) unless the
   program asks for "affine".
 
 Inputs (from ``assembly.py`` and ``binning.py``): tri (T, 3), tbox (T, 4), fix (n, 2), win (n, 4),
-var (n, k), bin_start, bin_items. Outputs: the framebuffer's colour (H, W, 4) and depth (H, W),
-and per-tile fragment counts. Not here: clipping, culling, binning.
+var (n, k), bin_start, bin_items; for built-in outputs, parent (T,), the clip positions and
+indices of the input triangles. Outputs: the framebuffer's colour (H, W, 4), depth (H, W) and
+extra render targets (with a sample axis after W when multisampled), and per-tile fragment
+counts. Not here: clipping, culling, binning, the anti-aliasing resolve.
 """
 from __future__ import annotations
 
@@ -32,7 +37,16 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE"]
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE",
+           "MSAA4_POSITIONS", "MSAA4_RANGE"]
+
+# The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
+# (0.625, 0.875) as llvmpipe has it, with y measured up from the pixel's bottom edge (GL window
+# coordinates): measured, llvmpipe's 4x coverage equals ours exactly with y up and differs with y
+# down (tests/test_antialiasing.py). Here in 1/256 px from the pixel's top-left corner, y down as
+# our rows; all on the 1/256 grid, so per-sample coverage uses the exact integer edge functions.
+MSAA4_POSITIONS = ((96, 224), (224, 160), (32, 96), (160, 32))
+MSAA4_RANGE = (32, 224)  # the extreme offsets on either axis, for pixel boxes (assembly.assemble)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -101,12 +115,19 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {load}     per-triangle loads of the varyings the fragment shader reads
 #   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
 #   {interp}   the interpolated varyings and the tuple ``v`` passed to the fragment shader
+#   {prologue} per-draw bindings (the extra render targets, out of the ``targets`` tuple)
+#   {span}     the row's covered pixels [xl, xr]: at centres, or the union over the samples (MSAA)
+#   {coverage} per-pixel sample coverage mask ``cv`` (MSAA only)
 #   {early}    depth test before shading (when the fragment shader cannot discard)
-#   {shade}    the fragment shader call, discard, late depth test and the colour write
+#   {shade}    the fragment shader call, discard, late depth test and the output writes
+# The arguments after ``frags`` feed the built-in outputs (``compiler._builtin_code``); a draw that
+# requests none passes empty arrays, which the generated code never reads.
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
-               var, u, color, depth, frags):
+               var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
+               draw_id):
+{prologue}
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx
         tx = t - ty * ntx
@@ -167,7 +188,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q2 = win[i2, 3]
 {load}
             for py in range(by0, by1 + 1):
-                xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)
+{span}
                 if xl <= xr:
                     fy = py + 0.5
                     fx = xl + 0.5
@@ -181,6 +202,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l2 = l2s + fa2 * o
                         z = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(z, 0.0), 1.0)
+{coverage}
 {early}
 {weights}
 {interp}
