@@ -161,8 +161,9 @@ def test_ids_are_deterministic_and_builtins_alone_skip_the_shader():
     np.testing.assert_array_equal(only["triangle_id"], ref["triangle_id"])
     assert np.all(only.color == 0)
     src = {k: v.path.read_text() for k, v in compiler._loaded.items()}
+    # the kernels (of any test so far) writing one built-in target and no colour
     ids_only = [s for s in src.values() if "targets[0]" in s and "targets[1]" not in s and "vs_py" in s
-                and "parent[ti]" in s]
+                and "parent[ti]" in s and "color[py, px" not in s.split("def _pr_raster")[1]]
     assert ids_only and all("_pr_fs(" not in s.split("def _pr_raster")[1] for s in ids_only)
 
 
