@@ -33,10 +33,14 @@ def painter_available() -> bool:
 
 
 def random_scene(n: int, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """(positions (3n, 3) in NDC, colours (3n, 3)) of n small random triangles, unindexed."""
+    """(positions (3n, 3) in NDC, colours (3n, 3)) of n random triangles, unindexed, each about
+    1/n of the screen (at most 0.3 NDC across): the depth complexity stays near 4 as n grows, as
+    when a finer mesh of the same objects is drawn. (Fixed-size triangles would make the number
+    of overlapping pairs grow as n squared: a test of density, not of scale.)"""
     rng = np.random.default_rng(seed)
     c = rng.uniform(-0.9, 0.9, (n, 1, 2))
-    xy = c + rng.uniform(-0.15, 0.15, (n, 3, 2))
+    half = min(0.15, 1.5 / np.sqrt(n))
+    xy = c + rng.uniform(-half, half, (n, 3, 2))
     z = rng.uniform(-0.9, 0.9, (n, 1, 1)) + rng.uniform(-0.02, 0.02, (n, 3, 1))
     col = np.repeat(_ids(n)[:, None, :], 3, axis=1)
     return np.concatenate([xy, z], 2).reshape(-1, 3), col.reshape(-1, 3)
@@ -119,7 +123,7 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
     if not painter_available():
         res.skipped = "skipped: painter not available"
         return res
-    size = 96 if quick else 256
+    size = 96 if quick else 512
     repeat = 2 if quick else 7
     counts = (10, 100, 1000) if quick else (10, 100, 1000, 10_000, 50_000)
     for n in counts:
