@@ -57,7 +57,8 @@ vertices, depth the unsnapped planes, near a vertex two triangles share or along
 no intersection and the larger side decides. Pieces of a split triangle get snapped vertices
 like any vertex (as triangles clipped at the near plane do), so pixel centres within about
 1/128 px of a cut or of an original edge may change owner: 13 of 163,840 pixels on 40 random
-scenes of 12 large intersecting triangles, none in the cycle-free and designed test scenes.
+scenes of 12 large intersecting triangles, 1 pixel of the study's three-bar cycle at 512x512
+(``docs/study/hidden.md``), none in the cycle-free and designed test scenes.
 
 Not here: depth testing (``raster.py``), blending (``blend.py``).
 """
