@@ -1,7 +1,8 @@
 """Image regression testing: compare a rendered image with a golden PNG under a tolerance.
 
-A pytest plugin (registered through the ``pytest11`` entry point, so installing pyraster is
-enough) and a plain function for any test runner. Semantics follow pytest-mpl:
+The ``image_regression`` fixture of the pytest plugin (module ``pyraster_pytest``, registered
+through the ``pytest11`` entry point, so installing pyraster is enough) and a plain function for
+any test runner. Semantics follow pytest-mpl:
 
 - a pixel *differs* when one of its channels differs from the golden by more than ``tolerance``
   (0..255); the check fails when more than ``max_fraction`` of the pixels differ, or when the
@@ -212,63 +213,3 @@ class ImageRegression:
         if self.regenerate:
             self.regenerated.append(path)
         return c
-
-
-# ----------------------------------------------------------------------------------------------
-# The pytest plugin (entry point ``pytest11: pyraster = pyraster.testing``)
-
-
-def pytest_addoption(parser) -> None:
-    group = parser.getgroup("pyraster", "pyraster image regression")
-    group.addoption("--pyraster-regen-goldens", action="store_true", default=False,
-                    help="write the images checked by image_regression as the new golden PNGs "
-                         "instead of comparing (review them before committing)")
-    group.addoption("--pyraster-results-dir", default=None, metavar="DIR",
-                    help="where failing image checks write actual/expected/diff PNGs "
-                         "(default: image_failures/ beside each test file)")
-    parser.addini("pyraster_image_tolerance", f"default largest channel difference (0..255) that "
-                  f"image_regression ignores (default {TOLERANCE})", default=str(TOLERANCE))
-    parser.addini("pyraster_image_max_fraction", f"default fraction of pixels image_regression "
-                  f"allows to differ (default {MAX_FRACTION})", default=str(MAX_FRACTION))
-
-
-def _fixture():
-    import pytest
-
-    @pytest.fixture
-    def image_regression(request) -> ImageRegression:
-        """Compare images with golden PNGs: ``image_regression.check(fb_or_array[, name])``."""
-        cfg = request.config
-        results = cfg.getoption("--pyraster-results-dir")
-        try:
-            tolerance = int(cfg.getini("pyraster_image_tolerance"))
-            max_fraction = float(cfg.getini("pyraster_image_max_fraction"))
-        except ValueError as e:
-            raise pytest.UsageError(f"pyraster_image_tolerance / pyraster_image_max_fraction: {e}") from None
-        reg = ImageRegression(Path(str(request.node.path)).parent, request.node.name,
-                              bool(cfg.getoption("--pyraster-regen-goldens")),
-                              Path(results) if results else None, tolerance, max_fraction)
-        yield reg
-        _regenerated(cfg).extend(reg.regenerated)
-
-    return image_regression
-
-
-def _regenerated(config) -> list:
-    if not hasattr(config, "_pyraster_regenerated"):
-        config._pyraster_regenerated = []
-    return config._pyraster_regenerated
-
-
-def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
-    paths = _regenerated(config)
-    if paths:
-        terminalreporter.section("pyraster goldens written (review them before committing)")
-        for p in paths:
-            terminalreporter.write_line(str(p))
-
-
-try:  # pytest present: expose the fixture; the module stays importable without pytest
-    image_regression = _fixture()
-except ImportError:  # pragma: no cover
-    pass

@@ -1,5 +1,8 @@
 """The image-regression plugin (pyraster.testing) as users meet it: pytest runs inside pytester
 with the plugin loaded from its entry point; images are small numpy arrays, so nothing compiles."""
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -142,3 +145,15 @@ def test_bad_tolerances_are_named(kwargs, exc, match):
 def test_bad_images_are_named(image, exc, match):
     with pytest.raises(exc, match=match):
         testing.compare_images(image, np.zeros((2, 2, 3), np.uint8))
+
+
+def test_the_entry_point_module_is_light_and_agrees_with_pyraster_testing():
+    # Registering the plugin must not import pyraster (and Numba) into every pytest run.
+    code = ("import sys, pyraster_pytest; "
+            "print(sorted(m for m in ('pyraster', 'numba') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
+    import pyraster_pytest
+    from pyraster import testing
+
+    assert (pyraster_pytest.TOLERANCE, pyraster_pytest.MAX_FRACTION) == (testing.TOLERANCE, testing.MAX_FRACTION)
