@@ -3,11 +3,9 @@ numbers say what the theory says, and ``recommend`` gives the answers known for 
 from __future__ import annotations
 
 import csv
-import inspect
 
 import pytest
 
-import pyraster as pr
 from pyraster import study
 from pyraster.study import CostModel, ShadingScene, recommend, recommend_depth
 from pyraster.study import depth as depth_study
@@ -31,9 +29,6 @@ def test_quick_study_writes_every_chart_and_table(quick):
     assert set(results) == set(study.STUDIES)
     for name, res in results.items():
         assert not any(n.startswith("failed") for n in res.notes), (name, res.notes)
-        if name == "hidden" and not hidden.painter_available():
-            assert res.skipped == "skipped: painter not available"
-            continue
         for ext in ("csv", "md", "png"):
             p = out / f"{name}.{ext}"
             assert p.is_file() and p.stat().st_size > 0, p
@@ -57,43 +52,16 @@ def test_quick_study_numbers(quick):
     assert max(float(r["max_texels"]) for r in ip if r["mode"] == "affine") > 1.0
     fl = {r["filter"]: float(r["far_mean"]) for r in _rows(out / "filtering.csv")}
     assert fl["trilinear"] < fl["bilinear"] and fl["trilinear"] < fl["nearest"]
+    hs = {(r["scene"], r["method"]): r for r in _rows(out / "hidden.csv")}
+    for scene in ("cycle", "pierce"):  # no order of whole triangles is right; splitting is
+        assert float(hs[(scene, "painter sort")]["wrong"]) > 0.01, scene
+        assert float(hs[(scene, "painter exact")]["wrong"]) <= 1e-3, scene
+        assert hs[(scene, "painter exact")]["cycles"] != "()", scene
 
 
-def test_hidden_study_follows_the_painter_api():
-    """Study 4 runs only where draw has painter=; here it checks that it would call it right."""
-    sig = inspect.signature(pr.draw).parameters
-    if "painter" not in sig:
-        res = hidden.run(None, quick=True)
-        assert res.skipped == "skipped: painter not available" and not res.rows
-    else:
-        for p in ("painter_key", "on_cycle"):
-            assert p in sig
-    # the scenes are what they claim: every triangle its own colour
-    pos, col = hidden.cycle_scene()
+def test_hidden_study_scenes_are_what_they_claim():
+    pos, col = hidden.cycle_scene()  # three bars of two triangles, each bar its own colour
     assert pos.shape == (18, 3) and len({tuple(c) for c in col}) == 3
-
-
-def test_hidden_study_runs_its_rows_and_chart_through_the_agreed_api(tmp_path, monkeypatch):
-    """With a stand-in for issue 4's draw (the agreed keywords, drawing with the z-buffer), the
-    study's own code runs end to end: rows per scene and method, files written. The stand-in
-    draws right, so every method agrees with the z-buffer here."""
-    real = pr.draw
-
-    def draw(fb, program, attributes, indices=None, uniforms=None, *, painter=None,
-             painter_key="far", on_cycle="split", depth_func="less", **kw):
-        if painter is not None:
-            assert painter in ("sort", "exact") and painter_key in ("far", "centroid")
-            assert on_cycle in ("split", "zbuffer", "error") and depth_func is None
-            fb.depth.fill(1.0)  # the stand-in needs a depth test to draw in the right order
-            depth_func = "less"
-        return real(fb, program, attributes, indices, uniforms, depth_func=depth_func, **kw)
-
-    monkeypatch.setattr(pr, "draw", draw)
-    res = hidden.run(tmp_path, quick=True)
-    assert res.skipped is None
-    assert {r["method"] for r in res.rows} == {m for m, _ in hidden.METHODS}
-    assert all(r.get("wrong") == 0.0 for r in res.rows), res.rows
-    assert (tmp_path / "hidden.csv").is_file() and (tmp_path / "hidden.png").is_file()
 
 
 # ----------------------------------------------------------------------------------------------

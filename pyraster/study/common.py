@@ -58,17 +58,6 @@ def interleaved_ms(frames: Sequence[Callable[[], Any]], repeat: int) -> list[flo
     return [statistics.median(t) * 1e3 for t in time_frames(list(frames), max(1, repeat))]
 
 
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def _load() -> str:
     try:
         return ", ".join(f"{x:.2f}" for x in os.getloadavg())
@@ -80,9 +69,11 @@ def metadata(quick: bool) -> dict[str, str]:
     """Date (UTC), machine, thread count and the command, for the header of every table."""
     import numba
 
+    from ..bench import cpu_model
+
     cmd = COMMAND + (" --quick" if quick else "")
     return {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "machine": f"{_cpu()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}",
+            "machine": f"{cpu_model()}, {os.cpu_count()} CPUs, {platform.system()} {platform.release()}",
             "threads": str(numba.config.NUMBA_NUM_THREADS),
             # how busy the machine was: timings scale with it, ratios much less
             "load average at start (1, 5, 15 min)": _load(),
@@ -133,6 +124,17 @@ def pyplot() -> Any:
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_chart(fig: Any, out_dir: Path, name: str) -> Path:
+    """Lay out ``fig``, write it as ``out_dir/NAME.png`` and close it; returns the path."""
+    fig.tight_layout()
+    png = out_dir / f"{name}.png"
+    fig.savefig(png, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return png
 
 
 def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:

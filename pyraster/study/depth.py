@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from .. import scene, truth
-from .common import StudyResult, metadata, pyplot, write_table
+from .common import StudyResult, save_chart, metadata, pyplot, write_table
 
 EYE_HEIGHT = 10.0  # the camera is 10 units above the lower floor, looking 45 degrees down
 SEPARATION = 0.01  # between the two floors: 1e-3 of the distances seen
@@ -125,9 +125,5 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
         axes[0].legend(title="marks: measured; line: theory;\ndotted: exact prediction", fontsize=8,
                        title_fontsize=8, loc="center left")
         fig.suptitle(f"Depth precision: floors {SEPARATION} apart at distance 11-24")
-        fig.tight_layout()
-        png = out_dir / "depth.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        res.files.append(png)
+        res.files.append(save_chart(fig, out_dir, "depth"))
     return res

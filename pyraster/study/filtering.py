@@ -19,7 +19,7 @@ import numpy as np
 
 import pyraster as pr
 from .. import scene, truth
-from .common import StudyResult, interleaved_ms, median_ms, metadata, pyplot, write_table
+from .common import StudyResult, save_chart, interleaved_ms, median_ms, metadata, pyplot, write_table
 
 TEX = 64  # texels per side of the texture
 CHECKS = 8  # checks per side of the texture
@@ -129,9 +129,5 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
         axes[1].set_title("supersampled truth")
         axes[1].axis("off")
         fig.suptitle("Texture filtering on a receding checkerboard")
-        fig.tight_layout()
-        png = out_dir / "filtering.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        res.files.append(png)
+        res.files.append(save_chart(fig, out_dir, "filtering"))
     return res

@@ -3,8 +3,7 @@ the exact variant that splits what a sort cannot order) as the triangle count gr
 error on scenes with cyclic overlaps and intersections.
 
 The painter's algorithm is ``pr.draw(..., painter="sort"|"exact", painter_key="far"|"centroid",
-on_cycle="split"|"zbuffer"|"error")`` (issue 4). This study runs only where ``draw`` takes a
-``painter`` argument and reports "skipped: painter not available" otherwise.
+on_cycle="split"|"zbuffer"|"error")``.
 
 Scenes (clip space, w = 1, one flat colour per triangle so every pixel names its triangle):
     random N    N small triangles at random depths (no cycles, few intersections)
@@ -15,21 +14,15 @@ z-buffer, float32 depth, is exact here: the depths are far apart compared with i
 """
 from __future__ import annotations
 
-import inspect
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
 import pyraster as pr
-from .common import StudyResult, median_ms, metadata, pyplot, write_table
+from .common import StudyResult, save_chart, median_ms, metadata, pyplot, write_table
 
 METHODS = (("z-buffer", None), ("painter sort", "sort"), ("painter exact", "exact"))
-
-
-def painter_available() -> bool:
-    """Whether this pyraster's ``draw`` has the painter's algorithm (the ``painter`` option)."""
-    return "painter" in inspect.signature(pr.draw).parameters
 
 
 def random_scene(n: int, seed: int = 3) -> tuple[np.ndarray, np.ndarray]:
@@ -117,12 +110,8 @@ def measure(name: str, pos: np.ndarray, col: np.ndarray, size: int, repeat: int)
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
-    """Every method on the random scenes (growing counts), the cycle and the piercing pair;
-    skipped (``res.skipped``) where ``draw`` has no painter."""
+    """Every method on the random scenes (growing counts), the cycle and the piercing pair."""
     res = StudyResult("hidden")
-    if not painter_available():
-        res.skipped = "skipped: painter not available"
-        return res
     size = 96 if quick else 512
     repeat = 2 if quick else 7
     counts = (10, 100, 1000) if quick else (10, 100, 1000, 10_000, 50_000)
@@ -154,14 +143,6 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
         for ax in axes:
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
-        fig.tight_layout()
-        png = out_dir / "hidden.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        res.files.append(png)
+        res.files.append(save_chart(fig, out_dir, "hidden"))
     return res
 
-
-def skipped_reason() -> Optional[str]:
-    """None when the study can run, else why not."""
-    return None if painter_available() else "skipped: painter not available"

@@ -19,7 +19,7 @@ import numpy as np
 
 import pyraster as pr
 from .. import scene, truth
-from .common import StudyResult, interleaved_ms, median_ms, metadata, pyplot, write_table
+from .common import StudyResult, save_chart, interleaved_ms, median_ms, metadata, pyplot, write_table
 
 TEXELS = 256  # texture size the errors are expressed in
 DISTANCE = 3.0  # from the eye to the plane's centre
@@ -133,9 +133,5 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
         fig.suptitle("Affine vs perspective-correct texture coordinates")
-        fig.tight_layout()
-        png = out_dir / "interpolation.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        res.files.append(png)
+        res.files.append(save_chart(fig, out_dir, "interpolation"))
     return res

@@ -22,7 +22,7 @@ import numpy as np
 
 import pyraster as pr
 from .. import lighting, scene, truth
-from .common import (StudyResult, interleaved_ms, median_ms, metadata, pareto_front, pyplot,
+from .common import (StudyResult, save_chart, interleaved_ms, median_ms, metadata, pareto_front, pyplot,
                      write_table)
 
 METHODS = ("flat", "gouraud", "phong")
@@ -193,9 +193,5 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
             ax.grid(True, alpha=0.3, which="both")
             ax.legend(fontsize=8)
         fig.suptitle(f"Shading: error against time, {sc.width}x{sc.height}")
-        fig.tight_layout()
-        png = out_dir / "shading.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        res.files.append(png)
+        res.files.append(save_chart(fig, out_dir, "shading"))
     return res

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from .. import bench
-from .common import StudyResult, metadata, pyplot, write_table
+from .common import StudyResult, save_chart, metadata, pyplot, write_table
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:
@@ -60,9 +60,5 @@ def run(out_dir: Path, quick: bool = False) -> StudyResult:
         ax.set_xlim(0, max(max(r["pyraster_ms"], r["llvmpipe_ms"] or 0.0) for r in rows) * 1.9)
         ax.legend(fontsize=8, loc="lower right")
         ax.set_title(f"pyraster vs Mesa llvmpipe, {size}x{size}")
-        fig.tight_layout()
-        png = out_dir / "versus_gl.png"
-        fig.savefig(png, dpi=110)
-        plt.close(fig)
-        res.files.append(png)
+        res.files.append(save_chart(fig, out_dir, "versus_gl"))
     return res
