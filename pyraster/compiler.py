@@ -779,7 +779,7 @@ def _raster_code(vstruct: Struct, pos_only: bool, used_groups: set[int], nvar: i
         cov += ["if cv == 0:", "    continue"]
         coverage = _lines(cov, 24)
         if st.depth_func is not None:
-            depth_code = ["m = 0", "zr = l0 * z0 + l1 * z1 + l2 * z2"]
+            depth_code = ["m = 0"]  # zr: the unclamped depth at the centre (template)
             enc = _DEPTH_ENCODE[st.depth_format].format(z="zs")
             for s in range(S):
                 cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d=f"depth[py, px, {s}]")

@@ -21,7 +21,7 @@ import numpy as np
 from . import assembly, binning, compiler, painter as painter_stage, raster
 from .blend import Blend, as_blend
 from .compiler import ShaderError, State
-from .framebuffer import BUILTIN_OUTPUTS, K_NEAREST_OUTPUTS, Framebuffer
+from .framebuffer import K_NEAREST_OUTPUTS, Framebuffer
 
 __all__ = ["Program", "DrawStats", "draw", "vertex", "fragment"]
 
@@ -234,8 +234,9 @@ def _as_indices(indices: Any, n: int) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.int64)
 
 
-_NEEDS_PARENT = {"triangle_id", "normal", "barycentric", "uv", "knn"}
-_NEEDS_PROJECTION = {"depth_linear", "normal", "knn"}
+# built-in outputs that read the user's triangle (parent indices, clip positions) / the camera
+_NEEDS_PARENT = {n for n, need in compiler._NEEDS.items() if "pid" in need}
+_NEEDS_PROJECTION = {n for n, need in compiler._NEEDS.items() if need & {"dlin", "normal"}}
 
 
 def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set]:
@@ -269,10 +270,7 @@ def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set
             raise ValueError(f"output {name!r} has no attachment of that name in the framebuffer; it has "
                              f"{sorted(n for n in fb.formats if n not in ('depth',) + K_NEAREST_OUTPUTS)} "
                              f"(add it with Framebuffer(..., attachments=...))")
-        fmt = fb.formats[name][0]
-        if slot < 0 and fmt != BUILTIN_OUTPUTS[name][0]:  # only "color" can get here
-            raise ValueError(f"the built-in output {name!r} needs format {BUILTIN_OUTPUTS[name][0]!r}")
-        spec.append((name, slot, fmt))
+        spec.append((name, slot, fb.formats[name][0]))  # built-ins' formats: checked by Framebuffer
     return tuple(spec), builtins
 
 
@@ -491,7 +489,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         # and its z'/w/2 + 1/2 is z/w, up to a few float64 roundings (about 1e-16 absolute): far
         # below float32's spacing wherever z_w > 1e-9. Default mode: untouched, bit for bit.
         pos[:, 2] = 2.0 * pos[:, 2] - pos[:, 3]
-    need_parent = any(name in _NEEDS_PARENT for name, slot, _ in out_spec if slot < 0)
+    need_parent = bool(builtins & _NEEDS_PARENT)
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     win, fix, var, tri, tbox, status, *parent = assembly.assemble(
         pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw", sample_range=srange,

@@ -200,9 +200,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
-                        z = l0 * z0 + l1 * z1 + l2 * z2
-                        z = min(max(z, 0.0), 1.0)
 {coverage}
+                        zr = l0 * z0 + l1 * z1 + l2 * z2
+                        z = min(max(zr, 0.0), 1.0)
 {early}
 {weights}
 {interp}
