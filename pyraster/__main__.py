@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Iterable, Optional, Sequence
 
 EXIT_OK = 0
-EXIT_ERROR = 1
 EXIT_USAGE = 2
 EXIT_INPUT = 3
 EXIT_OUTPUT = 4
@@ -29,6 +28,14 @@ VIDEO_FORMATS = (".gif", ".mp4")
 
 class _OutputError(Exception):
     """The output file cannot be written (exit code 4)."""
+
+
+class _MeshError(Exception):
+    """The mesh is missing, unreadable, or not drawable with the shader (exit code 3)."""
+
+
+class _CameraError(Exception):
+    """The camera options describe no view of this mesh (exit code 2, a usage error)."""
 
 
 def _numbers(text: str, counts: Sequence[int], what: str) -> tuple[float, ...]:
@@ -155,22 +162,32 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
            progress: bool = True) -> str:
     """Render ``mesh`` (or the built-in scene) to ``out``; returns a one-line summary.
 
-    Raises ``FileNotFoundError``/``ValueError`` for the mesh (exit code 3) and ``_OutputError``
-    for the output (exit code 4); see ``pyraster.view.Renderer`` for the shading.
+    Raises ``_MeshError`` for the mesh (exit code 3), ``_CameraError`` for a camera that gives no
+    view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
+    ``pyraster.view.Renderer`` for the shading.
     """
     from pyraster import view
 
     path = Path(out)
     _check_output(path, turntable)
     opts = {} if background is None else {"background": background}
-    renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, **opts)
+    try:
+        renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, **opts)
+    except (OSError, ValueError) as e:
+        raise _MeshError(str(e)) from None
     kw = {"fov": fov, "target": target, "eye": eye}
     if camera is not None:
         kw.update(azimuth=camera[0], elevation=camera[1], distance=camera[2] if len(camera) > 2 else None)
     chosen = camera is not None or eye is not None or target is not None or fov != 40.0
     # A scene file's own camera is used unless the command line asks for another view.
-    cam = view.Camera(**kw) if chosen or renderer.scene_camera is None else None
     w, h = size
+    # The first view's matrices now, so that a bad camera is a usage error and not a failed draw
+    # (a turntable orbits about the vertical: its other views are as good as the first).
+    try:
+        cam = view.Camera(**kw) if chosen or renderer.scene_camera is None else None
+        renderer.camera_matrices(cam, w / h)
+    except ValueError as e:
+        raise _CameraError(str(e)) from None
     if not turntable:
         fb = renderer.render(cam, size)
         _write(path, [fb.image()], fps)
@@ -288,8 +305,10 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         parser.error(f"--camera distance must be positive, got {args.camera[2]:g}")
     if args.eye is not None and args.target is not None and args.eye == args.target:
         parser.error("--eye and --target must differ")
-    if args.light and len(args.light) > 4:
-        parser.error(f"at most 4 --light options, got {len(args.light)}")
+    from pyraster import lighting
+
+    if args.light and len(args.light) > lighting.MAX_LIGHTS:
+        parser.error(f"at most {lighting.MAX_LIGHTS} --light options, got {len(args.light)}")
     try:
         summary = render(args.mesh, args.output, args.size, args.cull, shader=args.shader,
                          camera=args.camera, eye=args.eye, target=args.target, fov=args.fov,
@@ -298,10 +317,11 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     except _OutputError as e:
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_OUTPUT
-    except (OSError, ValueError) as e:
-        # The mesh: missing, unreadable, not triangles, or not drawable with this shader.
+    except _MeshError as e:
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_INPUT
+    except _CameraError as e:
+        parser.error(f"camera: {e}")
     except KeyboardInterrupt:
         print("pyraster: interrupted", file=sys.stderr)
         return 130  # the shell's code for SIGINT

@@ -157,6 +157,18 @@ def test_bad_arguments_are_usage_errors(capsys, args, message):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--eye", "0,0,0"], "eye and target must differ"),  # the target defaults to the mesh's centre
+    (["--eye", "0,2,0", "--target", "0,0,0"], "up must not be parallel"),
+])
+def test_a_camera_with_no_view_is_a_usage_error(tmp_path, capsys, args, message):
+    with pytest.raises(SystemExit) as e:
+        main(["render", *args, "-o", str(tmp_path / "x.png")])
+    assert e.value.code == EXIT_USAGE
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_camera_light_and_background_options_change_the_image(tmp_path):
     def render(*args):
         path = tmp_path / "x.png"
