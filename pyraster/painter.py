@@ -595,7 +595,9 @@ class _Splitter:
         v = self._var(a) + t * (self._var(b) - self._var(a))
         iw = 1.0 / h[3]
         xw, yw = float(h[0] * iw), float(h[1] * iw)
-        zw = min(max(float(h[2] * iw), 0.0), 1.0)
+        # between the endpoints' depths (rounding aside), whatever the depth range: the draw may
+        # pass z negated (reversed-Z, see pipeline.draw), so no fixed [0, 1] clamp here
+        zw = min(max(float(h[2] * iw), min(wa[2], wb[2])), max(wa[2], wb[2]))
         idx = self.n0 + len(self.new_win)
         self.new_win.append((xw, yw, zw, float(iw)))
         self.new_fix.append((int(np.rint(xw * SUBPIXEL)), int(np.rint(yw * SUBPIXEL))))

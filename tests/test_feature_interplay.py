@@ -59,6 +59,19 @@ def test_painter_split_pieces_keep_their_triangle_ids():
         assert d < 1 / 256, (y, x, d)
 
 
+def test_painter_splits_right_with_reversed_z():
+    # Reversed-Z hands the painter negated depths: cut vertices must keep them (a [0, 1] clamp
+    # once flattened them to 0 and drew the sticks wrong).
+    attrs, idx = _sticks()
+    ref = zbuffer(attrs, idx, S2)
+    flipped = dict(attrs, position=attrs["position"] * np.array([1.0, 1.0, -1.0, 1.0]))
+    fb = pr.Framebuffer(S2, S2).clear((0.0, 0.0, 0.0, 1.0), depth=0.0)
+    stats = pr.draw(fb, PROGRAM, flipped, idx, depth_func="greater", depth_write=False,
+                    painter="exact")
+    assert stats.cycles == ((0, 1, 2, 3, 4, 5),) and stats.splits > 0
+    np.testing.assert_array_equal(fb.color, ref)
+
+
 def test_painter_refuses_multisampled_framebuffers():
     attrs, idx = _sticks()
     fb = pr.Framebuffer(S2, S2, depth=None, samples=4)
