@@ -341,13 +341,12 @@ def painter_rows(size: int, counts: Sequence[int], repeat: int) -> list[list[str
         d = spec.draws[0]
         fb = pr.Framebuffer(size, size)
         images: dict[str, np.ndarray] = {}
-        stats: dict[str, Any] = {}
 
         def frame(mode: Optional[str]) -> Callable[[], None]:
             def run() -> None:
                 fb.clear(CLEAR, 1.0)
-                stats[mode] = pr.draw(fb, spec.program, d.attributes, d.indices, d.uniforms,
-                                      depth_func="less" if mode is None else None, painter=mode)
+                pr.draw(fb, spec.program, d.attributes, d.indices, d.uniforms,
+                        depth_func="less" if mode is None else None, painter=mode)
                 images[mode] = fb.color.copy()
             return run
 
@@ -563,7 +562,7 @@ def bench_outputs(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]
     msaa_note = ""
     if gl is not None:  # how close the two MSAA images are
         i = labels.index("MSAA 4x colour")
-        cov, close = agreement(frames[i]().copy(), frames[-1]().copy())
+        _, close = agreement(frames[i]().copy(), frames[-1]().copy())
         msaa_note = f"vs llvmpipe MSAA: {_pct(close)} of channels within 2/255"
     med = [statistics.median(t) * 1e3 for t in times]
     base = med[0]

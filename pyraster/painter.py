@@ -828,7 +828,7 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
             # Cut along the plane of the member that straddles most others (first by key on ties).
             best_cut: list = []
             for p in g:
-                cut = [(int(q), s) for q in g if q != p and not remove[q]
+                cut = [(int(q), s) for q in g if q != p  # groups are disjoint: none removed yet
                        for s in [_straddle(win, tri, planes, p, q)] if s is not None]
                 if len(cut) > len(best_cut):
                     best_cut = cut

@@ -186,16 +186,27 @@ def test_cycle_free_mesh_equals_zbuffer():
 
 
 def test_deterministic_whatever_the_thread_count():
-    attrs, idx = _sticks()
+    # Big enough for every parallel stage to run in parts (many busy bins, more triangles than
+    # the one-thread grain) and with cycles to split: the bench's 10k small triangles.
+    from pyraster.bench import small_tris
+
+    size = 1024
+    d = small_tris(size, 10_000, seed=2).draws[0]
+    pos_clip = np.c_[d.attributes["position"], np.ones(len(d.attributes["position"]))]
+    attrs = {"position": pos_clip, "color": np.c_[np.random.default_rng(0).uniform(
+        0, 1, (len(pos_clip), 3)), np.ones(len(pos_clip))]}
     before = numba.get_num_threads()
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one thread only: nothing to compare")
     got = []
     try:
-        for n in sorted({1, before}):
+        for n in sorted({1, 2, before}):
             numba.set_num_threads(n)
-            o = pr.painter.order(attrs["position"], idx, S2, S2)
-            got.append((tuple(o.triangles), o.cycles, o.splits, painter(attrs, idx, S2, "exact")[0]))
+            o = pr.painter.order(pos_clip, d.indices, size, size)
+            got.append((tuple(o.triangles), o.cycles, o.splits, painter(attrs, d.indices, size, "exact")[0]))
     finally:
         numba.set_num_threads(before)
+    assert got[0][1] and got[0][2] > 0  # cycles were found and split
     assert all(g[:3] == got[0][:3] and np.array_equal(g[3], got[0][3]) for g in got)
 
 
