@@ -38,7 +38,7 @@ import numpy as np
 
 from .lighting import BLINN
 
-__all__ = ["Sphere", "Rectangle", "Hits", "pixel_rays", "cast", "shade", "render", "checker",
+__all__ = ["Sphere", "Rectangle", "Hits", "pixel_rays", "cast", "shade", "render",
            "ErrorStats", "errors", "window_depth", "quantize_depth", "depth_step",
            "predicted_z_fighting", "z_fight_fraction"]
 
@@ -224,14 +224,6 @@ def _shade(p, n, base, uniforms, ka, kd, ks, shininess):
         term = (kd * ndl * base + ks * np.maximum(s, 0.0) ** shininess) * lc
         c = c + np.where(ndl > 0, term, 0.0)  # no light (and no highlight) on the dark side
     return np.clip(c, 0.0, 1.0)
-
-
-def checker(uv: np.ndarray, checks: int) -> np.ndarray:
-    """A checkerboard of ``checks`` x ``checks`` squares per unit of (s, t), repeating: 1.0 or 0.0.
-    NaN coordinates (no rectangle hit) give 0."""
-    with np.errstate(invalid="ignore"):
-        k = np.floor(np.nan_to_num(uv, nan=0.0) * checks).astype(np.int64)
-    return ((k[..., 0] + k[..., 1]) % 2).astype(np.float64)
 
 
 def render(shapes: Sequence[Shape], view: np.ndarray, projection: np.ndarray, width: int, height: int,

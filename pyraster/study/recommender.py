@@ -173,7 +173,8 @@ def recommend(sc: ShadingScene, tolerance: float, *, metric: str = "mean",
         raise ValueError(f"tolerance must be >= 0, got {tolerance!r}")
     counts = sorted(triangle_counts or tessellations(False))
     cost = cost or CostModel.calibrate(sc)
-    refs = (sc.truth(), sc.truth(samples=4) if metric == "mean_ss" else sc.truth())
+    ref = sc.truth()  # ray casting is the expensive part: once, unless supersampled is asked
+    refs = (ref, sc.truth(samples=4) if metric == "mean_ss" else ref)
     cands: list[dict[str, Any]] = []
     for m in methods:
         for t in counts:
