@@ -13,126 +13,23 @@ Nothing is written to the framebuffer unless validation and compilation succeed.
 from __future__ import annotations
 
 import dataclasses
-import keyword
-from typing import Any, Callable, Mapping, Optional, Sequence, Union
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
-from . import assembly, binning, compiler, painter as painter_stage, raster
-from .blend import Blend, as_blend
-from .compiler import ShaderError, State
-from .framebuffer import K_NEAREST_OUTPUTS, Framebuffer
+from .frontend import compiler
+from .frontend.compiler import State
+from .frontend.program import Program
+from .stages import assembly, binning, inputs, raster
+from .stages import painter as painter_stage
+from .targets.blend import Blend, as_blend
+from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
 
-__all__ = ["Program", "DrawStats", "draw", "vertex", "fragment"]
+__all__ = ["DrawStats", "draw"]
 
-MAX_ATTRIBUTE_WIDTH = 16
-CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
 CLIP_DEPTHS = ("negative_one_to_one", "zero_to_one")  # glClipControl's depth modes
 # clip coordinates with z' = 2z - w (how "zero_to_one" reaches assembly) back to the user's z
 _GL_TO_ZERO_TO_ONE = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
-
-
-def vertex(fn: Callable) -> Callable:
-    """Mark ``fn(attributes, uniforms) -> (position_clip, varyings)`` as a vertex shader.
-
-    The function is returned unchanged (it stays callable from Python, for testing); the mark only
-    documents intent and lets ``Program`` check that the stages are not swapped.
-
-    >>> @vertex
-    ... def vs(a, u):
-    ...     return (a.position[0], a.position[1], 0.0, 1.0), (a.color,)
-    """
-    fn.__pyraster_stage__ = "vertex"
-    return fn
-
-
-def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color",)) -> Callable:
-    """Mark ``fn(varyings, uniforms[, frag_coord[, derivatives]]) -> (r, g, b, a)`` as a fragment
-    shader.
-
-    With ``outputs`` naming several outputs (GLSL's ``layout(location = N) out``), ``fn`` returns a
-    tuple of that many values in that order, each written to the framebuffer attachment of that
-    name (``"color"`` is the colour attachment); each value is a number or a tuple of numbers
-    matching its attachment's format (ints for ``r32i``). The name of a built-in output (see
-    ``draw``) may be used, and the shader's value then replaces the built-in.
-
-    Returning ``None`` discards the fragment. ``frag_coord`` is GLSL's ``gl_FragCoord``:
-    (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row. ``derivatives`` is
-    ``(v_dx, v_dy)``, each shaped like the varyings: their exact screen-space rates of change
-    per pixel (GLSL's ``dFdx``/``dFdy``, e.g. for a texture's level of detail); they are
-    computed only for shaders that take this argument.
-
-    >>> @fragment
-    ... def fs(v, u):
-    ...     return (v[0][0], v[0][1], v[0][2], 1.0)
-    >>> @fragment(outputs=("color", "normal_smooth"))
-    ... def fs2(v, u):
-    ...     return (v[0][0], v[0][1], v[0][2], 1.0), v[1]   # colour, then an rgb32f attachment
-    """
-    if isinstance(outputs, str):
-        outputs = (outputs,)
-    try:
-        outputs = tuple(outputs)
-    except TypeError:
-        raise TypeError(f"outputs must be a sequence of names, got {type(outputs).__name__}") from None
-    if not outputs or len(set(outputs)) != len(outputs):
-        raise ValueError(f"outputs must be distinct names, at least one; got {outputs!r}")
-    for name in outputs:
-        if not isinstance(name, str) or not name.isidentifier() or name in ("depth", "knn"):
-            raise ValueError(f"fragment output name {name!r} must be an identifier other than 'depth' and 'knn'")
-    if fn is None:
-        return lambda f: fragment(f, outputs=outputs)
-    fn.__pyraster_stage__ = "fragment"
-    compiler._pyfunc(fn).__pyraster_outputs__ = outputs
-    return fn
-
-
-class Program:
-    """A vertex and a fragment shader, compiled on first draw for each input layout and state.
-
-    Parameters
-    ----------
-    vertex_shader, fragment_shader : callable
-        Plain Python functions (see ``vertex`` and ``fragment``) or Numba dispatchers.
-    interpolation : {"perspective", "affine"}
-        How varyings are interpolated: perspective-correct (as OpenGL's ``smooth``) or linearly
-        in screen space (``noperspective``), for comparison.
-    """
-
-    def __init__(self, vertex_shader: Callable, fragment_shader: Callable,
-                 interpolation: str = "perspective") -> None:
-        for fn, want in ((vertex_shader, "vertex"), (fragment_shader, "fragment")):
-            if not callable(fn):
-                raise TypeError(f"{want} shader must be a function, got {type(fn).__name__}")
-            got = getattr(compiler._pyfunc(fn), "__pyraster_stage__", want)
-            if got != want:
-                raise ShaderError(f"{fn.__name__!r} is marked as a {got} shader but was given as the {want} shader")
-        if interpolation not in ("perspective", "affine"):
-            raise ValueError(f"interpolation must be 'perspective' or 'affine', got {interpolation!r}")
-        self.vertex_shader = vertex_shader
-        self.fragment_shader = fragment_shader
-        self.interpolation = interpolation
-        # the fragment shader's outputs, in the order it returns them (see ``fragment``)
-        self.outputs: tuple[str, ...] = getattr(compiler._pyfunc(fragment_shader), "__pyraster_outputs__", ("color",))
-        vdef = compiler._function_ast(vertex_shader)
-        fdef = compiler._function_ast(fragment_shader)
-        vp = compiler._params(vdef)
-        fp = compiler._params(fdef)
-        if len(vp) != 2:
-            raise ShaderError(f"vertex shader {vdef.name!r} ({compiler._where(vertex_shader)}) must "
-                              f"take (attributes, uniforms); it takes {tuple(vp)}")
-        if len(fp) not in (2, 3, 4):
-            raise ShaderError(f"fragment shader {fdef.name!r} ({compiler._where(fragment_shader)}) must "
-                              f"take (varyings, uniforms[, frag_coord[, derivatives]]); it takes {tuple(fp)}")
-        self._attrs_read, self._attrs_all = compiler._attribute_uses(vdef, vp[0])
-        vu, vu_all = compiler._attribute_uses(vdef, vp[1])
-        fu, fu_all = compiler._attribute_uses(fdef, fp[1])
-        self._uniforms_read = vu | fu
-        self._uniforms_all = vu_all or fu_all
-
-    def __repr__(self) -> str:
-        return (f"Program({self.vertex_shader.__name__}, {self.fragment_shader.__name__}, "
-                f"interpolation={self.interpolation!r})")
 
 
 @dataclasses.dataclass
@@ -160,83 +57,10 @@ class DrawStats:
 # ----------------------------------------------------------------------------------------------
 # Validation
 
-def _as_attribute(name: str, value: Any) -> np.ndarray:
-    try:
-        arr = np.asarray(value)
-    except Exception as e:  # noqa: BLE001 - anything numpy cannot convert
-        raise TypeError(f"attribute {name!r} is not array-like: {e}") from None
-    if arr.dtype.kind not in "fiub":
-        raise TypeError(f"attribute {name!r} must be numeric, got dtype {arr.dtype}")
-    if arr.ndim not in (1, 2):
-        raise ValueError(f"attribute {name!r} must have shape (n,) or (n, c), got {arr.shape}")
-    if arr.ndim == 2 and not 1 <= arr.shape[1] <= MAX_ATTRIBUTE_WIDTH:
-        raise ValueError(f"attribute {name!r} must have 1 to {MAX_ATTRIBUTE_WIDTH} components, got {arr.shape[1]}")
-    return np.ascontiguousarray(arr, dtype=np.float64)
-
-
-def _as_uniform(name: str, value: Any):
-    """Uniform values as shaders see them: numbers, vector tuples, matrices as tuples of rows,
-    larger arrays as float64 (or int64) arrays; a Texture as its tuple (``Texture.uniform``)."""
-    from .textures import Texture
-
-    if isinstance(value, Texture):
-        return value.uniform
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value)
-    if isinstance(value, (tuple, list, np.ndarray)):
-        try:
-            arr = np.asarray(value)
-        except Exception as e:  # noqa: BLE001
-            raise TypeError(f"uniform {name!r} cannot be converted to an array: {e}") from None
-        if arr.dtype.kind not in "fiub" or arr.size == 0:
-            raise TypeError(f"uniform {name!r} must be numeric and non-empty, got {arr.dtype} {arr.shape}")
-        if arr.ndim == 0:
-            return _as_uniform(name, arr.item())
-        if arr.ndim == 1 and arr.shape[0] <= 4:
-            return tuple(float(x) for x in arr)
-        if arr.ndim == 2 and arr.shape[0] <= 4 and arr.shape[1] <= 4:
-            return tuple(tuple(float(x) for x in row) for row in arr)
-        if arr.dtype.kind in "iu":
-            return np.ascontiguousarray(arr, dtype=np.int64)
-        return np.ascontiguousarray(arr, dtype=np.float64)
-    raise TypeError(f"uniform {name!r} has unsupported type {type(value).__name__}: use numbers, "
-                    "tuples or numpy arrays")
-
-
-def _check_name(kind: str, name: str) -> None:
-    if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name) or name.startswith("_"):
-        raise ValueError(f"{kind} name {name!r} must be a Python identifier not starting with '_'")
-
-
-def _as_indices(indices: Any, n: int) -> np.ndarray:
-    if indices is None:
-        if n % 3:
-            raise ValueError(f"without indices the vertex count must be a multiple of 3, got {n}")
-        return np.arange(n, dtype=np.int64).reshape(-1, 3)
-    arr = np.asarray(indices)
-    if arr.dtype.kind not in "iu":
-        raise TypeError(f"indices must be integers, got dtype {arr.dtype}")
-    if arr.ndim == 1:
-        if arr.shape[0] % 3:
-            raise ValueError(f"flat indices must have a multiple of 3 entries, got {arr.shape[0]}")
-        arr = arr.reshape(-1, 3)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"indices must have shape (m, 3) or (3m,), got {np.shape(indices)}")
-    if arr.size:
-        lo, hi = int(arr.min()), int(arr.max())
-        if lo < 0 or hi >= n:
-            bad = lo if lo < 0 else hi
-            raise ValueError(f"indices must lie in [0, {n}) for {n} vertices; found {bad}")
-    return np.ascontiguousarray(arr, dtype=np.int64)
-
 
 # built-in outputs that read the user's triangle (parent indices, clip positions) / the camera
-_NEEDS_PARENT = {n for n, need in compiler._NEEDS.items() if "pid" in need}
-_NEEDS_PROJECTION = {n for n, need in compiler._NEEDS.items() if need & {"dlin", "normal"}}
+_NEEDS_PARENT = {n for n, need in compiler.BUILTIN_NEEDS.items() if "pid" in need}
+_NEEDS_PROJECTION = {n for n, need in compiler.BUILTIN_NEEDS.items() if need & {"dlin", "normal"}}
 
 
 def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set]:
@@ -395,8 +219,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
     if not isinstance(program, Program):
         raise TypeError(f"program must be a pyraster.Program, got {type(program).__name__}")
-    if cull not in CULL_MODES:
-        raise ValueError(f"cull must be one of {sorted(CULL_MODES)}, got {cull!r}")
+    if cull not in inputs.CULL_MODES:
+        raise ValueError(f"cull must be one of {sorted(inputs.CULL_MODES)}, got {cull!r}")
     if front_face not in ("ccw", "cw"):
         raise ValueError(f"front_face must be 'ccw' or 'cw', got {front_face!r}")
     if depth_func is not None and depth_func not in compiler.DEPTH_FUNCS:
@@ -409,7 +233,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     if len(mask) != 4:
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
     blend_state = as_blend(blend)
-    painter_stage._check_options(painter, painter_key, on_cycle)
+    painter_stage.check_options(painter, painter_key, on_cycle)
     if painter is not None and framebuffer.samples > 1:
         raise ValueError("painter= needs a single-sampled framebuffer (samples=1): it decides which "
                          "triangle is in front at pixel centres, not at MSAA sample points; use "
@@ -418,7 +242,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         raise ValueError("on_cycle='zbuffer' resolves cycles with the depth test: set depth_func "
                          "(e.g. 'less') on a framebuffer with a depth attachment")
     if type(attributes).__module__.startswith("trimesh"):  # a trimesh.Trimesh, drawn directly
-        from .meshes import from_trimesh
+        from .resources.meshes import from_trimesh
 
         mesh = from_trimesh(attributes)
         attributes = mesh.attributes
@@ -430,9 +254,9 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         raise TypeError(f"uniforms must be a mapping of name to value, got {type(uniforms).__name__}")
 
     for name in attributes:
-        _check_name("attribute", name)
+        inputs.check_name("attribute", name)
     for name in uniforms:
-        _check_name("uniform", name)
+        inputs.check_name("uniform", name)
     want_attrs = sorted(attributes) if program._attrs_all else sorted(program._attrs_read)
     missing = [a for a in want_attrs if a not in attributes]
     if missing:
@@ -459,13 +283,13 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                            f"given: {sorted(attributes)}")
         if np.ndim(attributes["uv"]) != 2 or np.shape(attributes["uv"])[1] != 2:
             raise ValueError(f"the built-in output 'uv' needs an (n, 2) attribute 'uv', got shape {np.shape(attributes['uv'])}")
-    arrays = {name: _as_attribute(name, attributes[name]) for name in attributes}
+    arrays = {name: inputs.as_attribute(name, attributes[name]) for name in attributes}
     lengths = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(lengths.values())) > 1:
         raise ValueError(f"attributes have different vertex counts: {lengths}")
     n = next(iter(lengths.values()))
-    tris = _as_indices(indices, n)
-    uvals = {name: _as_uniform(name, uniforms[name]) for name in want_unif}
+    tris = inputs.as_indices(indices, n)
+    uvals = {name: inputs.as_uniform(name, uniforms[name]) for name in want_unif}
 
     spec = tuple((name, 0 if arrays[name].ndim == 1 else arrays[name].shape[1]) for name in want_attrs)
     state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
@@ -492,7 +316,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     need_parent = bool(builtins & _NEEDS_PARENT)
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     win, fix, var, tri, tbox, status, *parent = assembly.assemble(
-        pos, var, tris, W, H, CULL_MODES[cull], front_face == "ccw", sample_range=srange,
+        pos, var, tris, W, H, inputs.CULL_MODES[cull], front_face == "ccw", sample_range=srange,
         parents=need_parent or painter is not None)
     counts = np.bincount(status, minlength=8)
     stats.clipped = int(counts[assembly.ST_CLIPPED])

@@ -4,7 +4,7 @@ Import them as ``pyraster.shaders.<name>``; each module exposes ``vs``, ``fs`` a
 ready ``pyraster.Program``. They are also the examples to copy when writing your own.
 
 - ``unlit``: per-vertex colour. ``diffuse``: Lambert, one directional light.
-- ``flat``, ``gouraud``, ``phong``: the classic three, one lighting model (``lighting.shade``,
+- ``flat``, ``gouraud``, ``phong``: the classic three, one lighting model (``blinn_phong.shade``,
   ambient + diffuse + Blinn-Phong or Phong specular, up to 4 directional or point lights) evaluated
   per triangle, per vertex or per fragment; each has ``uniforms(model, view, projection, lights,
   material)`` (see ``pyraster.lighting``) and a ``program_vertex_color`` taking the base colour per
@@ -15,6 +15,6 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
 """
 from __future__ import annotations
 
-from . import depth, diffuse, flat, gouraud, lighting, normals, phong, textured, unlit
+from . import blinn_phong, depth, diffuse, flat, gouraud, normals, phong, textured, unlit
 
-__all__ = ["depth", "diffuse", "flat", "gouraud", "lighting", "normals", "phong", "textured", "unlit"]
+__all__ = ["blinn_phong", "depth", "diffuse", "flat", "gouraud", "normals", "phong", "textured", "unlit"]

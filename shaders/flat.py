@@ -4,7 +4,7 @@ The pipeline interpolates every varying (it has no ``flat`` qualifier and no der
 the per-triangle inputs are prepared on the CPU instead: ``attributes(positions, faces)`` un-indexes
 the mesh so that each triangle owns its three vertices, and gives all three the triangle's face
 normal (from its positions; no vertex normals needed) and its centroid. Draw with ``indices=None``.
-The vertex shader evaluates the lighting model of ``pyraster.shaders.lighting`` with those: the
+The vertex shader evaluates the lighting model of ``pyraster.shaders.blinn_phong`` with those: the
 three vertices of a triangle compute the same colour (point lights are evaluated at the centroid),
 so the interpolated colour is one constant per triangle. (The lighting runs three times per
 triangle, with identical inputs; one colour is what a flat varying would give.)
@@ -17,7 +17,7 @@ Uniforms:   from ``uniforms(model, view, projection, lights, material)``; the sa
 import pyraster as pr
 from pyraster import lighting as _lighting
 from pyraster import meshes as _meshes
-from pyraster.shaders.lighting import shade
+from pyraster.shaders.blinn_phong import shade
 
 
 @pr.vertex

@@ -1,7 +1,7 @@
 """Gouraud shading: lighting evaluated per vertex, the colour interpolated (perspective-correct).
 
 The vertex shader does all the work: it moves the vertex and its normal to eye space and evaluates
-the lighting model of ``pyraster.shaders.lighting`` there; the rasterizer interpolates the three
+the lighting model of ``pyraster.shaders.blinn_phong`` there; the rasterizer interpolates the three
 colours across the triangle. Cheap, smooth on dense meshes, but a highlight that falls inside a
 triangle, away from its vertices, is missed (``phong`` catches it).
 
@@ -11,7 +11,7 @@ Uniforms:   from ``uniforms(model, view, projection, lights, material)``; the sa
 """
 import pyraster as pr
 from pyraster import lighting as _lighting
-from pyraster.shaders.lighting import shade
+from pyraster.shaders.blinn_phong import shade
 
 
 @pr.vertex

@@ -2,7 +2,7 @@
 
 The vertex shader only moves the surface to eye space; the fragment shader renormalizes the
 interpolated normal (interpolation shortens it) and evaluates the lighting model of
-``pyraster.shaders.lighting`` at every pixel, so highlights smaller than a triangle still show.
+``pyraster.shaders.blinn_phong`` at every pixel, so highlights smaller than a triangle still show.
 
 Attributes: ``position`` and ``normal`` (x, y, z) in object space; ``color`` (r, g, b) per vertex
             for ``program_vertex_color``.
@@ -13,7 +13,7 @@ Uniforms:   from ``uniforms(model, view, projection, lights, material)``: ``mvp`
 """
 import pyraster as pr
 from pyraster import lighting as _lighting
-from pyraster.shaders.lighting import shade
+from pyraster.shaders.blinn_phong import shade
 
 
 @pr.vertex

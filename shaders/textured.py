@@ -32,7 +32,7 @@ Uniforms:   ``program``: ``mvp`` and ``texture`` (a ``pyraster.Texture``, 2D).
 import pyraster as pr
 from pyraster import lighting as _lighting
 from pyraster import meshes as _meshes
-from pyraster.shaders.lighting import shade, terms
+from pyraster.shaders.blinn_phong import shade, terms
 
 
 @pr.vertex

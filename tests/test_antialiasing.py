@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import pyraster as pr
-from pyraster import binning, gl_reference, scene
+from pyraster import gl_reference, scene
+from pyraster.stages import binning
 
 
 @pr.vertex

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import coverage_program, win_to_clip
 
 import pyraster as pr
 from pyraster import gl_reference
-from conftest import coverage_program, win_to_clip
 
 N = 8
 QUAD = win_to_clip([(0, 0), (N, 0), (N, N), (0, N)], N, N)  # covers every pixel once

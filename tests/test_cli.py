@@ -9,10 +9,9 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
-
-from pyraster.__main__ import EXIT_INPUT, EXIT_OUTPUT, EXIT_USAGE, main
-
 from conftest import require_shared_mesh
+
+from pyraster.tools.cli import EXIT_INPUT, EXIT_OUTPUT, EXIT_USAGE, main
 
 
 def run(*args, cwd=None):

@@ -7,9 +7,9 @@ du/dx and du/dy are known analytically (central differences of the exact u, step
 from __future__ import annotations
 
 import numpy as np
+from test_rasterization import _grazing_quad
 
 import pyraster as pr
-from test_rasterization import _grazing_quad
 
 
 @pr.vertex

@@ -2,12 +2,11 @@
 with linear depth. Each was built and tested alone; these pin down how they combine."""
 import numpy as np
 import pytest
+from test_outputs import FACES, draw_all, framebuffer, square
+from test_painter import PROGRAM, S2, STICK_A, STICK_B, STICK_C, _sticks, zbuffer
 
 import pyraster as pr
 from pyraster import scene
-
-from test_outputs import FACES, draw_all, framebuffer, square
-from test_painter import PROGRAM, S2, STICK_A, STICK_B, STICK_C, _sticks, zbuffer
 
 
 def _quad(z: float, color) -> tuple[dict, np.ndarray]:

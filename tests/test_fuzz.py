@@ -34,14 +34,14 @@ import dataclasses
 import numba
 import numpy as np
 import pytest
+from conftest import coverage_program, draw_coverage
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_rasterization import VARYING, _point_in_polygon, reference_coverage
 
 import pyraster as pr
-from pyraster import assembly, scene
-
-from conftest import coverage_program, draw_coverage
-from test_rasterization import VARYING, _point_in_polygon, reference_coverage
+from pyraster import scene
+from pyraster.stages import assembly
 
 FUZZ = settings(max_examples=80, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -457,8 +457,7 @@ def test_fan_to_huge_ring_covers_every_pixel_once(W, H, k, exp, data):
 
 @pytest.mark.skipif(not numba.config.BOUNDSCHECK, reason="runs only with NUMBA_BOUNDSCHECK=1 (CI's second pass)")
 def test_out_of_bounds_access_in_compiled_code_raises():
-    from pyraster import binning
-
+    from pyraster.stages import binning
     tbox = np.array([[0, 0, 300, 0]], np.int32)  # reaches tile 2 of a 1-tile-wide grid
     counts = np.zeros((1, 1), np.int64)
     with pytest.raises(IndexError):

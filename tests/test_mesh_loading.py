@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import require_shared_mesh
 
 import pyraster as pr
-from conftest import require_shared_mesh
 from pyraster import meshes, scene
 from pyraster.shaders import textured, unlit
 

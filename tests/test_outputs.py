@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 
 import pyraster as pr
-from pyraster import binning, compiler, scene
+from pyraster import scene
+from pyraster.frontend import compiler
+from pyraster.stages import binning
 
 
 @pr.vertex

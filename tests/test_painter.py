@@ -12,11 +12,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 import pytest
+from conftest import win_to_clip
 
 import pyraster as pr
 from pyraster import gl_reference, scene
 from pyraster.painter import CycleError
-from conftest import win_to_clip
 
 
 @pr.vertex

@@ -18,13 +18,12 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from conftest import coverage_counts, coverage_program, draw_coverage, win_to_clip
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pyraster as pr
 from pyraster import gl_reference, scene
-
-from conftest import coverage_counts, coverage_program, draw_coverage, win_to_clip
 
 # ----------------------------------------------------------------------------------------------
 # The documented rules, as a brute-force reference.

@@ -25,14 +25,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import test_determinism
+from conftest import coverage_program, win_to_clip
 from numba.core.dispatcher import Dispatcher
 
 import pyraster as pr
-from pyraster import assembly, binning, compiler, raster, scene
+from pyraster import scene
+from pyraster.frontend import compiler
 from pyraster.shaders import diffuse
-
-import test_determinism
-from conftest import coverage_program, win_to_clip
+from pyraster.stages import assembly, binning, raster
 
 HERE = Path(__file__).resolve().parent
 
@@ -164,7 +165,7 @@ import test_reliability
 from numba.core.registry import cpu_target
 out = test_reliability.render_all()
 cg = cpu_target.target_context.codegen()
-from pyraster import assembly
+from pyraster.stages import assembly
 asm = "".join(assembly.project_vertices.inspect_asm().values())
 out["cpu"] = [cg._get_host_cpu_name(), cg._get_host_cpu_features(), "ymm" in asm or "zmm" in asm, len(asm)]
 print(json.dumps(out))

@@ -12,12 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import require_shared_mesh
 
 import pyraster as pr
 from pyraster import lighting, meshes, scene
 from pyraster.shaders import depth, flat, gouraud, normals, phong
-
-from conftest import require_shared_mesh
 
 W = H = 128
 VIEW = scene.look_at((0.0, 0.6, 3.2), (0.0, 0.0, 0.0))
@@ -262,7 +261,7 @@ class _Record:
 
 
 def test_lighting_function_called_from_python_is_the_reference_formula():
-    from pyraster.shaders.lighting import shade
+    from pyraster.shaders.blinn_phong import shade
 
     rng = np.random.default_rng(3)
     p = rng.uniform(-1, 1, (200, 3)) + [0.0, 0.0, -3.0]
@@ -455,7 +454,6 @@ GL_W = GL_H = 256
 def gl():
     pytest.importorskip("moderngl", reason="moderngl is optional (pip install moderngl)")
     from pyraster import gl_reference
-
     if not gl_reference.available():
         pytest.skip("no headless EGL context (Mesa llvmpipe) could be created")
     return gl_reference.get_renderer(GL_W, GL_H)

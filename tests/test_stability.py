@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import WHITE, coverage_counts, coverage_program, draw_coverage, win_to_clip
 
 import pyraster as pr
-from pyraster import assembly, scene, truth
+from pyraster import scene, truth
+from pyraster.stages import assembly
 from pyraster.study import depth as depth_study
 from pyraster.study import interpolation
-
-from conftest import WHITE, coverage_counts, coverage_program, draw_coverage, win_to_clip
 
 # ----------------------------------------------------------------------------------------------
 # Depth precision
@@ -135,7 +135,6 @@ def test_clip_depth_matches_llvmpipe_glclipcontrol(mode):
     """A perspective fan crossing the near plane and the eye's plane, both clip-depth modes:
     coverage and 24-bit depth as Mesa's llvmpipe with glClipControl draws them."""
     from pyraster import gl_reference
-
     if not gl_reference.available():
         pytest.skip("no llvmpipe (moderngl + EGL) here")
     size = 48
@@ -235,7 +234,7 @@ def test_tiny_triangles_far_below_a_pixel_stay_watertight():
     t = np.linspace(8.1, 12.1, k + 1)
     yy, xx = np.meshgrid(t, t, indexing="ij")
     pos = win_to_clip(np.stack([xx.ravel(), yy.ravel()], 1), G, G)
-    idx = scene._grid_faces(k, k)
+    idx = scene.grid_faces(k, k)
     fb = np.zeros((G, G), int)
     for lo in range(0, len(idx), 1024):  # one draw per chunk: a pixel drawn twice would show
         fb += draw_coverage(G, G, pos, idx[lo:lo + 1024]).astype(int)

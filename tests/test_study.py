@@ -7,9 +7,8 @@ import csv
 import pytest
 
 from pyraster import study
-from pyraster.study import CostModel, ShadingScene, recommend, recommend_depth
+from pyraster.study import CostModel, ShadingScene, hidden, recommend, recommend_depth
 from pyraster.study import depth as depth_study
-from pyraster.study import hidden
 from pyraster.study.recommender import DEPTH_CHOICES
 
 

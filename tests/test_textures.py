@@ -15,12 +15,11 @@ from types import SimpleNamespace
 import numba
 import numpy as np
 import pytest
+from conftest import require_shared_mesh
 
 import pyraster as pr
 from pyraster import lighting, scene
 from pyraster.shaders import textured
-
-from conftest import require_shared_mesh
 
 RNG_SEED = 1234
 NAN, INF = math.nan, math.inf
@@ -433,7 +432,6 @@ def _gl_set_wrap(wrap) -> None:
 @pytest.fixture(scope="module")
 def gl():
     from pyraster import gl_reference
-
     if not gl_reference.available():
         pytest.skip("llvmpipe (moderngl + EGL) not available")
     return gl_reference.GLRenderer(96, 80, depth=False)

@@ -99,7 +99,7 @@ def test_per_geometry_textures():
 def test_scene_file_from_the_command_line(tmp_path):
     import imageio.v3 as iio
 
-    from pyraster.__main__ import main
+    from pyraster.tools.cli import main
 
     _two_boxes().export(tmp_path / "boxes.glb")
     assert main(["render", "-q", str(tmp_path / "boxes.glb"), "--camera", "0,0", "--light", "0,0,1",

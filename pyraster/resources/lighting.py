@@ -1,7 +1,7 @@
 """Lights and materials on the Python side: what the lit shader sets read, packed into uniforms.
 
 Stage: none (inputs to a draw). The lighting model itself, which the shaders evaluate, is
-``pyraster.shaders.lighting.shade``; this module builds its uniforms:
+``pyraster.shaders.blinn_phong.shade``; this module builds its uniforms:
 
 >>> import numpy as np
 >>> from pyraster import lighting, scene

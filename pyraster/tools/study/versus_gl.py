@@ -10,8 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .. import bench
-from .common import StudyResult, save_chart, metadata, pyplot, write_table
+from pyraster import bench
+
+from .common import StudyResult, metadata, pyplot, save_chart, write_table
 
 
 def run(out_dir: Path, quick: bool = False) -> StudyResult:

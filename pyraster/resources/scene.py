@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["perspective", "orthographic", "look_at", "normal_matrix", "icosphere", "fit_camera",
+__all__ = ["grid_faces", "perspective", "orthographic", "look_at", "normal_matrix", "icosphere", "fit_camera",
            "Mesh", "uv_sphere", "torus", "plane", "cube"]
 
 
@@ -129,7 +129,7 @@ class Mesh(NamedTuple):
     faces: np.ndarray
 
 
-def _grid_faces(rows: int, cols: int) -> np.ndarray:
+def grid_faces(rows: int, cols: int) -> np.ndarray:
     """Two CCW triangles per cell of a (rows + 1) x (cols + 1) vertex grid, stored row-major, when
     row index grows along +v and column index along +u of a right-handed (u, v, outward) frame."""
     r, c = np.meshgrid(np.arange(rows), np.arange(cols), indexing="ij")
@@ -157,7 +157,7 @@ def uv_sphere(segments: int = 32, rings: int = 16, radius: float = 1.0) -> Mesh:
     n = n.reshape(-1, 3)
     n[np.abs(n) < 1e-15] = 0.0
     uvs = np.stack([uu, vv], -1).reshape(-1, 2)
-    f = _grid_faces(rings, segments).reshape(2, rings, segments, 3)
+    f = grid_faces(rings, segments).reshape(2, rings, segments, 3)
     # The cells of the first and last ring have two vertices at a pole: keep their real triangle.
     keep = np.ones((2, rings, segments), dtype=bool)
     keep[0, 0] = False  # (a, b, e): a and b both on the south pole
@@ -186,7 +186,7 @@ def torus(major_radius: float = 1.0, minor_radius: float = 0.35, segments: int =
     p = radial * major_radius + n * minor_radius
     n[np.abs(n) < 1e-15] = 0.0
     uvs = np.stack([uu, vv], -1).reshape(-1, 2)
-    return Mesh(p.reshape(-1, 3), n.reshape(-1, 3), uvs, _grid_faces(sides, segments))
+    return Mesh(p.reshape(-1, 3), n.reshape(-1, 3), uvs, grid_faces(sides, segments))
 
 
 def plane(size: float = 2.0, subdivisions: int = 1) -> Mesh:
@@ -202,7 +202,7 @@ def plane(size: float = 2.0, subdivisions: int = 1) -> Mesh:
     p = np.stack([(uu - 0.5) * size, np.zeros_like(uu), (0.5 - vv) * size], -1).reshape(-1, 3)
     n = np.tile([0.0, 1.0, 0.0], (len(p), 1))
     uvs = np.stack([uu, vv], -1).reshape(-1, 2)
-    return Mesh(p, n, uvs, _grid_faces(k, k))
+    return Mesh(p, n, uvs, grid_faces(k, k))
 
 
 def cube(size: float = 2.0) -> Mesh:

@@ -53,7 +53,7 @@ def interleaved_ms(frames: Sequence[Callable[[], Any]], repeat: int) -> list[flo
     in a rotating order (``bench.time_frames``): a burst of load from other processes then slows
     all candidates of a round alike instead of whichever one was being timed, so the ratios
     between candidates hold up on a shared machine. Call each function once before (warm-up)."""
-    from ..bench import time_frames
+    from pyraster.bench import time_frames
 
     return [statistics.median(t) * 1e3 for t in time_frames(list(frames), max(1, repeat))]
 
@@ -69,7 +69,7 @@ def metadata(quick: bool) -> dict[str, str]:
     """Date (UTC), machine, thread count and the command, for the header of every table."""
     import numba
 
-    from ..bench import cpu_model
+    from pyraster.bench import cpu_model
 
     cmd = COMMAND + (" --quick" if quick else "")
     return {"date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),

@@ -72,10 +72,10 @@ import numpy as np
 from numba import njit
 
 from . import binning, parallel
-from .assembly import CENTRE_RANGE, SUBPIXEL, _pixel_box
+from .assembly import CENTRE_RANGE, SUBPIXEL, pixel_box
 from .raster import edge_setup, row_span
 
-__all__ = ["Order", "CycleError", "order", "arrange", "MODES", "KEYS", "ON_CYCLE"]
+__all__ = ["Order", "CycleError", "order", "arrange", "check_options", "MODES", "KEYS", "ON_CYCLE"]
 
 MODES = ("sort", "exact")
 KEYS = ("far", "centroid")
@@ -632,7 +632,7 @@ class _Splitter:
         area = (X1 - X0) * (Y2 - Y0) - (X2 - X0) * (Y1 - Y0)
         if area == 0:
             return None  # a sliver the snap closed
-        box = _pixel_box(X0, Y0, X1, Y1, X2, Y2, self.width, self.height, *CENTRE_RANGE)
+        box = pixel_box(X0, Y0, X1, Y1, X2, Y2, self.width, self.height, *CENTRE_RANGE)
         if box[0] > box[2] or box[1] > box[3]:
             return None
         return ((a, b, c) if area > 0 else (a, c, b)), box
@@ -895,27 +895,27 @@ def order(pos_clip: Any, indices: Any, width: int, height: int, *, mode: str = "
     >>> order(np.vstack([near, quad]), None, 8, 8).triangles  # the farther one (1) first
     array([1, 0])
     """
+    from ..targets.framebuffer import check_size
     from . import assembly
-    from .framebuffer import _check_size
-    from .pipeline import CULL_MODES, _as_attribute, _as_indices
+    from .inputs import CULL_MODES, as_attribute, as_indices
 
-    width, height = _check_size("width", width), _check_size("height", height)
-    _check_options(mode, key, on_cycle)
+    width, height = check_size("width", width), check_size("height", height)
+    check_options(mode, key, on_cycle)
     if cull not in CULL_MODES:
         raise ValueError(f"cull must be one of {sorted(CULL_MODES)}, got {cull!r}")
     if front_face not in ("ccw", "cw"):
         raise ValueError(f"front_face must be 'ccw' or 'cw', got {front_face!r}")
-    pos = _as_attribute("pos_clip", pos_clip)
+    pos = as_attribute("pos_clip", pos_clip)
     if pos.ndim != 2 or pos.shape[1] != 4:
         raise ValueError(f"pos_clip must have shape (n, 4), got {pos.shape}")
-    tris = _as_indices(indices, pos.shape[0])
+    tris = as_indices(indices, pos.shape[0])
     var = np.empty((pos.shape[0], 0))
     win, fix, var, tri, tbox, status, owner = assembly.assemble(
         pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw", parents=True)
     return arrange(win, fix, var, tri, tbox, owner.astype(np.int64), width, height, mode, key, on_cycle)[-1]
 
 
-def _check_options(mode: Optional[str], key: str, on_cycle: str) -> None:
+def check_options(mode: Optional[str], key: str, on_cycle: str) -> None:
     if mode is not None and mode not in MODES:
         raise ValueError(f"painter must be None, 'sort' or 'exact', got {mode!r}")
     if key not in KEYS:

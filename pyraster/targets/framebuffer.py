@@ -21,11 +21,13 @@ This module does no rendering; it owns allocation, clearing, format conversion, 
 from __future__ import annotations
 
 import dataclasses
-import io
 from typing import Mapping, Optional, Sequence, Union
 
 import numpy as np
 from numba import njit
+
+from ..resources.images import png_bytes
+from ..stages import parallel
 
 MAX_SIZE = 32768  # per side; keeps window coordinates well inside the guard band's exact range
 MAX_SUPERSAMPLE = 16  # per axis; 256 samples a pixel is already far past visible benefit
@@ -78,7 +80,7 @@ class Attachment:
     resolve: Optional[str] = None
 
 
-def _check_size(name: str, v) -> int:
+def check_size(name: str, v) -> int:
     if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
         raise TypeError(f"{name} must be an int, got {type(v).__name__}")
     v = int(v)
@@ -163,8 +165,8 @@ class Framebuffer:
                  depth: Optional[str] = "float32",
                  attachments: Union[Mapping[str, Union[str, Attachment]], Sequence[str], None] = None,
                  samples: int = 1, supersample: int = 1, k_nearest: int = 0) -> None:
-        self.width = _check_size("width", width)
-        self.height = _check_size("height", height)
+        self.width = check_size("width", width)
+        self.height = check_size("height", height)
         if color not in COLOR_FORMATS:
             raise ValueError(f"color format must be one of {sorted(COLOR_FORMATS)}, got {color!r}")
         if depth is not None and depth not in DEPTH_FORMATS:
@@ -303,8 +305,6 @@ class Framebuffer:
         """
         if not self.antialiased:
             return self
-        from . import parallel
-
         H, W, f = self.height, self.width, self.supersample
 
         pick = np.empty((H, W, 3), np.int64)  # storage row, column and sample of each pixel's pick
@@ -352,11 +352,7 @@ class Framebuffer:
         iio.imwrite(path, self.image(name))
 
     def _repr_png_(self) -> bytes:
-        import imageio.v3 as iio
-
-        buf = io.BytesIO()
-        iio.imwrite(buf, self.image(), extension=".png")
-        return buf.getvalue()
+        return png_bytes(self.image())
 
     def __repr__(self) -> str:
         extra = "".join(f", {k}={v!r}" for k, v in (("samples", self.samples), ("supersample", self.supersample),

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 import pyraster as pr
-from .. import scene, truth
-from .common import StudyResult, save_chart, interleaved_ms, median_ms, metadata, pyplot, write_table
+from pyraster import scene, truth
+
+from .common import StudyResult, interleaved_ms, median_ms, metadata, pyplot, save_chart, write_table
 
 TEX = 64  # texels per side of the texture
 CHECKS = 8  # checks per side of the texture
@@ -66,7 +67,7 @@ def measure(name: str, size: int, ref: np.ndarray, repeat: int = 0,
             keep_frame: bool = False) -> dict[str, Any]:
     """Error against ``ref`` (supersampled truth) and, with ``repeat`` > 0, median ms of one
     filter; with ``keep_frame`` the frame function too, as ``row["_frame"]``."""
-    from ..shaders import textured
+    from pyraster.shaders import textured
 
     filt, mip = FILTERS[name]
     tex = pr.Texture(checker_texture(), filter=filt, mipmap=mip, wrap="repeat")

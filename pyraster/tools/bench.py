@@ -192,7 +192,7 @@ def small_tris(size: int, count: int, seed: int = 1, height: Optional[int] = Non
     """``count`` random triangles within +-4 px of random centres, random depth, flat colours.
 
     ``size`` is the framebuffer width, ``height`` its height (default ``size``)."""
-    from .shaders import unlit
+    from pyraster.shaders import unlit
 
     rng = np.random.default_rng(seed)
     centre = rng.uniform(-1.0, 1.0, (count, 1, 2))
@@ -209,7 +209,7 @@ def small_tris(size: int, count: int, seed: int = 1, height: Optional[int] = Non
 
 def fill_8x(copies: int = 8) -> SceneSpec:
     """A full-screen quad (2 triangles) drawn ``copies`` times, depth test off, one flat colour."""
-    from .shaders import unlit
+    from pyraster.shaders import unlit
 
     pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
     col = np.tile([0.2, 0.6, 0.9], (4, 1)).astype(np.float64)
@@ -235,8 +235,8 @@ def load_mesh(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def mesh_scene(size: int, subdivisions: int, path: Optional[str] = None) -> SceneSpec:
     """A closed mesh with the built-in diffuse shader, back faces culled, framed by fit_camera."""
-    from . import scene
-    from .shaders import diffuse
+    from pyraster import scene
+    from pyraster.shaders import diffuse
 
     if path is None:
         v, f = scene.icosphere(subdivisions)
@@ -275,7 +275,7 @@ class GLBench:
     """llvmpipe side: one GLRenderer (context + offscreen framebuffer) shared by every scene."""
 
     def __init__(self, size: int) -> None:
-        from . import gl_reference
+        from pyraster import gl_reference
 
         self.size = size
         self.renderer = gl_reference.GLRenderer(size, size, depth=True)
@@ -412,7 +412,7 @@ def gl_msaa_frame(spec: SceneSpec, r: Any) -> Callable[[], np.ndarray]:
 def gl_unavailable_reason() -> Optional[str]:
     """None if llvmpipe can be used, else why not."""
     try:
-        from . import gl_reference
+        from pyraster import gl_reference
     except Exception as e:  # noqa: BLE001 - any import problem means "no reference"
         return f"pyraster.gl_reference failed to import: {e}"
     try:
@@ -527,8 +527,7 @@ OUTPUT_VARIANTS = [
 def bench_outputs(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) -> list[list[str]]:
     """Rows of the extra-outputs table for ``spec`` (one draw): see the module docstring."""
     import pyraster as pr
-
-    from . import gl_reference, scene
+    from pyraster import gl_reference, scene
 
     d = spec.draws[0]
     _, proj = scene.fit_camera(d.attributes["position"], aspect=1.0)

@@ -18,8 +18,9 @@ from typing import Any
 import numpy as np
 
 import pyraster as pr
-from .. import scene, truth
-from .common import StudyResult, save_chart, interleaved_ms, median_ms, metadata, pyplot, write_table
+from pyraster import scene, truth
+
+from .common import StudyResult, interleaved_ms, median_ms, metadata, pyplot, save_chart, write_table
 
 TEXELS = 256  # texture size the errors are expressed in
 DISTANCE = 3.0  # from the eye to the plane's centre
@@ -59,7 +60,7 @@ def grid(rect: truth.Rectangle, cells: int) -> tuple[np.ndarray, np.ndarray, np.
     b, a = np.meshgrid(t, t, indexing="ij")
     pos = c + a.reshape(-1, 1) * u + b.reshape(-1, 1) * v
     uv = np.stack([(a.ravel() + 1) / 2, (b.ravel() + 1) / 2], -1)
-    return pos, uv, scene._grid_faces(cells, cells)
+    return pos, uv, scene.grid_faces(cells, cells)
 
 
 def measure(angle_deg: float, mode: str, size: int, cells: int = 1, repeat: int = 0,

@@ -21,9 +21,7 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from . import lighting, meshes, scene
-from .framebuffer import Framebuffer
-from .pipeline import DrawStats, Program, draw
+from pyraster import DrawStats, Framebuffer, Program, draw, lighting, meshes, scene
 
 __all__ = ["SHADERS", "Camera", "Part", "Renderer", "load", "show", "default_lights"]
 
@@ -213,7 +211,7 @@ def _parts(source) -> tuple[list[Part], Any]:
 
 
 def _checker(n: int = 8, size: int = 256) -> Any:
-    from .textures import Texture
+    from pyraster.textures import Texture
 
     cells = (np.add.outer(np.arange(size) * n // size, np.arange(size) * n // size) % 2).astype(np.float64)
     rgb = np.stack([0.9 - 0.55 * cells, 0.88 - 0.5 * cells, 0.8 - 0.35 * cells], -1)
@@ -333,7 +331,7 @@ class Renderer:
         return fb
 
     def _draw_part(self, fb: Framebuffer, index: int, part: Part, view, proj) -> DrawStats:
-        from .shaders import depth, flat, gouraud, normals, phong, textured
+        from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
 
         m = part.mesh
         a = m.attributes

@@ -27,6 +27,8 @@ from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
+from .images import png_bytes, to_rgba8
+
 __all__ = ["Texture", "REPEAT", "CLAMP", "MIRROR", "NEAREST", "LINEAR", "MAX_SIZE"]
 
 # Codes as compiled shaders see them (the uniform tuple).
@@ -300,12 +302,10 @@ class Texture:
         return x[:, ::-1].copy()
 
     def _repr_png_(self) -> bytes:
-        """Jupyter shows a 2D texture's base level inline (``pyraster.notebook.Image``)."""
+        """Jupyter shows a 2D texture's base level inline."""
         if self.dims != 2:
             return None  # Jupyter then falls back to repr()
-        from .notebook import Image
-
-        return Image(self).png()
+        return png_bytes(to_rgba8(self.level(0)))
 
     def __repr__(self) -> str:
         return (f"Texture({self.dims}D, size={self.size}, channels={self.channels}, "

@@ -8,44 +8,26 @@ the compiled program and costs one draw per change. ``OrbitView`` is that logic 
 """
 from __future__ import annotations
 
-import io
 import time
 from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from .view import Camera, Renderer, show
+import pyraster as pr
+from pyraster.images import png_bytes, to_rgba8
+from pyraster.view import Camera, Renderer, show
 
 __all__ = ["Image", "OrbitView", "orbit", "show", "side_by_side"]
 
 
 def _to_rgba8(data: Any) -> np.ndarray:
-    from .framebuffer import Framebuffer
-    from .textures import Texture
-
-    if isinstance(data, Framebuffer):
+    if isinstance(data, pr.Framebuffer):
         return data.image()
-    if isinstance(data, Texture):
+    if isinstance(data, pr.Texture):
         if data.dims != 2:
             raise ValueError(f"only 2D textures display as images, this one is {data.dims}D")
         data = data.level(0)
-    a = np.asarray(data)
-    if a.dtype.kind == "b":
-        a = a.astype(np.float64)
-    if a.dtype.kind == "f":
-        # Float images: [0, 1] as black to white; NaN black, as a framebuffer stores it.
-        a = np.rint(np.clip(np.nan_to_num(a, nan=0.0), 0.0, 1.0) * 255.0).astype(np.uint8)
-    elif a.dtype != np.uint8:
-        raise TypeError(f"image data must be uint8, bool or float in [0, 1], got {a.dtype}")
-    if a.ndim == 2:
-        a = np.repeat(a[..., None], 3, axis=2)
-    if a.ndim != 3 or a.shape[2] not in (1, 2, 3, 4) or 0 in a.shape:
-        raise ValueError(f"image data must be (H, W) or (H, W, 1..4), got {a.shape}")
-    if a.shape[2] == 1:
-        a = np.repeat(a, 3, axis=2)
-    elif a.shape[2] == 2:  # grey + alpha
-        a = np.concatenate([np.repeat(a[..., :1], 3, axis=2), a[..., 1:]], axis=2)
-    return a
+    return to_rgba8(data)
 
 
 class Image:
@@ -65,11 +47,7 @@ class Image:
 
     def png(self) -> bytes:
         """PNG bytes of the image."""
-        import imageio.v3 as iio
-
-        buf = io.BytesIO()
-        iio.imwrite(buf, self.pixels, extension=".png")
-        return buf.getvalue()
+        return png_bytes(self.pixels)
 
     _repr_png_ = png
 

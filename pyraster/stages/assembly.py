@@ -165,7 +165,7 @@ def _keep(area2, cull, front_ccw):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi):
+def pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi):
     """Pixels with a sample point that can lie inside: x0, y0, x1, y1, clipped to the frame.
 
     Sample points lie at px + [slo, shi] / 256 on each axis: the centre (128, 128) without
@@ -240,7 +240,7 @@ def _classify(fix, i0, i1, i2, cull, front_ccw, width, height, slo, shi):
         return ST_DEGENERATE
     if not _keep(a, cull, front_ccw):
         return ST_CULLED
-    bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
+    bx0, by0, bx1, by1 = pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
     if bx0 > bx1 or by0 > by1:
         return ST_OUTSIDE
     return ST_OK
@@ -273,7 +273,7 @@ def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width
         a = _area2(F[0, 0], F[0, 1], F[j, 0], F[j, 1], F[j + 1, 0], F[j + 1, 1])
         if not _keep(a, cull, front_ccw):
             continue
-        bx0, by0, bx1, by1 = _pixel_box(F[0, 0], F[0, 1], F[j, 0], F[j, 1], F[j + 1, 0], F[j + 1, 1],
+        bx0, by0, bx1, by1 = pixel_box(F[0, 0], F[0, 1], F[j, 0], F[j, 1], F[j + 1, 0], F[j + 1, 1],
                                         width, height, slo, shi)
         if bx0 > bx1 or by0 > by1:
             continue
@@ -348,7 +348,7 @@ def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
                 tri[o, 0], tri[o, 1], tri[o, 2] = i0, i1, i2
             else:
                 tri[o, 0], tri[o, 1], tri[o, 2] = i0, i2, i1
-            bx0, by0, bx1, by1 = _pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
+            bx0, by0, bx1, by1 = pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
             tbox[o, 0], tbox[o, 1], tbox[o, 2], tbox[o, 3] = bx0, by0, bx1, by1
         else:
             c = code[i0] | code[i1] | code[i2]

@@ -44,8 +44,9 @@ import numpy as np
 from numba import types as nbtypes
 from numba.core.dispatcher import Dispatcher
 
-from . import assembly, glsl, parallel, raster
-from .blend import Blend
+from ..stages import assembly, parallel, raster
+from ..targets.blend import Blend
+from . import glsl
 
 __all__ = ["ShaderError", "Variant", "compile_variant", "cache_dir"]
 
@@ -64,15 +65,16 @@ def cache_dir() -> Path:
 
 
 # The modules whose code or constants end up inside generated kernels.
-_KERNEL_SOURCES = ("compiler.py", "raster.py", "glsl.py", "assembly.py", "parallel.py")
+_KERNEL_SOURCES = ("frontend/compiler.py", "stages/raster.py", "frontend/glsl.py", "stages/assembly.py",
+                   "stages/parallel.py")
 
 
 def _package_fingerprint() -> str:
     """Hash of the sources generated kernels depend on: a generated module is stale once any changes."""
     h = hashlib.sha256()
-    root = Path(__file__).parent
+    root = Path(__file__).parents[1]
     for p in (root / name for name in _KERNEL_SOURCES):
-        h.update(p.name.encode())
+        h.update(str(p.relative_to(root)).encode())
         h.update(p.read_bytes())
     h.update(numba.__version__.encode())
     h.update(np.__version__.encode())
@@ -97,38 +99,38 @@ class _Source:
     bound: dict
     text: str  # what identifies it in the cache key
 
-def _pyfunc(f):
+def pyfunc(f):
     return f.py_func if isinstance(f, Dispatcher) else f
 
 
-def _where(f) -> str:
-    f = _pyfunc(f)
+def where(f) -> str:
+    f = pyfunc(f)
     code = getattr(f, "__code__", None)
     if code is None:
         return "?"
     return f"{code.co_filename}:{code.co_firstlineno}"
 
 
-def _function_ast(f) -> ast.FunctionDef:
+def function_ast(f) -> ast.FunctionDef:
     """The def of ``f``, with line numbers as in its file (so errors can point there)."""
-    f = _pyfunc(f)
+    f = pyfunc(f)
     try:
         src = textwrap.dedent(inspect.getsource(f))
     except (OSError, TypeError) as e:
-        raise ShaderError(f"cannot read the source of {f.__qualname__!r} ({_where(f)}): {e}. "
+        raise ShaderError(f"cannot read the source of {f.__qualname__!r} ({where(f)}): {e}. "
                           "Shaders must be defined in a file or a notebook cell.") from None
     tree = ast.parse(src)
     ast.increment_lineno(tree, f.__code__.co_firstlineno - 1)
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
             return node
-    raise ShaderError(f"{f.__qualname__!r} ({_where(f)}) is not a def function; lambdas are not supported")
+    raise ShaderError(f"{f.__qualname__!r} ({where(f)}) is not a def function; lambdas are not supported")
 
 
 def _importable(f) -> Optional[str]:
     """'module:qualname' when ``f`` can be imported by name from a real file, else None."""
     f0 = f
-    pf = _pyfunc(f)
+    pf = pyfunc(f)
     mod = getattr(pf, "__module__", None)
     if not mod or mod == "__main__" or "<" in pf.__qualname__:
         return None
@@ -138,7 +140,7 @@ def _importable(f) -> Optional[str]:
     return f"{mod}:{pf.__name__}"
 
 
-def _attribute_uses(fdef: ast.FunctionDef, param: str) -> tuple[set[str], bool]:
+def attribute_uses(fdef: ast.FunctionDef, param: str) -> tuple[set[str], bool]:
     """Names read as ``param.NAME``, and whether ``param`` is also used in another way."""
     names: set[str] = set()
     other = False
@@ -174,7 +176,7 @@ def _subscript_uses(fdef: ast.FunctionDef, param: str) -> Optional[set[int]]:
     return used
 
 
-def _params(fdef: ast.FunctionDef) -> list[str]:
+def params(fdef: ast.FunctionDef) -> list[str]:
     a = fdef.args
     if a.vararg or a.kwarg or a.kwonlyargs or a.posonlyargs:
         raise ShaderError(f"shader {fdef.name!r} must take plain positional parameters")
@@ -225,8 +227,8 @@ class _Collector:
         return True
 
     def add_function(self, f, name: str) -> None:
-        pf = _pyfunc(f)
-        fdef = _function_ast(pf)
+        pf = pyfunc(f)
+        fdef = function_ast(pf)
         fdef.decorator_list = []
         fdef.name = name + "_py"
         env = dict(pf.__globals__)
@@ -249,7 +251,7 @@ class _Collector:
         elif inspect.isbuiltin(v) and getattr(v, "__module__", None):
             self.bind(name, f"{v.__module__}:{v.__name__}", f"from {v.__module__} import {v.__name__} as {name}")
         elif isinstance(v, Dispatcher) or inspect.isfunction(v):
-            pf = _pyfunc(v)
+            pf = pyfunc(v)
             ref = _importable(v)
             # Imported as they are: Numba dispatchers, and the GLSL helpers (Numba overloads).
             # Any other plain function, pyraster's shader libraries included, is copied.
@@ -260,7 +262,7 @@ class _Collector:
                 self.add_function(v, name)
         else:
             raise ShaderError(
-                f"{_pyfunc(user).__qualname__!r} ({_where(user)}) uses the global {name!r} of type "
+                f"{pyfunc(user).__qualname__!r} ({where(user)}) uses the global {name!r} of type "
                 f"{type(v).__name__}; compiled shaders freeze globals, so pass it as a uniform instead")
 
 
@@ -345,9 +347,9 @@ def _type_function(f, disp, argtypes: tuple, stage: str):
         sig = [s for s in disp.nopython_signatures if tuple(s.args) == tuple(argtypes)]
         return (sig[0] if sig else disp.nopython_signatures[-1]).return_type
     except numba.core.errors.NumbaError as e:
-        pf = _pyfunc(f)
+        pf = pyfunc(f)
         raise ShaderError(
-            f"{stage} shader {pf.__qualname__!r} ({_where(f)}) does not compile:\n"
+            f"{stage} shader {pf.__qualname__!r} ({where(f)}) does not compile:\n"
             f"{_clean_numba_message(str(e))}") from None
 
 
@@ -432,7 +434,7 @@ def _indent(code: str, n: int) -> str:
 
 
 def _vertex_code(attrs, pos_only: bool, vstruct: Struct, used_groups: set[int]) -> tuple[str, int]:
-    params = ", ".join(f"A_{n}" for n, _ in attrs)
+    aparams = ", ".join(f"A_{n}" for n, _ in attrs)
     fields = []
     for n, w in attrs:
         if w == 0:
@@ -456,7 +458,7 @@ def _vertex_code(attrs, pos_only: bool, vstruct: Struct, used_groups: set[int]) 
         col = 1
     body = _indent("\n".join(lines), 8)
     return (f"@_pr_njit(cache=True, nogil=True)\n"
-            f"def _pr_vertex(part, nparts, n, {params + ', ' if params else ''}u, pos_out, var_out):\n"
+            f"def _pr_vertex(part, nparts, n, {aparams + ', ' if aparams else ''}u, pos_out, var_out):\n"
             f"    lo = n * part // nparts\n"
             f"    hi = n * (part + 1) // nparts\n"
             f"    for i in range(lo, hi):\n{body}\n"), col
@@ -574,7 +576,7 @@ def _color_store_code(comps: list[str], st: State, idx: str) -> tuple[list[str],
 def _target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> tuple[list[str], list[str]]:
     """Store ``comps`` into the extra render target ``tg`` of format ``fmt`` at ``tg[idx]``:
     (value lines, write lines), as ``_color_store_code``. Targets are never blended."""
-    from .framebuffer import ATTACHMENT_FORMATS
+    from ..targets.framebuffer import ATTACHMENT_FORMATS
 
     ch = ATTACHMENT_FORMATS[fmt][1]
     if fmt == "rgba8":
@@ -591,10 +593,10 @@ def _target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> tuple[l
 
 
 # Built-in outputs: what each needs per triangle and per pixel (``_builtin_code``).
-_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
+BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
           "depth_linear": {"ndc", "dlin"}, "normal": {"pid", "normal"}, "barycentric": {"pid", "ndc", "bary"},
           "uv": {"pid", "ndc", "bary", "uv"}, "knn": {"pid", "ndc", "dlin"}}
-BUILTINS = tuple(_NEEDS)
+BUILTINS = tuple(BUILTIN_NEEDS)
 
 
 def _builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dict[str, list[str]]]:
@@ -612,7 +614,7 @@ def _builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dic
     """
     need = set()
     for n in names:
-        need |= _NEEDS[n]
+        need |= BUILTIN_NEEDS[n]
     pro, tri, pix = [], [], []
     if "ndc" in need:  # NDC of pixel centres, as the viewport transform inverted
         pro += ["ndc_sx = 2.0 / width", "ndc_sy = 2.0 / height"]
@@ -866,7 +868,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
-from pyraster.raster import SUBPIXEL, edge_setup, row_span
+from pyraster.stages.raster import SUBPIXEL, edge_setup, row_span
 
 
 def _pr_njit(fn=None, **options):
@@ -910,7 +912,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
     vsrc = _source_for(vs, "vs")
     fsrc = _source_for(fs, "fs")
-    fs_outputs = getattr(_pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
+    fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
     key_text = "\n".join([_FINGERPRINT, vsrc.text, fsrc.text, repr(attr_spec), repr(uniform_names),
                           str(utype), repr(state), repr(fs_outputs)])
     key = hashlib.sha256(key_text.encode()).hexdigest()[:20]
@@ -948,16 +950,16 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
 def _check_outputs(fs, fdef, fret, base, state: State) -> list:
     """Per fragment shader output, its length (None for a scalar), checked against the formats
     of the attachments it is written to; raises ShaderError naming the shader otherwise."""
-    from .framebuffer import ATTACHMENT_FORMATS
+    from ..targets.framebuffer import ATTACHMENT_FORMATS
 
-    names = getattr(_pyfunc(fs), "__pyraster_outputs__", ("color",))
-    where = f"fragment shader {fdef.name!r} ({_where(fs)})"
+    names = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))
+    shader = f"fragment shader {fdef.name!r} ({where(fs)})"
     if len(names) == 1:
         elems = [base]
     elif isinstance(base, nbtypes.BaseTuple) and len(base) == len(names):
         elems = list(base)
     else:
-        raise ShaderError(f"{where} declares the outputs {names}, so it must return a tuple of "
+        raise ShaderError(f"{shader} declares the outputs {names}, so it must return a tuple of "
                           f"{len(names)} values (or None to discard); it returns {fret}")
     outs = []
     for t in elems:
@@ -969,16 +971,16 @@ def _check_outputs(fs, fdef, fret, base, state: State) -> list:
             outs.append(-1)  # refused below if written
     if len(names) == 1 and outs[0] is None and isinstance(fret, nbtypes.Optional):
         # Numba can take an optional result apart only by unpacking a tuple
-        raise ShaderError(f"{where} can discard, so it must return its one number as a 1-tuple, "
+        raise ShaderError(f"{shader} can discard, so it must return its one number as a 1-tuple, "
                           f"(value,), or None; it returns {fret}")
     for name, slot, fmt in state.outputs:
         if slot < 0:
             continue
         t, n = elems[slot], outs[slot]
-        what = f"{where}: output {names[slot]!r}"
+        what = f"{shader}: output {names[slot]!r}"
         if name == "color" or fmt == "rgba8":
             if n not in (3, 4) and len(names) == 1:
-                raise ShaderError(f"{where} must return an RGBA (or RGB) tuple of numbers, or None to "
+                raise ShaderError(f"{shader} must return an RGBA (or RGB) tuple of numbers, or None to "
                                   f"discard; it returns {fret}")
             if n not in (3, 4):
                 raise ShaderError(f"{what} goes to a colour attachment ({fmt}) and must be an RGBA or "
@@ -1015,13 +1017,13 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
         pos_only = False
         vstruct = _struct_of(vret[1], "varyings")
     else:
-        raise ShaderError(f"vertex shader {_pyfunc(vs).__qualname__!r} ({_where(vs)}) must return a "
+        raise ShaderError(f"vertex shader {pyfunc(vs).__qualname__!r} ({where(vs)}) must return a "
                           f"clip-space position (x, y, z, w), or (position, varyings); it returns {vret}")
     # Which varyings the fragment shader reads.
-    fdef = _function_ast(fs)
-    fparams = _params(fdef)
+    fdef = function_ast(fs)
+    fparams = params(fdef)
     if len(fparams) not in (2, 3, 4):
-        raise ShaderError(f"fragment shader {fdef.name!r} ({_where(fs)}) must take (varyings, uniforms"
+        raise ShaderError(f"fragment shader {fdef.name!r} ({where(fs)}) must take (varyings, uniforms"
                           "[, frag_coord[, derivatives]])")
     ngroups = 1 if vstruct is None else len(vstruct)
     used = _subscript_uses(fdef, fparams[0]) if vstruct is not None else None
@@ -1042,7 +1044,7 @@ def _generate(vs, fs, vsrc: _Source, fsrc: _Source, attr_spec, uniform_values, s
     meta = {"nvar": nvar, "can_discard": can_discard, "fs_outputs": fs_outs, "varyings": str(vstruct_t),
             "used_groups": sorted(used_groups)}
     parts = [
-        _HEADER.format(vs=_where(vs), fs=_where(fs)),
+        _HEADER.format(vs=where(vs), fs=where(fs)),
         _items_code(items),
         f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
         f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",

@@ -22,7 +22,8 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from .. import truth
+from pyraster import truth
+
 from .shading import METHODS, ShadingScene, measure, tessellations
 
 __all__ = ["CostModel", "Recommendation", "recommend", "recommend_depth", "z_fighting_risk",
@@ -193,7 +194,7 @@ def recommend(sc: ShadingScene, tolerance: float, *, metric: str = "mean",
     if separation is not None:
         view, proj = sc.camera()
         if near is None or far is None:
-            from ..shaders.depth import near_far
+            from pyraster.shaders.depth import near_far
 
             n0, f0 = near_far(proj)
             near, far = near if near is not None else n0, far if far is not None else f0

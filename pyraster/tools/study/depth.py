@@ -22,8 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from .. import scene, truth
-from .common import StudyResult, save_chart, metadata, pyplot, write_table
+from pyraster import scene, truth
+
+from .common import StudyResult, metadata, pyplot, save_chart, write_table
 
 EYE_HEIGHT = 10.0  # the camera is 10 units above the lower floor, looking 45 degrees down
 SEPARATION = 0.01  # between the two floors: 1e-3 of the distances seen
@@ -53,7 +54,7 @@ def measure(near: float, far: float, depth_format: str, reversed_z: bool, size: 
     depths), expected (resolution theory) and the number of pixels where the upper floor is seen.
     """
     import pyraster as pr
-    from ..shaders import unlit
+    from pyraster.shaders import unlit
 
     view = camera()
     proj = scene.perspective(FOVY, 1.0, near, far, reversed_z=reversed_z)

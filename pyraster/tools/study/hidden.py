@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 import pyraster as pr
-from .common import StudyResult, save_chart, median_ms, metadata, pyplot, write_table
+
+from .common import StudyResult, median_ms, metadata, pyplot, save_chart, write_table
 
 METHODS = (("z-buffer", None), ("painter sort", "sort"), ("painter exact", "exact"))
 
@@ -73,7 +74,7 @@ def _ids(n: int) -> np.ndarray:
 
 def measure(name: str, pos: np.ndarray, col: np.ndarray, size: int, repeat: int) -> list[dict[str, Any]]:
     """Every method on one scene: ms and the fraction of pixels that differ from the z-buffer."""
-    from ..shaders import unlit
+    from pyraster.shaders import unlit
 
     u = {"mvp": np.eye(4)}
     attrs = {"position": pos, "color": col}

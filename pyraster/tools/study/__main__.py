@@ -5,7 +5,7 @@ import argparse
 import sys
 from typing import Optional
 
-from . import STUDIES, run
+from pyraster.study import STUDIES, run
 
 
 def main(argv: Optional[list[str]] = None) -> int:

@@ -21,9 +21,18 @@ from typing import Any, Callable, Optional, Sequence
 import numpy as np
 
 import pyraster as pr
-from .. import lighting, scene, truth
-from .common import (StudyResult, save_chart, interleaved_ms, median_ms, metadata, pareto_front, pyplot,
-                     write_table)
+from pyraster import lighting, scene, truth
+
+from .common import (
+    StudyResult,
+    interleaved_ms,
+    median_ms,
+    metadata,
+    pareto_front,
+    pyplot,
+    save_chart,
+    write_table,
+)
 
 METHODS = ("flat", "gouraud", "phong")
 
@@ -96,7 +105,7 @@ def tessellations(quick: bool) -> list[int]:
 
 
 def _draw_args(method: str, v: np.ndarray, f: np.ndarray):
-    from ..shaders import flat, gouraud, phong
+    from pyraster.shaders import flat, gouraud, phong
 
     if method == "flat":
         return flat.program, flat.attributes(v, f), None

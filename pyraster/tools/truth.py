@@ -4,7 +4,7 @@ Stage: none (a reference beside the pipeline, for studies and tests). Every pixe
 sample of an n x n grid in each pixel, for filtering and edges) casts its eye ray against exact
 spheres and rectangles in float64, with the camera the rasterizer uses (the same pixel centres,
 the same projection), and is shaded with the same Blinn-Phong formula as
-``pyraster.shaders.lighting`` -- written again here, in numpy, so a bug in the shaders cannot hide
+``pyraster.shaders.blinn_phong`` -- written again here, in numpy, so a bug in the shaders cannot hide
 in the reference. A rasterized image of a tessellated sphere is then scored against the image of
 the true sphere: tessellation, interpolation and shading-rate errors all show.
 
@@ -36,7 +36,7 @@ from typing import Callable, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
-from .lighting import BLINN
+from pyraster.lighting import BLINN
 
 __all__ = ["Sphere", "Rectangle", "Hits", "pixel_rays", "cast", "shade", "render",
            "ErrorStats", "errors", "window_depth", "quantize_depth", "depth_step",
@@ -194,7 +194,7 @@ def _unit(x: np.ndarray) -> np.ndarray:
 
 
 def shade(position: np.ndarray, normal: np.ndarray, base, uniforms: dict) -> np.ndarray:
-    """The lighting model of ``pyraster.shaders.lighting`` in float64: (..., 3) colours in [0, 1].
+    """The lighting model of ``pyraster.shaders.blinn_phong`` in float64: (..., 3) colours in [0, 1].
 
     ``position`` and ``normal`` (unit) in eye coordinates, (..., 3); ``base`` broadcasts against
     them; ``uniforms`` as ``pyraster.lighting.uniforms`` returns them (material, lights, flags).

@@ -1,0 +1,119 @@
+"""The shader contract: ``@vertex``, ``@fragment`` and ``Program``, the pair a draw runs.
+
+Stage: none (frontend). Marks user functions with their role and output names and checks, from
+their source alone, that they take the parameters their stage passes; what they read (attributes,
+uniforms) is found here too, so a draw can name what is missing before anything compiles. The
+compilation itself is ``compiler.py``'s.
+"""
+from __future__ import annotations
+
+from typing import Callable, Optional, Sequence
+
+from . import compiler
+from .compiler import ShaderError
+
+__all__ = ["Program", "vertex", "fragment"]
+
+
+def vertex(fn: Callable) -> Callable:
+    """Mark ``fn(attributes, uniforms) -> (position_clip, varyings)`` as a vertex shader.
+
+    The function is returned unchanged (it stays callable from Python, for testing); the mark only
+    documents intent and lets ``Program`` check that the stages are not swapped.
+
+    >>> @vertex
+    ... def vs(a, u):
+    ...     return (a.position[0], a.position[1], 0.0, 1.0), (a.color,)
+    """
+    fn.__pyraster_stage__ = "vertex"
+    return fn
+
+
+def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color",)) -> Callable:
+    """Mark ``fn(varyings, uniforms[, frag_coord[, derivatives]]) -> (r, g, b, a)`` as a fragment
+    shader.
+
+    With ``outputs`` naming several outputs (GLSL's ``layout(location = N) out``), ``fn`` returns a
+    tuple of that many values in that order, each written to the framebuffer attachment of that
+    name (``"color"`` is the colour attachment); each value is a number or a tuple of numbers
+    matching its attachment's format (ints for ``r32i``). The name of a built-in output (see
+    ``draw``) may be used, and the shader's value then replaces the built-in.
+
+    Returning ``None`` discards the fragment. ``frag_coord`` is GLSL's ``gl_FragCoord``:
+    (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row. ``derivatives`` is
+    ``(v_dx, v_dy)``, each shaped like the varyings: their exact screen-space rates of change
+    per pixel (GLSL's ``dFdx``/``dFdy``, e.g. for a texture's level of detail); they are
+    computed only for shaders that take this argument.
+
+    >>> @fragment
+    ... def fs(v, u):
+    ...     return (v[0][0], v[0][1], v[0][2], 1.0)
+    >>> @fragment(outputs=("color", "normal_smooth"))
+    ... def fs2(v, u):
+    ...     return (v[0][0], v[0][1], v[0][2], 1.0), v[1]   # colour, then an rgb32f attachment
+    """
+    if isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        raise TypeError(f"outputs must be a sequence of names, got {type(outputs).__name__}") from None
+    if not outputs or len(set(outputs)) != len(outputs):
+        raise ValueError(f"outputs must be distinct names, at least one; got {outputs!r}")
+    for name in outputs:
+        if not isinstance(name, str) or not name.isidentifier() or name in ("depth", "knn"):
+            raise ValueError(f"fragment output name {name!r} must be an identifier other than 'depth' and 'knn'")
+    if fn is None:
+        return lambda f: fragment(f, outputs=outputs)
+    fn.__pyraster_stage__ = "fragment"
+    compiler.pyfunc(fn).__pyraster_outputs__ = outputs
+    return fn
+
+
+class Program:
+    """A vertex and a fragment shader, compiled on first draw for each input layout and state.
+
+    Parameters
+    ----------
+    vertex_shader, fragment_shader : callable
+        Plain Python functions (see ``vertex`` and ``fragment``) or Numba dispatchers.
+    interpolation : {"perspective", "affine"}
+        How varyings are interpolated: perspective-correct (as OpenGL's ``smooth``) or linearly
+        in screen space (``noperspective``), for comparison.
+    """
+
+    def __init__(self, vertex_shader: Callable, fragment_shader: Callable,
+                 interpolation: str = "perspective") -> None:
+        for fn, want in ((vertex_shader, "vertex"), (fragment_shader, "fragment")):
+            if not callable(fn):
+                raise TypeError(f"{want} shader must be a function, got {type(fn).__name__}")
+            got = getattr(compiler.pyfunc(fn), "__pyraster_stage__", want)
+            if got != want:
+                raise ShaderError(f"{fn.__name__!r} is marked as a {got} shader but was given as the {want} shader")
+        if interpolation not in ("perspective", "affine"):
+            raise ValueError(f"interpolation must be 'perspective' or 'affine', got {interpolation!r}")
+        self.vertex_shader = vertex_shader
+        self.fragment_shader = fragment_shader
+        self.interpolation = interpolation
+        # the fragment shader's outputs, in the order it returns them (see ``fragment``)
+        self.outputs: tuple[str, ...] = getattr(compiler.pyfunc(fragment_shader), "__pyraster_outputs__", ("color",))
+        vdef = compiler.function_ast(vertex_shader)
+        fdef = compiler.function_ast(fragment_shader)
+        vp = compiler.params(vdef)
+        fp = compiler.params(fdef)
+        if len(vp) != 2:
+            raise ShaderError(f"vertex shader {vdef.name!r} ({compiler.where(vertex_shader)}) must "
+                              f"take (attributes, uniforms); it takes {tuple(vp)}")
+        if len(fp) not in (2, 3, 4):
+            raise ShaderError(f"fragment shader {fdef.name!r} ({compiler.where(fragment_shader)}) must "
+                              f"take (varyings, uniforms[, frag_coord[, derivatives]]); it takes {tuple(fp)}")
+        self._attrs_read, self._attrs_all = compiler.attribute_uses(vdef, vp[0])
+        vu, vu_all = compiler.attribute_uses(vdef, vp[1])
+        fu, fu_all = compiler.attribute_uses(fdef, fp[1])
+        self._uniforms_read = vu | fu
+        self._uniforms_all = vu_all or fu_all
+
+    def __repr__(self) -> str:
+        return (f"Program({self.vertex_shader.__name__}, {self.fragment_shader.__name__}, "
+                f"interpolation={self.interpolation!r})")
+

@@ -1,0 +1,333 @@
+"""Command line: ``pyraster render [MESH] -o out.png`` and ``pyraster info`` (also ``python -m pyraster``).
+
+Exit codes, for scripts: 0 success; 1 an unexpected error (a bug: the traceback is printed);
+2 a bad command line (argparse's convention); 3 the mesh file is missing, unreadable, or cannot
+be drawn as asked (no texture coordinates for ``--shader textured``); 4 the output cannot be
+written (missing folder, unsupported format, no video plugin for .mp4); 130 interrupted (Ctrl-C).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
+
+EXIT_OK = 0
+EXIT_USAGE = 2
+EXIT_INPUT = 3
+EXIT_OUTPUT = 4
+
+# Still-image formats imageio writes through Pillow; those without alpha get RGB.
+IMAGE_FORMATS = {".png": True, ".tif": True, ".tiff": True, ".webp": True, ".bmp": False,
+                 ".jpg": False, ".jpeg": False}
+VIDEO_FORMATS = (".gif", ".mp4")
+
+
+class _OutputError(Exception):
+    """The output file cannot be written (exit code 4)."""
+
+
+class _MeshError(Exception):
+    """The mesh is missing, unreadable, or not drawable with the shader (exit code 3)."""
+
+
+class _CameraError(Exception):
+    """The camera options describe no view of this mesh (exit code 2, a usage error)."""
+
+
+def _numbers(text: str, counts: Sequence[int], what: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) not in counts or not all(abs(v) < float("inf") for v in vals):
+        want = " or ".join(str(c) for c in counts)
+        raise argparse.ArgumentTypeError(f"{what} must be {want} comma-separated numbers, got {text!r}")
+    return vals
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 800x600, got {text!r}") from None
+    if not (1 <= w <= 32768 and 1 <= h <= 32768):
+        raise argparse.ArgumentTypeError(f"size must be between 1x1 and 32768x32768, got {text!r}")
+    return w, h
+
+
+def _camera_arg(text: str) -> tuple[float, ...]:
+    return _numbers(text, (2, 3), "--camera (AZIMUTH,ELEVATION[,DISTANCE])")
+
+
+def _vec3(text: str) -> tuple[float, ...]:
+    return _numbers(text, (3,), "a point")
+
+
+def _light_arg(text: str):
+    from pyraster import lighting
+
+    vals = _numbers(text, (3, 6), "--light (X,Y,Z[,R,G,B])")
+    if not any(vals[:3]):
+        raise argparse.ArgumentTypeError(f"--light direction must not be zero, got {text!r}")
+    return lighting.directional(vals[:3], vals[3:] if len(vals) == 6 else (1.0, 1.0, 1.0))
+
+
+def _color_arg(text: str) -> tuple[float, ...]:
+    vals = _numbers(text, (3, 4), "--background (R,G,B[,A] in 0..1)")
+    return vals if len(vals) == 4 else vals + (1.0,)
+
+
+class Progress:
+    """A progress bar on stderr: tqdm's when it is installed, else a one-line one of our own
+    (redrawn in place on a terminal; a single summary line otherwise, so logs stay short)."""
+
+    def __init__(self, total: int, desc: str, enabled: bool = True) -> None:
+        self.total, self.desc, self.n, self.t0 = total, desc, 0, time.perf_counter()
+        self.enabled = enabled
+        self._tqdm = None
+        if enabled and importlib.util.find_spec("tqdm") is not None:
+            from tqdm import tqdm
+
+            self._tqdm = tqdm(total=total, desc=desc, unit="frame", file=sys.stderr)
+        self._tty = sys.stderr.isatty()
+
+    def update(self) -> None:
+        self.n += 1
+        if not self.enabled:
+            return
+        if self._tqdm is not None:
+            self._tqdm.update(1)
+        elif self._tty:
+            done = int(30 * self.n / self.total)
+            rate = (time.perf_counter() - self.t0) / self.n
+            sys.stderr.write(f"\r{self.desc} [{'#' * done}{'.' * (30 - done)}] {self.n}/{self.total} "
+                             f"frames, {rate:.2f} s/frame")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if not self.enabled:
+            return
+        if self._tqdm is not None:
+            self._tqdm.close()
+            return
+        dt = time.perf_counter() - self.t0
+        sys.stderr.write(("\n" if self._tty else "") +
+                         f"{self.desc}: {self.n}/{self.total} frames in {dt:.1f} s\n")
+
+
+def _check_output(path: Path, turntable: int) -> str:
+    ext = path.suffix.lower()
+    if not path.parent.is_dir():
+        raise _OutputError(f"{path}: the folder {path.parent} does not exist")
+    if turntable:
+        if ext not in VIDEO_FORMATS:
+            raise _OutputError(f"{path}: --turntable writes an animation: use a .gif or .mp4 file")
+        if ext == ".mp4" and not any(importlib.util.find_spec(m) for m in ("imageio_ffmpeg", "av")):
+            raise _OutputError(f"{path}: writing .mp4 needs imageio's ffmpeg or pyav plugin "
+                               "(pip install imageio-ffmpeg); .gif works without one")
+    elif ext not in IMAGE_FORMATS:
+        raise _OutputError(f"{path}: unsupported image format {ext or '(none)'}; use one of "
+                           f"{', '.join(IMAGE_FORMATS)}")
+    return ext
+
+
+def _write(path: Path, frames: list, fps: float) -> None:
+    import imageio.v3 as iio
+    import numpy as np
+
+    ext = path.suffix.lower()
+    try:
+        if ext in VIDEO_FORMATS:
+            rgb = np.stack([f[..., :3] for f in frames])
+            if ext == ".gif":
+                # Pillow's GIF writer: duration per frame in ms, loop forever.
+                iio.imwrite(path, rgb, extension=".gif", duration=1000.0 / fps, loop=0)
+            else:
+                iio.imwrite(path, rgb, extension=".mp4", fps=fps)
+        else:
+            img = frames[0] if IMAGE_FORMATS[ext] else frames[0][..., :3]
+            iio.imwrite(path, img, extension=ext)
+    except OSError as e:
+        raise _OutputError(f"{path}: cannot write it ({e.strerror or e})") from None
+
+
+def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "back", *,
+           shader: str = "phong", camera: Optional[tuple] = None, eye: Optional[tuple] = None,
+           target: Optional[tuple] = None, fov: float = 40.0, lights: Optional[list] = None,
+           background: Optional[tuple] = None, turntable: int = 0, fps: float = 25.0,
+           progress: bool = True) -> str:
+    """Render ``mesh`` (or the built-in scene) to ``out``; returns a one-line summary.
+
+    Raises ``_MeshError`` for the mesh (exit code 3), ``_CameraError`` for a camera that gives no
+    view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
+    ``pyraster.view.Renderer`` for the shading.
+    """
+    from pyraster import view
+
+    path = Path(out)
+    _check_output(path, turntable)
+    opts = {} if background is None else {"background": background}
+    try:
+        renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, **opts)
+    except (OSError, ValueError) as e:
+        raise _MeshError(str(e)) from None
+    kw = {"fov": fov, "target": target, "eye": eye}
+    if camera is not None:
+        kw.update(azimuth=camera[0], elevation=camera[1], distance=camera[2] if len(camera) > 2 else None)
+    chosen = camera is not None or eye is not None or target is not None or fov != 40.0
+    # A scene file's own camera is used unless the command line asks for another view.
+    w, h = size
+    # The first view's matrices now, so that a bad camera is a usage error and not a failed draw
+    # (a turntable orbits about the vertical: its other views are as good as the first).
+    try:
+        cam = view.Camera(**kw) if chosen or renderer.scene_camera is None else None
+        renderer.camera_matrices(cam, w / h)
+    except ValueError as e:
+        raise _CameraError(str(e)) from None
+    if not turntable:
+        fb = renderer.render(cam, size)
+        _write(path, [fb.image()], fps)
+        return f"wrote {out}: {w}x{h}, {renderer.summary()}"
+    cam = cam or view.Camera(**kw)
+    frames, times, compiled, bar = [], [], False, Progress(turntable, "turntable", progress)
+    for i in range(turntable):
+        fb = renderer.render(cam.orbited(360.0 * i / turntable), size)
+        frames.append(fb.image().copy())
+        times.append(renderer.last_seconds)
+        compiled |= renderer.last_compiled
+        bar.update()
+    bar.close()
+    _write(path, frames, fps)
+    # The first frame loads (or compiles) the program: reported apart from the steady frame time.
+    steady = sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else times[0]
+    return (f"wrote {out}: {turntable} frames {w}x{h}, {steady * 1000:.1f} ms/frame (median), "
+            f"first frame {times[0]:.2f} s ({'compiling' if compiled else 'loading'} the program)")
+
+
+def info() -> str:
+    """Versions, threads, CPU target and the kernel cache: what a bug report needs."""
+    import platform
+
+    import numba
+
+    import pyraster
+
+    def version(mod: str) -> str:
+        if importlib.util.find_spec(mod) is None:
+            return "not installed"
+        try:
+            return getattr(__import__(mod), "__version__", "installed")
+        except Exception as e:  # noqa: BLE001 - a broken optional package is reported, not fatal
+            return f"broken ({type(e).__name__})"
+
+    cache = pyraster.cache_dir()
+    kernels = sorted(cache.glob("pyraster_k*.py")) if cache.is_dir() else []
+    size = sum(f.stat().st_size for f in cache.rglob("*") if f.is_file()) if cache.is_dir() else 0
+    lines = [
+        f"pyraster {pyraster.__version__} ({Path(pyraster.__file__).parent})",
+        f"python {platform.python_version()} ({sys.executable})",
+        f"platform {platform.platform()}",
+    ]
+    for mod in ("numpy", "numba", "llvmlite", "trimesh", "imageio", "PIL"):
+        lines.append(f"{'pillow' if mod == 'PIL' else mod} {version(mod)}")
+    optional = {"tqdm": "progress bars", "ipywidgets": "orbit view in Jupyter",
+                "imageio_ffmpeg": ".mp4 output", "moderngl": "llvmpipe comparisons"}
+    for mod, why in optional.items():
+        lines.append(f"{mod} {version(mod)} (optional: {why})")
+    lines += [
+        f"threads {numba.get_num_threads()} (NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}, "
+        f"{os.cpu_count()} CPUs)",
+        f"cpu target {numba.config.CPU_NAME or 'host'}",
+        f"cache {cache} ({len(kernels)} program variants, {size / 2**20:.1f} MiB; "
+        "set PYRASTER_CACHE_DIR to move it)",
+    ]
+    return "\n".join(lines)
+
+
+def _parser() -> argparse.ArgumentParser:
+    from pyraster.view import SHADERS
+
+    codes = __doc__.split("\n\n", 1)[1].replace("``", "")
+    parser = argparse.ArgumentParser(prog="pyraster", epilog=codes,
+                                     description="pyraster: render meshes and scenes with Python shaders "
+                                                 "compiled by Numba.",
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("render", help="render a mesh (default: a built-in scene) to an image or animation",
+                       description="Render MESH (any file trimesh reads; a scene file keeps its nodes, "
+                                   "materials and camera) or, without one, a built-in scene.",
+                       epilog=codes, formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("mesh", nargs="?", help="OBJ, PLY, STL, OFF, GLB/glTF, ... (default: a built-in sphere)")
+    r.add_argument("-o", "--output", default="pyraster.png",
+                   help="image (.png, .jpg, ...) or, with --turntable, .gif/.mp4 (default pyraster.png)")
+    r.add_argument("--shader", choices=SHADERS, default="phong", help="shading set (default phong)")
+    r.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="default 800x600")
+    r.add_argument("--camera", type=_camera_arg, metavar="AZ,EL[,DIST]",
+                   help="orbit camera: azimuth and elevation in degrees, distance from the target "
+                        "(default 20,15 and a distance that fits the mesh); write --camera=-30,10 "
+                        "when the first number is negative")
+    r.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="explicit camera position (overrides --camera)")
+    r.add_argument("--target", type=_vec3, metavar="X,Y,Z", help="point looked at (default: the mesh's centre)")
+    r.add_argument("--fov", type=float, default=40.0, help="vertical field of view in degrees (default 40)")
+    r.add_argument("--light", type=_light_arg, action="append", metavar="X,Y,Z[,R,G,B]",
+                   help="a directional light towards X,Y,Z in camera space (x right, y up, z towards "
+                        "you); repeat for up to 4 (default: a key and a fill light)")
+    r.add_argument("--background", type=_color_arg, metavar="R,G,B[,A]", help="clear colour, 0..1")
+    r.add_argument("--cull", choices=("none", "back", "front"), default="back")
+    r.add_argument("--turntable", type=int, default=0, metavar="N",
+                   help="render N frames around the model into a .gif (or .mp4)")
+    r.add_argument("--fps", type=float, default=25.0, help="turntable frames per second (default 25)")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+    sub.add_parser("info", help="versions, threads, CPU target and cache location")
+    return parser
+
+
+def main(argv: Optional[Iterable[str]] = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(None if argv is None else list(argv))
+    if args.command == "info":
+        print(info())
+        return EXIT_OK
+    if args.turntable < 0 or (args.turntable and args.turntable > 3600):
+        parser.error(f"--turntable must be between 1 and 3600 frames, got {args.turntable}")
+    if not 0 < args.fov < 180:
+        parser.error(f"--fov must be in (0, 180) degrees, got {args.fov}")
+    if not 0 < args.fps <= 1000:
+        parser.error(f"--fps must be in (0, 1000], got {args.fps}")
+    if args.camera is not None and not -90 < args.camera[1] < 90:
+        parser.error(f"--camera elevation must be in (-90, 90) degrees, got {args.camera[1]:g}")
+    if args.camera is not None and len(args.camera) == 3 and not args.camera[2] > 0:
+        parser.error(f"--camera distance must be positive, got {args.camera[2]:g}")
+    if args.eye is not None and args.target is not None and args.eye == args.target:
+        parser.error("--eye and --target must differ")
+    from pyraster import lighting
+
+    if args.light and len(args.light) > lighting.MAX_LIGHTS:
+        parser.error(f"at most {lighting.MAX_LIGHTS} --light options, got {len(args.light)}")
+    try:
+        summary = render(args.mesh, args.output, args.size, args.cull, shader=args.shader,
+                         camera=args.camera, eye=args.eye, target=args.target, fov=args.fov,
+                         lights=args.light, background=args.background, turntable=args.turntable,
+                         fps=args.fps, progress=not args.quiet)
+    except _OutputError as e:
+        print(f"pyraster: error: {e}", file=sys.stderr)
+        return EXIT_OUTPUT
+    except _MeshError as e:
+        print(f"pyraster: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except _CameraError as e:
+        parser.error(f"camera: {e}")
+    except KeyboardInterrupt:
+        print("pyraster: interrupted", file=sys.stderr)
+        return 130  # the shell's code for SIGINT
+    if not args.quiet:
+        print(summary)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
