@@ -1,35 +1,41 @@
 """The draw call: validation, then the stages in order.
 
 Stage: orchestration ("start reading here"). ``draw`` checks every input that will reach compiled
-code, fetches the program variant from ``compiler.py``, then runs
+code into one ``DrawCall``, fetches the program variant from ``frontend/compiler.py``, then runs
 
-    vertex shader (generated) -> assembly.py (clip, cull, set up) -> [painter.py: drawing order,
-    only with ``painter=``] -> binning.py -> raster.py (generated: coverage, interpolation,
-    fragment shader, depth test, blend, output writes) -> framebuffer.resolve (anti-aliased
-    framebuffers only)
+    vertex kernel (generated) -> stages/assembly.py (clip, cull, set up) -> [stages/painter.py:
+    drawing order, only with ``painter=``] -> stages/binning.py -> the tile kernel (generated
+    from stages/raster.py: coverage, interpolation, fragment shader, depth test, blend, output
+    writes) -> Framebuffer.resolve (anti-aliased framebuffers only)
 
-Nothing is written to the framebuffer unless validation and compilation succeed.
+Each stage takes and returns named containers (``Vertices``, ``assembly.Triangles``,
+``binning.Bins``). Nothing is written to the framebuffer unless validation and compilation
+succeed.
 """
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import Any, Mapping, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
 from .frontend import compiler
-from .frontend.compiler import State
+from .frontend.compiler import State, Variant
 from .frontend.program import Program
 from .stages import assembly, binning, inputs, raster
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
 from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
 
-__all__ = ["DrawStats", "draw"]
+__all__ = ["DrawStats", "DrawCall", "Vertices", "draw"]
 
 CLIP_DEPTHS = ("negative_one_to_one", "zero_to_one")  # glClipControl's depth modes
+FRONT_FACES = ("ccw", "cw")
 # clip coordinates with z' = 2z - w (how "zero_to_one" reaches assembly) back to the user's z
 _GL_TO_ZERO_TO_ONE = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 0.5, 0.5], [0, 0, 0, 1.0]])
+# built-in outputs that read the user's triangle (parent indices, clip positions) / the camera
+_NEEDS_PARENT = {n for n, need in compiler.BUILTIN_NEEDS.items() if "pid" in need}
+_NEEDS_PROJECTION = {n for n, need in compiler.BUILTIN_NEEDS.items() if need & {"dlin", "normal"}}
 
 
 @dataclasses.dataclass
@@ -53,68 +59,51 @@ class DrawStats:
     painter_pairs: int = 0
     painter_edges: int = 0
 
-
-# ----------------------------------------------------------------------------------------------
-# Validation
-
-
-# built-in outputs that read the user's triangle (parent indices, clip positions) / the camera
-_NEEDS_PARENT = {n for n, need in compiler.BUILTIN_NEEDS.items() if "pid" in need}
-_NEEDS_PROJECTION = {n for n, need in compiler.BUILTIN_NEEDS.items() if need & {"dlin", "normal"}}
-
-
-def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set]:
-    """(State.outputs, built-in names) for what a draw writes; validates names and attachments."""
-    if outputs is None:
-        outputs = program.outputs
-    elif isinstance(outputs, str):
-        outputs = (outputs,)
-    try:
-        outputs = tuple(outputs)
-    except TypeError:
-        raise TypeError(f"outputs must be a sequence of names, got {type(outputs).__name__}") from None
-    if len(set(outputs)) != len(outputs) or not all(isinstance(o, str) for o in outputs):
-        raise ValueError(f"outputs must be distinct names, got {outputs!r}")
-    spec, builtins = [], set()
-    for name in outputs:
-        if name in program.outputs:
-            slot = program.outputs.index(name)
-        elif name in compiler.BUILTINS:
-            slot = -1
-            builtins.add(name)
-        else:
-            raise ValueError(f"output {name!r} is neither an output of the fragment shader "
-                             f"{program.outputs} nor a built-in output {sorted(compiler.BUILTINS)}")
-        if name == "knn":
-            if not fb.k_nearest:
-                raise ValueError("output 'knn' needs a framebuffer made with k_nearest=K")
-            spec.append((name, slot, "knn"))
-            continue
-        if name == "depth" or name in K_NEAREST_OUTPUTS or name not in fb.formats:
-            raise ValueError(f"output {name!r} has no attachment of that name in the framebuffer; it has "
-                             f"{sorted(n for n in fb.formats if n not in ('depth',) + K_NEAREST_OUTPUTS)} "
-                             f"(add it with Framebuffer(..., attachments=...))")
-        spec.append((name, slot, fb.formats[name][0]))  # built-ins' formats: checked by Framebuffer
-    return tuple(spec), builtins
+    def count_setup(self, status: np.ndarray) -> None:
+        """Count what assembly did with each input triangle (``assembly.ST_*``)."""
+        counts = np.bincount(status, minlength=8)
+        self.clipped = int(counts[assembly.ST_CLIPPED])
+        self.culled = int(counts[assembly.ST_CULLED])
+        self.degenerate = int(counts[assembly.ST_DEGENERATE])
+        self.nonfinite = int(counts[assembly.ST_NONFINITE])
+        self.outside = int(counts[assembly.ST_OUTSIDE])
 
 
-def _inverse_projection(projection, why: set) -> np.ndarray:
-    if projection is None:
-        raise ValueError(f"the output(s) {sorted(why)} need the camera: pass projection=, the (4, 4) "
-                         "matrix the vertex shader applies last")
-    try:
-        p = np.asarray(projection, dtype=np.float64)
-    except (TypeError, ValueError) as e:
-        raise TypeError(f"projection must be a (4, 4) numeric array: {e}") from None
-    if p.shape != (4, 4) or not np.all(np.isfinite(p)):
-        raise ValueError(f"projection must be a finite (4, 4) array, got shape {p.shape}")
-    try:
-        inv = np.linalg.inv(p)
-    except np.linalg.LinAlgError:
-        raise ValueError("projection must be invertible") from None
-    if not np.all(np.isfinite(inv)) or np.linalg.cond(p) > 1e12:
-        raise ValueError(f"projection is too close to singular (condition number {np.linalg.cond(p):.3g})")
-    return np.ascontiguousarray(inv)
+@dataclasses.dataclass(frozen=True)
+class DrawCall:
+    """One draw, validated and converted: everything the stages read."""
+    framebuffer: Framebuffer
+    program: Program
+    attributes: dict  # name -> (n,) or (n, c) float64, every attribute given
+    attr_spec: tuple  # (name, width) of the attributes the vertex shader reads, in kernel order
+    indices: np.ndarray  # (m, 3) int64 in [0, n)
+    uniforms: dict  # name -> value as shaders see it, the uniforms the shaders read
+    state: State  # the per-pixel state: part of the compiled variant's key
+    cull: int  # assembly.CULL_*
+    front_ccw: bool
+    painter: Optional[str]
+    painter_key: str
+    on_cycle: str
+    zero_to_one: bool  # clip_depth="zero_to_one"
+    builtins: frozenset  # the built-in outputs written
+    inv_proj: np.ndarray  # (4, 4) inverse projection (zeros unless a built-in needs it)
+    draw_id: int
+
+    @property
+    def vertices(self) -> int:
+        return next(iter(self.attributes.values())).shape[0]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """The rendered width and height: f times the framebuffer's when supersampled."""
+        f = self.framebuffer.supersample
+        return self.framebuffer.width * f, self.framebuffer.height * f
+
+
+class Vertices(NamedTuple):
+    """The vertex stage's output."""
+    pos_clip: np.ndarray  # (n, 4) float64 clip-space positions (z' = 2z - w for "zero_to_one")
+    var: np.ndarray  # (n, k) float64 the varyings the fragment shader reads, flattened
 
 
 def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, Any],
@@ -215,13 +204,110 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     -------
     DrawStats
     """
+    call = _validate(framebuffer, program, attributes, indices, uniforms, cull=cull,
+                     front_face=front_face, depth_func=depth_func, depth_write=depth_write,
+                     color_mask=color_mask, blend=blend, painter=painter, painter_key=painter_key,
+                     on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
+                     projection=projection)
+    variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
+                                       call.uniforms, call.state)
+    stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
+    if stats.triangles == 0:
+        return stats
+    u = variant.uniforms(call.uniforms)
+    verts = _vertex_stage(call, variant, u)
+    width, height = call.size
+    srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
+    tris = assembly.assemble(verts.pos_clip, verts.var, call.indices, width, height, call.cull,
+                             call.front_ccw, sample_range=srange)
+    stats.count_setup(tris.status)
+    if call.painter is not None and tris.tri.shape[0]:
+        tris = _painter_stage(call, tris, stats)
+    stats.drawn = int(tris.tri.shape[0])
+    if stats.drawn == 0:
+        return stats
+    bins = binning.bin_triangles(tris.tbox, width, height)
+    stats.fragments = _raster_stage(call, variant, u, verts, tris, bins)
+    framebuffer.resolve()
+    return stats
+
+
+# ----------------------------------------------------------------------------------------------
+# The stages' calls
+
+
+def _vertex_stage(call: DrawCall, variant: Variant, u) -> Vertices:
+    n = call.vertices
+    pos = np.empty((n, 4))
+    var = np.empty((n, variant.nvar))
+    variant.vertex(n, *(call.attributes[name] for name, _ in call.attr_spec), u, pos, var)
+    if call.zero_to_one:
+        # z' = 2z - w maps 0 <= z <= w onto OpenGL's -w <= z' <= w, so assembly clips at z >= 0
+        # and its z'/w/2 + 1/2 is z/w, up to a few float64 roundings (about 1e-16 absolute): far
+        # below float32's spacing wherever z_w > 1e-9. Default mode: untouched, bit for bit.
+        pos[:, 2] = 2.0 * pos[:, 2] - pos[:, 3]
+    return Vertices(pos, var)
+
+
+def _painter_stage(call: DrawCall, tris: assembly.Triangles, stats: DrawStats) -> assembly.Triangles:
+    # Reversed-Z: nearer is larger depth. Negating z is exact and linear, so sorting and
+    # splitting in painter.py (which takes nearer as smaller) commute with it.
+    reversed_z = call.state.depth_func in ("greater", "gequal")
+    if reversed_z:
+        tris.win[:, 2] = -tris.win[:, 2]
+    tris, order = painter_stage.arrange(tris, *call.size, call.painter, call.painter_key, call.on_cycle)
+    if reversed_z:
+        tris.win[:, 2] = -tris.win[:, 2]
+    stats.cycles, stats.splits = order.cycles, order.splits
+    stats.painter_pairs, stats.painter_edges = order.pairs, order.edges
+    return tris._replace(parent=tris.parent.astype(np.int32))  # split pieces keep their user triangle
+
+
+def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
+                  bins: binning.Bins) -> int:
+    """Run the tile kernel over the bins; returns the number of fragments written."""
+    fb = call.framebuffer
+
+    def target(name: str) -> np.ndarray:
+        a = fb.target(name)
+        # single-sampled storage of a supersampled framebuffer: drop its sample axis of length 1
+        return a.reshape(a.shape[:2] + a.shape[3:]) if fb.antialiased and fb.samples == 1 else a
+
+    depth = target("depth") if call.state.depth_func is not None else np.zeros((1, 1), np.float32)
+    color = target("color")
+    if compiler.packed_color(call.state):
+        color = color.view(np.uint32).reshape(color.shape[:-1])
+    targets = []
+    for name, _, _ in call.state.outputs:
+        if name == "knn":
+            targets += [target("knn_id"), target("knn_depth")]
+        elif name != "color":
+            targets.append(target(name))
+    uv = call.attributes["uv"] if "uv" in call.builtins else np.zeros((0, 2))
+    width, height = call.size
+    frags = np.zeros(bins.ntx * bins.nty, np.int64)
+    variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
+                   tris.tbox, tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets),
+                   tris.parent, verts.pos_clip, call.indices, call.inv_proj, uv, call.draw_id,
+                   tiles=bins.busy)
+    return int(frags.sum())
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation
+
+
+def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
+              depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
+              draw_id, projection) -> DrawCall:
+    """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
     if not isinstance(program, Program):
         raise TypeError(f"program must be a pyraster.Program, got {type(program).__name__}")
     if cull not in inputs.CULL_MODES:
         raise ValueError(f"cull must be one of {sorted(inputs.CULL_MODES)}, got {cull!r}")
-    if front_face not in ("ccw", "cw"):
+    if front_face not in FRONT_FACES:
         raise ValueError(f"front_face must be 'ccw' or 'cw', got {front_face!r}")
     if depth_func is not None and depth_func not in compiler.DEPTH_FUNCS:
         raise ValueError(f"depth_func must be one of {sorted(compiler.DEPTH_FUNCS)} or None, got {depth_func!r}")
@@ -233,6 +319,37 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     if len(mask) != 4:
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
     blend_state = as_blend(blend)
+    _check_painter(framebuffer, painter, painter_key, on_cycle, depth_func)
+    attributes, indices, uniforms = _as_mesh(attributes, indices, uniforms)
+    arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms)
+    out_spec, builtins = _output_spec(framebuffer, program, outputs)
+    if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
+            or not -2**31 <= int(draw_id) < 2**31):
+        raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
+    inv_proj = np.zeros((4, 4))
+    if builtins & _NEEDS_PROJECTION:
+        inv_proj = _inverse_projection(projection, builtins & _NEEDS_PROJECTION)
+        if clip_depth == "zero_to_one":
+            # the kernel sees z' = 2z - w (see _vertex_stage); z = (z' + w) / 2 undoes it first
+            inv_proj = np.ascontiguousarray(inv_proj @ _GL_TO_ZERO_TO_ONE)
+    if "uv" in builtins:
+        if "uv" not in arrays:
+            raise KeyError(f"the built-in output 'uv' reads the attribute 'uv', which was not given; "
+                           f"given: {sorted(arrays)}")
+        if arrays["uv"].ndim != 2 or arrays["uv"].shape[1] != 2:
+            raise ValueError(f"the built-in output 'uv' needs an (n, 2) attribute 'uv', got shape "
+                             f"{arrays['uv'].shape}")
+    state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
+                  depth_format=framebuffer.depth_format if depth_func is not None else None,
+                  color_format=framebuffer.color_format, color_mask=mask,
+                  interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
+                  samples=framebuffer.samples)
+    return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
+                    front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
+                    frozenset(builtins), inv_proj, int(draw_id))
+
+
+def _check_painter(framebuffer: Framebuffer, painter, painter_key, on_cycle, depth_func) -> None:
     painter_stage.check_options(painter, painter_key, on_cycle)
     if painter is not None and framebuffer.samples > 1:
         raise ValueError("painter= needs a single-sampled framebuffer (samples=1): it decides which "
@@ -241,7 +358,11 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     if painter == "exact" and on_cycle == "zbuffer" and depth_func is None:
         raise ValueError("on_cycle='zbuffer' resolves cycles with the depth test: set depth_func "
                          "(e.g. 'less') on a framebuffer with a depth attachment")
-    if type(attributes).__module__.startswith("trimesh"):  # a trimesh.Trimesh, drawn directly
+
+
+def _as_mesh(attributes, indices, uniforms) -> tuple[Mapping, Any, Mapping]:
+    """A trimesh.Trimesh drawn directly becomes its attributes and faces; the mappings checked."""
+    if type(attributes).__module__.startswith("trimesh"):
         from .resources.meshes import from_trimesh
 
         mesh = from_trimesh(attributes)
@@ -252,124 +373,83 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     uniforms = {} if uniforms is None else uniforms
     if not isinstance(uniforms, Mapping):
         raise TypeError(f"uniforms must be a mapping of name to value, got {type(uniforms).__name__}")
-
     for name in attributes:
         inputs.check_name("attribute", name)
     for name in uniforms:
         inputs.check_name("uniform", name)
-    want_attrs = sorted(attributes) if program._attrs_all else sorted(program._attrs_read)
+    return attributes, indices, uniforms
+
+
+def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Mapping):
+    """(arrays, attribute spec, triangles, uniform values): what the shaders read, converted."""
+    want_attrs = sorted(attributes) if program.reads_all_attributes else sorted(program.attributes_read)
     missing = [a for a in want_attrs if a not in attributes]
     if missing:
         raise KeyError(f"the vertex shader reads attribute(s) {missing} that were not given; "
                        f"given: {sorted(attributes)}")
-    want_unif = sorted(uniforms) if program._uniforms_all else sorted(program._uniforms_read)
+    want_unif = sorted(uniforms) if program.reads_all_uniforms else sorted(program.uniforms_read)
     missing = [a for a in want_unif if a not in uniforms]
     if missing:
         raise KeyError(f"the shaders read uniform(s) {missing} that were not given; given: {sorted(uniforms)}")
-
-    out_spec, builtins = _output_spec(framebuffer, program, outputs)
-    if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
-            or not -2**31 <= int(draw_id) < 2**31):
-        raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
-    inv_proj = np.zeros((4, 4))
-    if builtins & _NEEDS_PROJECTION:
-        inv_proj = _inverse_projection(projection, builtins & _NEEDS_PROJECTION)
-        if clip_depth == "zero_to_one":
-            # the kernel sees z' = 2z - w (see below); z = (z' + w) / 2 undoes it first
-            inv_proj = np.ascontiguousarray(inv_proj @ _GL_TO_ZERO_TO_ONE)
-    if "uv" in builtins:
-        if "uv" not in attributes:
-            raise KeyError(f"the built-in output 'uv' reads the attribute 'uv', which was not given; "
-                           f"given: {sorted(attributes)}")
-        if np.ndim(attributes["uv"]) != 2 or np.shape(attributes["uv"])[1] != 2:
-            raise ValueError(f"the built-in output 'uv' needs an (n, 2) attribute 'uv', got shape {np.shape(attributes['uv'])}")
     arrays = {name: inputs.as_attribute(name, attributes[name]) for name in attributes}
     lengths = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(lengths.values())) > 1:
         raise ValueError(f"attributes have different vertex counts: {lengths}")
-    n = next(iter(lengths.values()))
-    tris = inputs.as_indices(indices, n)
+    tris = inputs.as_indices(indices, next(iter(lengths.values())))
     uvals = {name: inputs.as_uniform(name, uniforms[name]) for name in want_unif}
-
     spec = tuple((name, 0 if arrays[name].ndim == 1 else arrays[name].shape[1]) for name in want_attrs)
-    state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
-                  depth_format=framebuffer.depth_format if depth_func is not None else None,
-                  color_format=framebuffer.color_format, color_mask=mask,
-                  interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
-                  samples=framebuffer.samples)
-    variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, spec, uvals, state)
-    stats = DrawStats(triangles=tris.shape[0], compiled=variant.compiled_now)
-    if tris.shape[0] == 0:
-        return stats
+    return arrays, spec, tris, uvals
 
-    u = variant.uniforms(uvals)
-    f = framebuffer.supersample
-    W, H = framebuffer.width * f, framebuffer.height * f  # supersampled: render at f times the size
-    pos = np.empty((n, 4))
-    var = np.empty((n, variant.nvar))
-    variant.vertex(n, *(arrays[name] for name, _ in spec), u, pos, var)
-    if clip_depth == "zero_to_one":
-        # z' = 2z - w maps 0 <= z <= w onto OpenGL's -w <= z' <= w, so assembly clips at z >= 0
-        # and its z'/w/2 + 1/2 is z/w, up to a few float64 roundings (about 1e-16 absolute): far
-        # below float32's spacing wherever z_w > 1e-9. Default mode: untouched, bit for bit.
-        pos[:, 2] = 2.0 * pos[:, 2] - pos[:, 3]
-    need_parent = bool(builtins & _NEEDS_PARENT)
-    srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
-    win, fix, var, tri, tbox, status, *parent = assembly.assemble(
-        pos, var, tris, W, H, inputs.CULL_MODES[cull], front_face == "ccw", sample_range=srange,
-        parents=need_parent or painter is not None)
-    counts = np.bincount(status, minlength=8)
-    stats.clipped = int(counts[assembly.ST_CLIPPED])
-    stats.culled = int(counts[assembly.ST_CULLED])
-    stats.degenerate = int(counts[assembly.ST_DEGENERATE])
-    stats.nonfinite = int(counts[assembly.ST_NONFINITE])
-    stats.outside = int(counts[assembly.ST_OUTSIDE])
-    if painter is not None and tri.shape[0]:
-        # Reversed-Z: nearer is larger depth. Negating z is exact and linear, so sorting and
-        # splitting in painter.py (which takes nearer as smaller) commute with it.
-        reversed_z = depth_func in ("greater", "gequal")
-        if reversed_z:
-            win[:, 2] = -win[:, 2]
-        win, fix, var, tri, tbox, owner, order = painter_stage.arrange(
-            win, fix, var, tri, tbox, parent[0].astype(np.int64), W, H, painter, painter_key,
-            on_cycle)
-        if reversed_z:
-            win[:, 2] = -win[:, 2]
-        parent = [owner.astype(np.int32)]  # split pieces keep their user triangle's id
-        stats.cycles, stats.splits = order.cycles, order.splits
-        stats.painter_pairs, stats.painter_edges = order.pairs, order.edges
-    stats.drawn = int(tri.shape[0])
-    if tri.shape[0] == 0:
-        return stats
-    tile = binning.TILE_SIZE  # read once: binning and the tile kernel must agree
-    bin_start, items = binning.bin_triangles(tbox, W, H, tile)
-    ntx, nty = binning.tile_grid(W, H, tile)
-    frags = np.zeros(ntx * nty, np.int64)
 
-    def target(name: str) -> np.ndarray:
-        a = framebuffer.target(name)
-        # single-sampled storage of a supersampled framebuffer: drop its sample axis of length 1
-        return a.reshape(a.shape[:2] + a.shape[3:]) if framebuffer.antialiased and framebuffer.samples == 1 else a
-
-    depth = target("depth") if state.depth_func is not None else np.zeros((1, 1), np.float32)
-    color = target("color")
-    if compiler.packed_color(state):
-        color = color.view(np.uint32).reshape(color.shape[:-1])
-    targets = []
-    for name, _, _ in out_spec:
+def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set]:
+    """(State.outputs, built-in names) for what a draw writes; validates names and attachments."""
+    if outputs is None:
+        outputs = program.outputs
+    elif isinstance(outputs, str):
+        outputs = (outputs,)
+    try:
+        outputs = tuple(outputs)
+    except TypeError:
+        raise TypeError(f"outputs must be a sequence of names, got {type(outputs).__name__}") from None
+    if len(set(outputs)) != len(outputs) or not all(isinstance(o, str) for o in outputs):
+        raise ValueError(f"outputs must be distinct names, got {outputs!r}")
+    spec, builtins = [], set()
+    for name in outputs:
+        if name in program.outputs:
+            slot = program.outputs.index(name)
+        elif name in compiler.BUILTINS:
+            slot = -1
+            builtins.add(name)
+        else:
+            raise ValueError(f"output {name!r} is neither an output of the fragment shader "
+                             f"{program.outputs} nor a built-in output {sorted(compiler.BUILTINS)}")
         if name == "knn":
-            targets += [target("knn_id"), target("knn_depth")]
-        elif name != "color":
-            targets.append(target(name))
-    aux = (parent[0] if parent else np.zeros(0, np.int32),
-           pos if need_parent else np.zeros((0, 4)),
-           tris if need_parent else np.zeros((0, 3), np.int64),
-           inv_proj,
-           arrays["uv"] if "uv" in builtins else np.zeros((0, 2)),
-           int(draw_id))
-    busy = int(np.count_nonzero(np.diff(bin_start)))
-    variant.raster(tile, ntx, nty, W, H, bin_start, items, tri, tbox, fix, win, var, u,
-                   color, depth, frags, tuple(targets), *aux, tiles=busy)
-    stats.fragments = int(frags.sum())
-    framebuffer.resolve()
-    return stats
+            if not fb.k_nearest:
+                raise ValueError("output 'knn' needs a framebuffer made with k_nearest=K")
+            spec.append((name, slot, "knn"))
+            continue
+        if name == "depth" or name in K_NEAREST_OUTPUTS or name not in fb.formats:
+            raise ValueError(f"output {name!r} has no attachment of that name in the framebuffer; it has "
+                             f"{sorted(n for n in fb.formats if n not in ('depth',) + K_NEAREST_OUTPUTS)} "
+                             f"(add it with Framebuffer(..., attachments=...))")
+        spec.append((name, slot, fb.formats[name][0]))  # built-ins' formats: checked by Framebuffer
+    return tuple(spec), builtins
+
+
+def _inverse_projection(projection, why: set) -> np.ndarray:
+    if projection is None:
+        raise ValueError(f"the output(s) {sorted(why)} need the camera: pass projection=, the (4, 4) "
+                         "matrix the vertex shader applies last")
+    try:
+        p = np.asarray(projection, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"projection must be a (4, 4) numeric array: {e}") from None
+    if p.shape != (4, 4) or not np.all(np.isfinite(p)):
+        raise ValueError(f"projection must be a finite (4, 4) array, got shape {p.shape}")
+    try:
+        inv = np.linalg.inv(p)
+    except np.linalg.LinAlgError:
+        raise ValueError("projection must be invertible") from None
+    if not np.all(np.isfinite(inv)) or np.linalg.cond(p) > 1e12:
+        raise ValueError(f"projection is too close to singular (condition number {np.linalg.cond(p):.3g})")
+    return np.ascontiguousarray(inv)

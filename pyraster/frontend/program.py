@@ -107,11 +107,13 @@ class Program:
         if len(fp) not in (2, 3, 4):
             raise ShaderError(f"fragment shader {fdef.name!r} ({compiler.where(fragment_shader)}) must "
                               f"take (varyings, uniforms[, frag_coord[, derivatives]]); it takes {tuple(fp)}")
-        self._attrs_read, self._attrs_all = compiler.attribute_uses(vdef, vp[0])
+        # What the shaders read, from their source: ``a.NAME`` attributes and ``u.NAME`` uniforms,
+        # and whether they also use ``a`` or ``u`` whole (then every one given is passed).
+        self.attributes_read, self.reads_all_attributes = compiler.attribute_uses(vdef, vp[0])
         vu, vu_all = compiler.attribute_uses(vdef, vp[1])
         fu, fu_all = compiler.attribute_uses(fdef, fp[1])
-        self._uniforms_read = vu | fu
-        self._uniforms_all = vu_all or fu_all
+        self.uniforms_read = vu | fu
+        self.reads_all_uniforms = vu_all or fu_all
 
     def __repr__(self) -> str:
         return (f"Program({self.vertex_shader.__name__}, {self.fragment_shader.__name__}, "

@@ -6,12 +6,14 @@ Inputs (from the vertex stage)
     pos_clip : (n, 4) float64   clip-space positions (x, y, z, w)
     var      : (n, k) float64   the varyings the fragment shader reads, flattened
     indices  : (m, 3) int64     triangles, already validated to lie in [0, n)
-Outputs
+Outputs (``Triangles``)
     win      : (n', 4) float64  window x, y (pixels, y down, row 0 at the top), window z in [0, 1], 1/w
     fix      : (n', 2) int64    window x, y snapped to 1/256 pixel
     var      : (n', k) float64  varyings; n' >= n, as clipping appends new vertices
     tri      : (T, 3) int32     vertex ids into the above, ordered so the signed area is positive
     tbox     : (T, 4) int32     pixel bounding box x0, y0, x1, y1 (inclusive, inside the framebuffer)
+    parent   : (T,) int32       the input triangle each comes from (pieces of a clipped one share it)
+    status   : (m,) uint8       what happened to each input triangle (``ST_*``)
 
 Clipping runs only for triangles that cross a plane: near (z >= -w), far (z <= w), w > 0, and four
 guard-band planes well outside the framebuffer, so that x/y clipping is almost never needed and
@@ -21,6 +23,8 @@ out of clipping is split into a fan that keeps the first vertex.
 Not here: binning (``binning.py``), coverage and interpolation (``raster.py``).
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -356,20 +360,44 @@ def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
                          win_all, fix_all, var_all, tri, tbox, nbase + vert_off[t], o, True)
 
 
+class Triangles(NamedTuple):
+    """Set-up triangles, as assembly hands them to the painter, binning and the tile kernel
+    (shapes and spaces in the module docstring)."""
+    win: np.ndarray  # (n', 4) float64: window x, y in px (y down), window z, 1/w
+    fix: np.ndarray  # (n', 2) int64: window x, y snapped to 1/256 px
+    var: np.ndarray  # (n', k) float64: the varyings the fragment shader reads
+    tri: np.ndarray  # (T, 3) int32: vertex ids, positive signed area
+    tbox: np.ndarray  # (T, 4) int32: inclusive pixel box x0, y0, x1, y1
+    parent: np.ndarray  # (T,) int32: the user's triangle (a row of indices) of each
+    status: np.ndarray  # (m,) uint8: ST_* of each input triangle
+
+
 def guard_band_factors(width: int, height: int) -> tuple[float, float]:
     """NDC extent of the guard band per axis: |x_ndc| <= gx keeps x within GUARD_BAND px of the frame."""
     return 1.0 + 2.0 * GUARD_BAND / width, 1.0 + 2.0 * GUARD_BAND / height
 
 
 def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
-             cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE,
-             parents: bool = False):
-    """Run projection, clipping, culling and setup. Returns (win, fix, var, tri, tbox, status),
-    and with ``parents`` also ``parent`` (T,) int32: the input triangle each output one comes from
-    (the pieces of a clipped triangle keep their parent's index).
+             cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE) -> Triangles:
+    """Run projection, clipping, culling and setup.
 
-    ``sample_range`` is (lo, hi), the sample points' offsets within a pixel in 1/256 px
-    (``CENTRE_RANGE``, or ``raster.MSAA4_RANGE``), for the pixel boxes.
+    Parameters
+    ----------
+    pos_clip : (n, 4) float64
+    var : (n, k) float64
+    indices : (m, 3) int64, in [0, n)
+    width, height : int
+        The (supersampled) framebuffer size in pixels.
+    cull : CULL_NONE, CULL_BACK or CULL_FRONT
+    front_ccw : bool
+        Whether counter-clockwise triangles (in GL's y-up window coordinates) are front faces.
+    sample_range : (lo, hi)
+        The sample points' offsets within a pixel in 1/256 px (``CENTRE_RANGE``, or
+        ``raster.MSAA4_RANGE``), for the pixel boxes.
+
+    Returns
+    -------
+    Triangles
     """
     slo, shi = sample_range
     n = pos_clip.shape[0]
@@ -399,7 +427,5 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
         parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
                      height, slo, shi, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
                      grain=PARALLEL_GRAIN)
-    if parents:  # which input triangle each output one came from: ntri[t] copies of t, in order
-        parent = np.repeat(np.arange(m, dtype=np.int32), ntri)
-        return win, fix, var, tri, tbox, status, parent
-    return win, fix, var, tri, tbox, status
+    parent = np.repeat(np.arange(m, dtype=np.int32), ntri)  # ntri[t] copies of t, in order
+    return Triangles(win, fix, var, tri, tbox, parent, status)

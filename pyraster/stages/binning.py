@@ -4,9 +4,9 @@ Stage: between triangle setup (``assembly.py``) and rasterization (``raster.py``
 
 Inputs
     tbox : (T, 4) int32   each triangle's pixel box x0, y0, x1, y1 (inclusive)
-Outputs
-    bin_start : (ntiles + 1,) int64   tile t's triangles are bin_items[bin_start[t]:bin_start[t + 1]]
-    bin_items : (total,) int32        triangle ids, increasing within each tile
+Outputs (``Bins``)
+    start : (ntiles + 1,) int64   tile t's triangles are items[start[t]:start[t + 1]]
+    items : (total,) int32        triangle ids, increasing within each tile
 
 Tiles are numbered row-major. The work is split into chunks of consecutive triangles; chunks count
 and then fill their slots in parallel (``parallel.py``), and slots are laid out tile-major then chunk-major, so the
@@ -15,6 +15,8 @@ deterministic. Binning is by bounding box: a tile may list a triangle that misse
 the rasterizer a few empty rows, never a wrong pixel.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -54,8 +56,22 @@ def tile_grid(width: int, height: int, tile: int = TILE_SIZE) -> tuple[int, int]
     return (width + tile - 1) // tile, (height + tile - 1) // tile
 
 
-def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SIZE):
-    """Bin triangles to tiles. Returns (bin_start, bin_items)."""
+class Bins(NamedTuple):
+    """Triangles per screen tile, in submission order (the module docstring gives the layout)."""
+    start: np.ndarray  # (ntx * nty + 1,) int64: tile t's triangles are items[start[t]:start[t + 1]]
+    items: np.ndarray  # (total,) int32: triangle ids
+    tile: int  # tile size in px
+    ntx: int  # tiles across
+    nty: int  # tiles down
+
+    @property
+    def busy(self) -> int:
+        """Tiles with at least one triangle: how many parts the tile kernel's work splits into."""
+        return int(np.count_nonzero(np.diff(self.start)))
+
+
+def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SIZE) -> Bins:
+    """Bin the triangles with pixel boxes ``tbox`` (T, 4) to the tiles of a width x height frame."""
     ntx, nty = tile_grid(width, height, tile)
     ntiles = ntx * nty
     T = tbox.shape[0]
@@ -73,4 +89,4 @@ def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SI
     items = np.empty(total, np.int32)
     if T:
         parallel.run(_fill, tbox, tile, ntx, nchunks, cursor, items, items=nchunks)
-    return bin_start, items
+    return Bins(bin_start, items, tile, ntx, nty)

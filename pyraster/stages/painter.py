@@ -4,17 +4,17 @@ Stage: between triangle setup (``assembly.py``) and binning (``binning.py``), on
 ``painter=...``. Fixed compiled code; calls no user code. The rasterizer draws each tile's
 triangles in array order (``binning.py`` keeps it), so ordering the arrays orders the drawing.
 
-Inputs (from ``assembly.assemble``, window coordinates, y down)
-    win   : (n, 4) float64  window x, y, z in [0, 1], 1/w
-    fix   : (n, 2) int64    x, y snapped to 1/256 pixel (what coverage uses)
-    var   : (n, k) float64  varyings
-    tri   : (T, 3) int32    vertex ids, positive snapped area
-    tbox  : (T, 4) int32    pixel boxes
-    owner : (T,) int64      the user's triangle each one came from
+Inputs (``assembly.Triangles``, window coordinates, y down)
+    win    : (n, 4) float64  window x, y, z in [0, 1], 1/w
+    fix    : (n, 2) int64    x, y snapped to 1/256 pixel (what coverage uses)
+    var    : (n, k) float64  varyings
+    tri    : (T, 3) int32    vertex ids, positive snapped area
+    tbox   : (T, 4) int32    pixel boxes
+    parent : (T,)            the user's triangle each one came from
 Outputs
-    the same arrays with the triangles permuted into drawing order and, in "exact" mode, some
-    triangles replaced by pieces split along another triangle's plane (new vertices appended),
-    and an ``Order`` describing the work.
+    the same ``Triangles`` with the triangles permuted into drawing order and, in "exact" mode,
+    some triangles replaced by pieces split along another triangle's plane (new vertices
+    appended; ``parent`` as int64), and an ``Order`` describing the work.
 
 Two levels:
 
@@ -72,7 +72,7 @@ import numpy as np
 from numba import njit
 
 from . import binning, parallel
-from .assembly import CENTRE_RANGE, SUBPIXEL, pixel_box
+from .assembly import CENTRE_RANGE, SUBPIXEL, Triangles, pixel_box
 from .raster import edge_setup, row_span
 
 __all__ = ["Order", "CycleError", "order", "arrange", "check_options", "MODES", "KEYS", "ON_CYCLE"]
@@ -509,15 +509,13 @@ def _graph(win, fix, tri, tbox, width, height, dirty):
     planes = np.empty((T, 5))
     parallel.run(_planes, win, fix, tri, planes, items=T, grain=8192)
     size = _pair_bin_size(tbox)
-    bin_start, items = binning.bin_triangles(tbox, width, height, size)
-    ntx, _ = binning.tile_grid(width, height, size)
-    busy = int(np.count_nonzero(np.diff(bin_start)))
+    bins = binning.bin_triangles(tbox, width, height, size)
     results: dict[int, Any] = {}
 
     def part(p: int, n: int) -> None:  # each part keeps its own lists; merged in part order below
-        results[p] = _pair_part(p, n, bin_start, items, tbox, size, ntx, fix, tri, planes, dirty)
+        results[p] = _pair_part(p, n, bins.start, bins.items, tbox, size, bins.ntx, fix, tri, planes, dirty)
 
-    parallel.run(part, items=busy, grain=64)
+    parallel.run(part, items=bins.busy, grain=64)
     got = [results[p] for p in sorted(results)]
     edges = np.concatenate([g[0] for g in got]) if got else np.empty((0, 2), np.int64)
     inter = np.concatenate([g[1] for g in got]) if got else np.empty((0, 2), np.int64)
@@ -747,15 +745,14 @@ def _names(groups: list, owner: np.ndarray) -> list:
     return [tuple(sorted({int(x) for x in owner[g]})) for g in groups]
 
 
-def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, tbox: np.ndarray,
-            owner: np.ndarray, width: int, height: int, mode: str = "exact", key: str = "far",
-            on_cycle: str = "split"):
+def arrange(tris: Triangles, width: int, height: int, mode: str = "exact", key: str = "far",
+            on_cycle: str = "split") -> tuple[Triangles, Order]:
     """Put set-up triangles in painter order (see the module docstring).
 
     Parameters
     ----------
-    win, fix, var, tri, tbox, owner
-        As ``assembly.assemble`` gives them (``owner``: the user's triangle of each).
+    tris : Triangles
+        As ``assembly.assemble`` gives them; ``tris.parent`` names the user's triangle of each.
     width, height : int
     mode : {"sort", "exact"}
     key : {"far", "centroid"}
@@ -763,8 +760,9 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
 
     Returns
     -------
-    win, fix, var, tri, tbox, owner, Order
-        The arrays in drawing order (with any split pieces), and what was done.
+    Triangles, Order
+        The triangles in drawing order (with any split pieces, which keep their user triangle as
+        ``parent``), and what was done.
 
     Raises
     ------
@@ -774,28 +772,26 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
     """
     t0 = time.perf_counter()
     info = Order(np.empty(0, np.int64))
-    T = tri.shape[0]
-    if mode == "sort" or T < 2:
-        o = np.argsort(_sort_rank(win, tri, key), kind="stable") if T else np.arange(0)
-        tri, tbox, owner = tri[o], tbox[o], owner[o]
-        info.triangles = owner.copy()
-        info.seconds = time.perf_counter() - t0
-        return win, fix, var, tri, tbox, owner, info
+    t = tris._replace(parent=tris.parent.astype(np.int64))
+    if mode == "sort" or t.tri.shape[0] < 2:
+        o = np.argsort(_sort_rank(t.win, t.tri, key), kind="stable") if t.tri.shape[0] else np.arange(0)
+        t = t._replace(tri=t.tri[o], tbox=t.tbox[o], parent=t.parent[o])
+        return _done(t, info, t0, (), 0)
     found: list = []
-    drawn_before = T
-    dirty = np.ones(T, np.bool_)  # triangles whose pairs must be tested: all, then new pieces
+    drawn_before = t.tri.shape[0]
+    dirty = np.ones(drawn_before, np.bool_)  # triangles whose pairs must be tested: all, then new pieces
     kept_edges = np.empty((0, 2), np.int64)  # edges among triangles unchanged since the last round
     while True:
         info.rounds += 1
-        T = tri.shape[0]
-        rank = _sort_rank(win, tri, key)
-        new_edges, inter, planes, pairs, overlaps, size = _graph(win, fix, tri, tbox, width, height, dirty)
+        rank = _sort_rank(t.win, t.tri, key)
+        new_edges, inter, planes, pairs, overlaps, size = _graph(t.win, t.fix, t.tri, t.tbox, width,
+                                                                 height, dirty)
         edges = np.concatenate([kept_edges, new_edges])
         info.pairs += pairs
         info.overlaps += overlaps
         info.edges += int(new_edges.shape[0]) - int(inter.shape[0])  # an intersection is not an order
         info.bin_size = size
-        comp, ncomp, corder = _components(T, edges, rank)
+        comp, ncomp, corder = _components(t.tri.shape[0], edges, rank)
         sizes = np.bincount(comp, minlength=ncomp)
         # Each problem group's members, in key order; groups in drawing order (deterministic).
         pos = np.empty(ncomp, np.int64)
@@ -805,64 +801,78 @@ def arrange(win: np.ndarray, fix: np.ndarray, var: np.ndarray, tri: np.ndarray, 
         cut_at = np.flatnonzero(np.diff(comp[inside])) + 1
         groups = np.split(inside, cut_at) if inside.size else []
         if info.rounds == 1:  # the input's own cycles; later rounds only see pieces of them
-            found = _names(groups, owner)
+            found = _names(groups, t.parent)
         if not groups or on_cycle == "zbuffer":
             # Components in topological order, each one's members by the key: a cycle's triangles
             # are drawn together and resolved by the depth test (``on_cycle="zbuffer"``).
             o = np.lexsort((rank, pos[comp]))
-            tri, tbox, owner = tri[o], tbox[o], owner[o]
+            t = t._replace(tri=t.tri[o], tbox=t.tbox[o], parent=t.parent[o])
             break
         if on_cycle == "error":
             raise CycleError(f"painter='exact': the triangles of {len(groups)} group(s) have no "
                              f"back-to-front order (they form a cycle or intersect): "
-                             f"{_names(groups, owner)} (the user's triangle indices); use "
+                             f"{_names(groups, t.parent)} (the user's triangle indices); use "
                              "on_cycle='split' or 'zbuffer'", tuple(found))
         if info.rounds >= MAX_SPLIT_ROUNDS:
             raise CycleError(f"painter='exact': splitting did not remove the cycles among triangles "
-                             f"{_names(groups, owner)} within {MAX_SPLIT_ROUNDS} rounds; use "
+                             f"{_names(groups, t.parent)} within {MAX_SPLIT_ROUNDS} rounds; use "
                              "on_cycle='zbuffer'", tuple(found))
-        splitter = _Splitter(win, fix, var, width, height)
-        remove = np.zeros(T, np.bool_)
-        pieces: list = []  # (ids, box, owner)
-        for g in groups:
-            # Cut along the plane of the member that straddles most others (first by key on ties).
-            best_cut: list = []
-            for p in g:
-                cut = [(int(q), s) for q in g if q != p  # groups are disjoint: none removed yet
-                       for s in [_straddle(win, tri, planes, p, q)] if s is not None]
-                if len(cut) > len(best_cut):
-                    best_cut = cut
-            for q, s in best_cut:
-                remove[q] = True
-                pieces += [(ids, box, owner[q]) for ids, box in splitter.split(tri[q], s)]
-        if not remove.any():
-            raise CycleError(f"painter='exact': the cycles among triangles {_names(groups, owner)} "
-                             "cannot be removed by splitting (no member's plane cuts another); use "
-                             "on_cycle='zbuffer'", tuple(found))
-        # Uncut triangles with a cut vertex inside an edge (neighbours of cut ones) are
-        # subdivided too, and so are pieces that another plane's cut touches.
-        on = splitter.on_lines(win.shape[0])
-        touch = ~remove & (on[tri].sum(axis=1) >= 2)
-        for t in np.flatnonzero(touch):
-            remove[t] = True
-            pieces.append((tuple(int(v) for v in tri[t]), tuple(int(v) for v in tbox[t]), owner[t]))
-        fixed = []
-        for ids, box, own in pieces:
-            fixed += [(i, b, own) for i, b in splitter.fix_t_junctions([(ids, box)])]
-        win, fix, var = splitter.arrays(win, fix, var)
-        keep = ~remove
-        renum = np.cumsum(keep) - 1  # old index -> new index, for the triangles kept
-        both = keep[edges[:, 0]] & keep[edges[:, 1]]
-        kept_edges = renum[edges[both]]
-        dirty = np.r_[np.zeros(int(keep.sum()), np.bool_), np.ones(len(fixed), np.bool_)]
-        tri = np.concatenate([tri[keep], np.array([f[0] for f in fixed], np.int32).reshape(-1, 3)])
-        tbox = np.concatenate([tbox[keep], np.array([f[1] for f in fixed], np.int32).reshape(-1, 4)])
-        owner = np.concatenate([owner[keep], np.array([f[2] for f in fixed], np.int64)])
-    info.cycles = tuple(found)
-    info.splits = int(tri.shape[0]) - drawn_before
-    info.triangles = owner.copy()
+        t, kept_edges, dirty = _split_groups(t, groups, planes, edges, width, height, found)
+    return _done(t, info, t0, tuple(found), int(t.tri.shape[0]) - drawn_before)
+
+
+def _done(t: Triangles, info: Order, t0: float, cycles: tuple, splits: int) -> tuple[Triangles, Order]:
+    info.cycles = cycles
+    info.splits = splits
+    info.triangles = t.parent.copy()
     info.seconds = time.perf_counter() - t0
-    return win, fix, var, tri, tbox, owner, info
+    return t, info
+
+
+def _split_groups(t: Triangles, groups: list, planes: np.ndarray, edges: np.ndarray, width: int,
+                  height: int, found: list) -> tuple[Triangles, np.ndarray, np.ndarray]:
+    """One round of splitting: each group's members cut along one member's plane, their
+    neighbours' T-junctions mended. Returns the new triangles, the occlusion edges among those
+    left unchanged (renumbered) and which triangles are new (their pairs must be tested)."""
+    win, fix, var, tri, tbox, owner = t.win, t.fix, t.var, t.tri, t.tbox, t.parent
+    splitter = _Splitter(win, fix, var, width, height)
+    remove = np.zeros(tri.shape[0], np.bool_)
+    pieces: list = []  # (ids, box, owner)
+    for g in groups:
+        # Cut along the plane of the member that straddles most others (first by key on ties).
+        best_cut: list = []
+        for p in g:
+            cut = [(int(q), s) for q in g if q != p  # groups are disjoint: none removed yet
+                   for s in [_straddle(win, tri, planes, p, q)] if s is not None]
+            if len(cut) > len(best_cut):
+                best_cut = cut
+        for q, s in best_cut:
+            remove[q] = True
+            pieces += [(ids, box, owner[q]) for ids, box in splitter.split(tri[q], s)]
+    if not remove.any():
+        raise CycleError(f"painter='exact': the cycles among triangles {_names(groups, owner)} "
+                         "cannot be removed by splitting (no member's plane cuts another); use "
+                         "on_cycle='zbuffer'", tuple(found))
+    # Uncut triangles with a cut vertex inside an edge (neighbours of cut ones) are
+    # subdivided too, and so are pieces that another plane's cut touches.
+    on = splitter.on_lines(win.shape[0])
+    touch = ~remove & (on[tri].sum(axis=1) >= 2)
+    for k in np.flatnonzero(touch):
+        remove[k] = True
+        pieces.append((tuple(int(v) for v in tri[k]), tuple(int(v) for v in tbox[k]), owner[k]))
+    fixed = []
+    for ids, box, own in pieces:
+        fixed += [(i, b, own) for i, b in splitter.fix_t_junctions([(ids, box)])]
+    win, fix, var = splitter.arrays(win, fix, var)
+    keep = ~remove
+    renum = np.cumsum(keep) - 1  # old index -> new index, for the triangles kept
+    both = keep[edges[:, 0]] & keep[edges[:, 1]]
+    kept_edges = renum[edges[both]]
+    dirty = np.r_[np.zeros(int(keep.sum()), np.bool_), np.ones(len(fixed), np.bool_)]
+    tri = np.concatenate([tri[keep], np.array([f[0] for f in fixed], np.int32).reshape(-1, 3)])
+    tbox = np.concatenate([tbox[keep], np.array([f[1] for f in fixed], np.int32).reshape(-1, 4)])
+    owner = np.concatenate([owner[keep], np.array([f[2] for f in fixed], np.int64)])
+    return t._replace(win=win, fix=fix, var=var, tri=tri, tbox=tbox, parent=owner), kept_edges, dirty
 
 
 def order(pos_clip: Any, indices: Any, width: int, height: int, *, mode: str = "exact",
@@ -910,9 +920,8 @@ def order(pos_clip: Any, indices: Any, width: int, height: int, *, mode: str = "
         raise ValueError(f"pos_clip must have shape (n, 4), got {pos.shape}")
     tris = as_indices(indices, pos.shape[0])
     var = np.empty((pos.shape[0], 0))
-    win, fix, var, tri, tbox, status, owner = assembly.assemble(
-        pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw", parents=True)
-    return arrange(win, fix, var, tri, tbox, owner.astype(np.int64), width, height, mode, key, on_cycle)[-1]
+    t = assembly.assemble(pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw")
+    return arrange(t, width, height, mode, key, on_cycle)[1]
 
 
 def check_options(mode: Optional[str], key: str, on_cycle: str) -> None:
