@@ -310,9 +310,11 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
     if front_face not in FRONT_FACES:
         raise ValueError(f"front_face must be 'ccw' or 'cw', got {front_face!r}")
     if depth_func is not None and depth_func not in compiler.DEPTH_FUNCS:
-        raise ValueError(f"depth_func must be one of {sorted(compiler.DEPTH_FUNCS)} or None, got {depth_func!r}")
+        raise ValueError(f"depth_func must be one of {sorted(compiler.DEPTH_FUNCS)} or None, "
+                         f"got {depth_func!r}")
     if depth_func is not None and framebuffer.depth is None:
-        raise ValueError("depth_func is set but the framebuffer has no depth attachment; pass depth_func=None")
+        raise ValueError("depth_func is set but the framebuffer has no depth attachment; "
+                         "pass depth_func=None")
     if clip_depth not in CLIP_DEPTHS:
         raise ValueError(f"clip_depth must be one of {list(CLIP_DEPTHS)}, got {clip_depth!r}")
     mask = tuple(bool(m) for m in color_mask)
@@ -390,7 +392,8 @@ def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Map
     want_unif = sorted(uniforms) if program.reads_all_uniforms else sorted(program.uniforms_read)
     missing = [a for a in want_unif if a not in uniforms]
     if missing:
-        raise KeyError(f"the shaders read uniform(s) {missing} that were not given; given: {sorted(uniforms)}")
+        raise KeyError(f"the shaders read uniform(s) {missing} that were not given; "
+                       f"given: {sorted(uniforms)}")
     arrays = {name: inputs.as_attribute(name, attributes[name]) for name in attributes}
     lengths = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(lengths.values())) > 1:

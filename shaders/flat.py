@@ -23,7 +23,7 @@ from pyraster.shaders.blinn_phong import shade
 @pr.vertex
 def vs(a, u):
     pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))  # the triangle's centroid, eye coordinates
+    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))  # triangle's centroid, eye space
     n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))  # its face normal, eye coordinates
     c = shade(c_eye, n_eye, u.base_color, u.light_position, u.light_color, u.num_lights,
               u.material, u.specular_model, u.local_viewer)

@@ -58,7 +58,8 @@ I3 = np.array([[0, 1, 2]])
 BAD_DRAWS = {
     # indices
     "index out of range": (dict(indices=np.array([[0, 1, 3]])), ValueError, "[0, 3)"),
-    "index far out of range": (dict(indices=np.array([[0, 1, 2], [0, 1, 2 ** 40]])), ValueError, str(2 ** 40)),
+    "index far out of range": (dict(indices=np.array([[0, 1, 2], [0, 1, 2 ** 40]])), ValueError,
+                               str(2 ** 40)),
     "negative index": (dict(indices=np.array([[0, -1, 2]])), ValueError, "-1"),
     "float indices": (dict(indices=np.array([[0.0, 1.0, 2.0]])), TypeError, "integer"),
     "bool indices": (dict(indices=np.array([[True, False, True]])), TypeError, "integer"),
@@ -265,7 +266,8 @@ def test_extreme_finite_positions_do_not_corrupt_other_pixels(tri):
     assert np.all((other == 0).all(-1) | (other == [153, 153, 153, 255]).all(-1))
     assert np.all((fb.depth[~mine] == 1.0) | (fb.depth[~mine] == np.float32(0.5)))
     # (the extreme triangle may also have drawn under the second good one before it was drawn)
-    assert stats.triangles == 3 and stats.fragments >= mine.sum() + (other == [153, 153, 153, 255]).all(-1).sum()
+    others = (other == [153, 153, 153, 255]).all(-1).sum()
+    assert stats.triangles == 3 and stats.fragments >= mine.sum() + others
 
 
 def test_nonfinite_through_an_index_buffer_and_uniform():

@@ -150,7 +150,8 @@ def test_geometry_entirely_behind_the_eye_draws_nothing():
 
 def test_geometry_between_eye_and_near_plane_draws_nothing():
     proj = scene.perspective(60.0, ASPECT, 1.0, 100.0)
-    tri = np.array([[-0.2, -0.2, -0.5], [0.2, -0.2, -0.5], [0.0, 0.2, -0.5]])  # in front of the eye, before near
+    # in front of the eye, before the near plane
+    tri = np.array([[-0.2, -0.2, -0.5], [0.2, -0.2, -0.5], [0.0, 0.2, -0.5]])
     fb = _fresh()
     stats = _draw(fb, tri, np.ones((3, 3)), proj)
     assert stats.fragments == 0 and stats.drawn == 0 and stats.outside + stats.clipped == 1

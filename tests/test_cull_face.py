@@ -78,7 +78,8 @@ def test_mixed_windings_in_one_draw():
     right = CW * [0.5, 1, 1, 1] + [0.5, 0, 0, 0]
     pos = np.vstack([left, right])
     col = np.vstack([np.tile([1.0, 0.0, 0.0], (3, 1)), np.tile([0.0, 1.0, 0.0], (3, 1))])
-    for cull, front_face, want_red, want_green in [("back", "ccw", True, False), ("front", "ccw", False, True),
+    for cull, front_face, want_red, want_green in [("back", "ccw", True, False),
+                                                   ("front", "ccw", False, True),
                                                    ("back", "cw", False, True), ("none", "cw", True, True)]:
         fb = _fresh()
         stats = _draw(fb, pos, col, cull=cull, front_face=front_face)
@@ -91,7 +92,7 @@ def test_culling_uses_the_winding_after_projection():
     # Perspective: a triangle facing the camera (CCW seen from the eye) is front; seen from behind
     # (camera turned round via the model matrix rotating the triangle 180 degrees) it is back.
     proj = scene.perspective(60.0, 1.0, 0.1, 10.0)
-    tri = np.array([[-1.0, -1.0, -3.0, 1.0], [1.0, -1.0, -3.0, 1.0], [0.0, 1.0, -3.0, 1.0]])  # CCW seen from +z
+    tri = np.array([[-1.0, -1.0, -3.0, 1.0], [1.0, -1.0, -3.0, 1.0], [0.0, 1.0, -3.0, 1.0]])  # CCW from +z
     clip = tri @ proj.T
     flipped = (tri * [-1, 1, 1, 1])  # mirrored in x: now CW seen from the eye
     clip2 = flipped @ proj.T

@@ -92,7 +92,8 @@ def _render(func, write=True, clear_depth=CLEAR_DEPTH, fmt="float32"):
     fb = pr.Framebuffer(W, H, depth=fmt).clear((0, 0, 0, 0), clear_depth)
     frags = 0
     for c0, c1, r0, r1, z, rgb in RECTS:
-        frags += _draw(fb, _rect(c0, c1, r0, r1, 2.0 * z - 1.0, rgb), depth_func=func, depth_write=write).fragments
+        rect = _rect(c0, c1, r0, r1, 2.0 * z - 1.0, rgb)
+        frags += _draw(fb, rect, depth_func=func, depth_write=write).fragments
     return fb, frags
 
 
@@ -200,7 +201,8 @@ def test_depth_format_sloped_plane_and_clear(fmt):
     if fmt != "float32":
         assert np.all(fb.depth == np.rint(0.3 * m))
     zl, zr = 0.05, 0.95
-    zn = [2 * zl - 1, 2 * zr - 1, 2 * zr - 1, 2 * zl - 1]  # corners: bottom-left, bottom-right, top-right, top-left
+    # corners: bottom-left, bottom-right, top-right, top-left
+    zn = [2 * zl - 1, 2 * zr - 1, 2 * zr - 1, 2 * zl - 1]
     _draw(fb, _rect(0, W - 1, 0, H - 1, zn, (1.0, 1.0, 1.0)), depth_func="always")
     x = (np.arange(W) + 0.5) / W
     want = np.tile(zl + (zr - zl) * x, (H, 1))

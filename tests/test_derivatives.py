@@ -50,8 +50,11 @@ def _render(program, W=64):
     covered = fb.color[..., 3] > 0
     yy, xx = np.mgrid[0:W, 0:W] + 0.5
     h = 1e-3
-    du_dx = (_exact_u(mvp, z_near, z_far, xx + h, yy, W) - _exact_u(mvp, z_near, z_far, xx - h, yy, W)) / (2 * h)
-    du_dy = (_exact_u(mvp, z_near, z_far, xx, yy + h, W) - _exact_u(mvp, z_near, z_far, xx, yy - h, W)) / (2 * h)
+    def u_at(x, y):
+        return _exact_u(mvp, z_near, z_far, x, y, W)
+
+    du_dx = (u_at(xx + h, yy) - u_at(xx - h, yy)) / (2 * h)
+    du_dy = (u_at(xx, yy + h) - u_at(xx, yy - h)) / (2 * h)
     return fb.color.astype(np.float64), covered, du_dx, du_dy
 
 

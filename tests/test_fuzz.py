@@ -455,7 +455,8 @@ def test_fan_to_huge_ring_covers_every_pixel_once(W, H, k, exp, data):
 # ----------------------------------------------------------------------------------------------
 # 4. Bounds checks are live in the NUMBA_BOUNDSCHECK=1 run of CI
 
-@pytest.mark.skipif(not numba.config.BOUNDSCHECK, reason="runs only with NUMBA_BOUNDSCHECK=1 (CI's second pass)")
+@pytest.mark.skipif(not numba.config.BOUNDSCHECK,
+                    reason="runs only with NUMBA_BOUNDSCHECK=1 (CI's second pass)")
 def test_out_of_bounds_access_in_compiled_code_raises():
     from pyraster.stages import binning
     tbox = np.array([[0, 0, 300, 0]], np.int32)  # reaches tile 2 of a 1-tile-wide grid

@@ -36,7 +36,8 @@ def test_shading_set_golden(shader, torus, image_regression):
 
 def test_goldens_differ_between_sets(torus):
     # A regenerated golden could hide a set that silently draws like another one.
-    imgs = {s: view.Renderer(torus, s).render(view.Camera(azimuth=10.0, elevation=35.0), framebuffer=_fb()).image()
+    camera = view.Camera(azimuth=10.0, elevation=35.0)
+    imgs = {s: view.Renderer(torus, s).render(camera, framebuffer=_fb()).image()
             for s in ("flat", "gouraud", "phong")}
     for a, b in (("flat", "gouraud"), ("gouraud", "phong")):
         assert np.abs(imgs[a].astype(int) - imgs[b].astype(int)).max() > 20, (a, b)

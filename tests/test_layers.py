@@ -162,7 +162,7 @@ def test_tools_use_only_the_public_api():
     for m in SOURCES:
         if layer(m) != "tools":
             continue
-        for written, real, _, line in imports(m):
+        for written, _, _, line in imports(m):
             if not _public(written):
                 bad.append(f"{SOURCES[m].relative_to(ROOT)}:{line} imports {written}")
     assert bad == [], "tools and shader sets must import pyraster's public names:\n" + "\n".join(bad)

@@ -46,8 +46,9 @@ def framebuffer(w: int = N, h: int = N, **kw) -> pr.Framebuffer:
     return pr.Framebuffer(w, h, attachments=ATTACH, **kw)
 
 
-def draw_all(fb, positions, faces, proj, view=np.eye(4), uv=None, **kw) -> pr.DrawStats:
+def draw_all(fb, positions, faces, proj, view=None, uv=None, **kw) -> pr.DrawStats:
     uv = positions[:, :2] if uv is None else uv
+    view = np.eye(4) if view is None else view
     return pr.draw(fb, PROG, {"position": positions, "uv": uv}, faces, {"mvp": proj @ view},
                    outputs=OUTPUTS, projection=proj, **kw)
 

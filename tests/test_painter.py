@@ -341,7 +341,8 @@ def test_translucent_matches_llvmpipe_on_presorted_input():
 # ----------------------------------------------------------------------------------------------
 # Validation
 
-@pytest.mark.parametrize("kw, match", [({"painter": "bsp"}, "painter"), ({"painter_key": "near"}, "painter_key"),
+@pytest.mark.parametrize("kw, match", [({"painter": "bsp"}, "painter"),
+                                       ({"painter_key": "near"}, "painter_key"),
                                        ({"on_cycle": "ignore"}, "on_cycle"),
                                        ({"painter": "exact", "on_cycle": "zbuffer"}, "depth_func")])
 def test_bad_painter_arguments(kw, match):

@@ -527,4 +527,4 @@ def test_perspective_interpolation_matches_ray_cast():
 
 def test_affine_interpolation_is_visibly_wrong():
     err, _ = _render_u(VARYING_AFFINE, 64)
-    assert err.max() > 0.05, f"affine interpolation error only {err.max():.3g}: the quad is not grazing enough"
+    assert err.max() > 0.05, f"affine error only {err.max():.3g}: the quad is not grazing enough"

@@ -155,4 +155,5 @@ def test_the_entry_point_module_is_light_and_agrees_with_pyraster_testing():
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
     import pyraster_pytest
     from pyraster import testing
-    assert (pyraster_pytest.TOLERANCE, pyraster_pytest.MAX_FRACTION) == (testing.TOLERANCE, testing.MAX_FRACTION)
+    plugin = (pyraster_pytest.TOLERANCE, pyraster_pytest.MAX_FRACTION)
+    assert plugin == (testing.TOLERANCE, testing.MAX_FRACTION)

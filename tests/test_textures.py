@@ -487,8 +487,10 @@ PLANE_UV = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 20.0], [0.0, 20.0]])
 def _homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray:
     rows, rhs = [], []
     for (x, y), (s, t) in zip(src, dst):
-        rows.append([x, y, 1, 0, 0, 0, -s * x, -s * y]); rhs.append(s)
-        rows.append([0, 0, 0, x, y, 1, -t * x, -t * y]); rhs.append(t)
+        rows.append([x, y, 1, 0, 0, 0, -s * x, -s * y])
+        rhs.append(s)
+        rows.append([0, 0, 0, x, y, 1, -t * x, -t * y])
+        rhs.append(t)
     h = np.linalg.solve(np.array(rows, dtype=np.float64), np.array(rhs, dtype=np.float64))
     return np.append(h, 1.0).reshape(3, 3)
 

@@ -55,7 +55,8 @@ def test_shade_is_the_blinn_phong_formula():
     p = np.array([[0.0, 0.0, -2.0]])
     n = np.array([[0.0, 0.0, 1.0]])
     # facing the light and the viewer: ka*base + kd*base + ks (n.h = 1)
-    assert np.allclose(truth.shade(p, n, (0.5, 0.4, 0.2), u), [[0.5 * 0.7 + 0.3, 0.4 * 0.7 + 0.3, 0.2 * 0.7 + 0.3]])
+    want = [[0.5 * 0.7 + 0.3, 0.4 * 0.7 + 0.3, 0.2 * 0.7 + 0.3]]
+    assert np.allclose(truth.shade(p, n, (0.5, 0.4, 0.2), u), want)
     n2 = np.array([[np.sin(0.5), 0.0, np.cos(0.5)]])
     h = np.array([0.0, 0.0, 1.0])  # l = v = +z
     want = 0.1 * 0.5 + 0.6 * np.cos(0.5) * 0.5 + 0.3 * (n2[0] @ h) ** 8

@@ -65,7 +65,8 @@ def test_per_face_colours():
     img = view.Renderer(b, "phong", lights=FRONT).render(HEAD_ON, (48, 48)).image()
     assert _dominant(img[24, 24]) == "r"
     # an angled view sees the blue sides too: face colours stay per face, not blended per vertex
-    img = view.Renderer(b, "phong", lights=FRONT).render(view.Camera(azimuth=40.0, elevation=30.0), (48, 48)).image()
+    camera = view.Camera(azimuth=40.0, elevation=30.0)
+    img = view.Renderer(b, "phong", lights=FRONT).render(camera, (48, 48)).image()
     seen = {_dominant(p) for p in img.reshape(-1, 4)}
     assert {"r", "b"} <= seen
 
@@ -157,7 +158,8 @@ def test_fitted_camera_frames_the_mesh():
     r = view.Renderer(shader="normals")  # the unit sphere
     for az, el, size in ((0.0, 0.0, (64, 64)), (120.0, 60.0, (96, 32)), (-45.0, -30.0, (32, 96))):
         fb = pr.Framebuffer(*size, color="rgba32f")  # as test_shading.py draws normals: no new compile
-        cov = r.render(view.Camera(azimuth=az, elevation=el), framebuffer=fb).image()[..., :3].max(axis=2) > 40
+        img = r.render(view.Camera(azimuth=az, elevation=el), framebuffer=fb).image()
+        cov = img[..., :3].max(axis=2) > 40
         rows, cols = np.nonzero(cov)
         h, w = size[1], size[0]
         span = max(np.ptp(rows) + 1, 0) / h if w >= h else (np.ptp(cols) + 1) / w

@@ -69,7 +69,8 @@ class Material:
     alpha: float = 1.0
 
 
-def pack_lights(lights: Iterable[Light], view: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
+def pack_lights(lights: Iterable[Light],
+                view: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int]:
     """``(light_position (4, 4), light_color (4, 3), num_lights)``, rows past ``num_lights`` zero.
 
     With ``view`` given the lights are in world space and are moved to eye space by it (a

@@ -172,7 +172,8 @@ def from_trimesh(mesh) -> MeshData:
         attributes = unindex(faces, **attributes)
         attributes["color"] = np.repeat(fc, 3, axis=0)
         faces = np.arange(3 * len(faces), dtype=np.int64).reshape(-1, 3)
-    elif kind == "texture" and getattr(visual, "uv", None) is not None and len(visual.uv) == len(mesh.vertices):
+    elif (kind == "texture" and getattr(visual, "uv", None) is not None
+          and len(visual.uv) == len(mesh.vertices)):
         attributes["uv"] = np.asarray(visual.uv, np.float64)
         material = visual.material
         image = getattr(material, "image", None)
@@ -190,7 +191,8 @@ def from_trimesh(mesh) -> MeshData:
         if base is not None and texture is not None:
             b = np.asarray(base, np.float64).ravel()
             b = b / 255.0 if b.max() > 1.0 or np.asarray(base).dtype.kind in "iu" else b
-            color = tuple(float(x) for x in np.concatenate([b, [1.0]])[:4]) if len(b) == 3 else tuple(float(x) for x in b[:4])
+            rgba = np.concatenate([b, [1.0]]) if len(b) == 3 else b
+            color = tuple(float(x) for x in rgba[:4])
     return MeshData(attributes, faces, texture, color)
 
 

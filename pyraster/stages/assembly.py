@@ -328,7 +328,8 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
                 ntri[t] = 1
             continue
         nv, nt = _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c0 | c1 | c2, cull, front_ccw,
-                              width, height, slo, shi, dummy_f, dummy_i, dummy_v, dummy_t, dummy_b, 0, 0, False)
+                              width, height, slo, shi, dummy_f, dummy_i, dummy_v, dummy_t, dummy_b, 0, 0,
+                              False)
         status[t] = ST_CLIPPED
         ntri[t] = nt
         nvert[t] = nv

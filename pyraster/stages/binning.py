@@ -9,10 +9,10 @@ Outputs (``Bins``)
     items : (total,) int32        triangle ids, increasing within each tile
 
 Tiles are numbered row-major. The work is split into chunks of consecutive triangles; chunks count
-and then fill their slots in parallel (``parallel.py``), and slots are laid out tile-major then chunk-major, so the
-order within a tile is submission order however many threads run: the rasterizer's output is
-deterministic. Binning is by bounding box: a tile may list a triangle that misses it, which costs
-the rasterizer a few empty rows, never a wrong pixel.
+and then fill their slots in parallel (``parallel.py``), and slots are laid out tile-major then
+chunk-major, so the order within a tile is submission order however many threads run: the
+rasterizer's output is deterministic. Binning is by bounding box: a tile may list a triangle that
+misses it, which costs the rasterizer a few empty rows, never a wrong pixel.
 """
 from __future__ import annotations
 

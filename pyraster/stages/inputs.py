@@ -29,7 +29,8 @@ def as_attribute(name: str, value: Any) -> np.ndarray:
     if arr.ndim not in (1, 2):
         raise ValueError(f"attribute {name!r} must have shape (n,) or (n, c), got {arr.shape}")
     if arr.ndim == 2 and not 1 <= arr.shape[1] <= MAX_ATTRIBUTE_WIDTH:
-        raise ValueError(f"attribute {name!r} must have 1 to {MAX_ATTRIBUTE_WIDTH} components, got {arr.shape[1]}")
+        raise ValueError(f"attribute {name!r} must have 1 to {MAX_ATTRIBUTE_WIDTH} components, "
+                         f"got {arr.shape[1]}")
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
@@ -67,7 +68,8 @@ def as_uniform(name: str, value: Any):
 
 
 def check_name(kind: str, name: str) -> None:
-    if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name) or name.startswith("_"):
+    if (not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name)
+            or name.startswith("_")):
         raise ValueError(f"{kind} name {name!r} must be a Python identifier not starting with '_'")
 
 

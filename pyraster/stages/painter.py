@@ -30,10 +30,10 @@ Two levels:
    in depth at some pixel) and no order of the two is right. Candidate pairs come from screen
    bins (only triangles sharing a bin can overlap; ``binning.bin_triangles`` with a bin size
    chosen from the triangles' sizes), each pair tested once, in the bin that holds the
-   top-left corner of the intersection of their boxes. The strongly connected components of the graph (intersecting
-   pairs count as two-way edges) are the cycles. Without any, a topological sort (Kahn's, the
-   "sort" order breaking ties, so it is deterministic) is the drawing order, and any
-   topological order gives the z-buffer's image. With cycles, ``on_cycle`` chooses:
+   top-left corner of the intersection of their boxes. The strongly connected components of the
+   graph (intersecting pairs count as two-way edges) are the cycles. Without any, a topological
+   sort (Kahn's, the "sort" order breaking ties, so it is deterministic) is the drawing order,
+   and any topological order gives the z-buffer's image. With cycles, ``on_cycle`` chooses:
    ``"split"`` cuts, in each cycle, the members that straddle one member's plane along that
    plane, then rebuilds the graph (testing only pairs with a new piece) until no cycle is
    left; ``"zbuffer"`` draws each cycle's triangles one after the other at its place in the
@@ -728,9 +728,10 @@ class _Splitter:
     def arrays(self, win, fix, var):
         if not self.new_win:
             return win, fix, var
+        new_var = np.array(self.new_var, np.float64).reshape(len(self.new_var), var.shape[1])
         return (np.concatenate([win, np.array(self.new_win, np.float64)]),
                 np.concatenate([fix, np.array(self.new_fix, np.int64)]),
-                np.concatenate([var, np.array(self.new_var, np.float64).reshape(len(self.new_var), var.shape[1])]))
+                np.concatenate([var, new_var]))
 
 
 def _straddle(win, tri, planes, p: int, q: int) -> Optional[np.ndarray]:

@@ -105,7 +105,8 @@ def _attachment_spec(name: str, spec) -> tuple[str, float, str]:
         raise ValueError(f"attachment {name!r}: format must be one of {sorted(ATTACHMENT_FORMATS)}, "
                          f"got {spec.format!r}")
     if fmt0 is not None and spec.format != fmt0:
-        raise ValueError(f"attachment {name!r} holds a built-in output of format {fmt0!r}, got {spec.format!r}")
+        raise ValueError(f"attachment {name!r} holds a built-in output of format {fmt0!r}, "
+                         f"got {spec.format!r}")
     integer = spec.format == "r32i"
     clear = spec.clear
     if clear is None:
@@ -120,7 +121,8 @@ def _attachment_spec(name: str, spec) -> tuple[str, float, str]:
     if resolve not in RESOLVE_MODES:
         raise ValueError(f"attachment {name!r}: resolve must be one of {RESOLVE_MODES}, got {resolve!r}")
     if integer and resolve != "nearest":
-        raise ValueError(f"attachment {name!r}: r32i attachments (ids) resolve by 'nearest', never by averaging")
+        raise ValueError(f"attachment {name!r}: r32i attachments (ids) resolve by 'nearest', "
+                         "never by averaging")
     return spec.format, clear, resolve
 
 
@@ -179,7 +181,8 @@ class Framebuffer:
         if not 1 <= supersample <= MAX_SUPERSAMPLE:
             raise ValueError(f"supersample must be between 1 and {MAX_SUPERSAMPLE}, got {supersample}")
         if (self.width * supersample > MAX_SIZE) or (self.height * supersample > MAX_SIZE):
-            raise ValueError(f"{self.width}x{self.height} supersampled {supersample}x exceeds {MAX_SIZE} a side")
+            raise ValueError(f"{self.width}x{self.height} supersampled {supersample}x exceeds "
+                             f"{MAX_SIZE} a side")
         if not 0 <= k_nearest <= 64:
             raise ValueError(f"k_nearest must be between 0 and 64, got {k_nearest}")
         if k_nearest and (samples > 1 or supersample > 1):
@@ -247,7 +250,8 @@ class Framebuffer:
         try:
             return self.attachments[name]
         except KeyError:
-            raise KeyError(f"this framebuffer has no attachment {name!r}; it has {sorted(self.attachments)}") from None
+            raise KeyError(f"this framebuffer has no attachment {name!r}; "
+                           f"it has {sorted(self.attachments)}") from None
 
     def sample_data(self, name: str) -> np.ndarray:
         """Per-sample storage of ``name``: (H*f, W*f, samples, ...); the image itself when not
@@ -315,7 +319,7 @@ class Framebuffer:
         else:
             d = self._samples["depth"]
             parallel.run(_resolve_pick, d, f, pick, items=H, grain=64)
-        for name, (fmt, _, mode) in self.formats.items():
+        for name, (_, _, mode) in self.formats.items():
             src = self._samples[name]
             src = src.reshape(src.shape[:3] + (-1,))
             out = self.attachments[name]
@@ -355,8 +359,9 @@ class Framebuffer:
         return png_bytes(self.image())
 
     def __repr__(self) -> str:
-        extra = "".join(f", {k}={v!r}" for k, v in (("samples", self.samples), ("supersample", self.supersample),
-                                                     ("k_nearest", self.k_nearest)) if v > 1 or (k == "k_nearest" and v))
+        options = (("samples", self.samples), ("supersample", self.supersample),
+                   ("k_nearest", self.k_nearest))
+        extra = "".join(f", {k}={v!r}" for k, v in options if v > 1 or (k == "k_nearest" and v))
         names = [n for n in self.formats if n not in ("color", "depth")]
         return (f"Framebuffer({self.width}x{self.height}, color={self.color_format!r}, "
                 f"depth={self.depth_format!r}" + (f", attachments={names}" if names else "") + extra + ")")

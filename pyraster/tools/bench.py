@@ -331,6 +331,18 @@ class GLBench:
         self.renderer.release()
 
 
+def _painter_frame(fb, program, d, images: dict, mode: Optional[str]) -> Callable[[], None]:
+    """One frame of the painter table: z-buffer (mode None) or painter ``mode``, keeping its image."""
+    import pyraster as pr
+
+    def run() -> None:
+        fb.clear(CLEAR, 1.0)
+        pr.draw(fb, program, d.attributes, d.indices, d.uniforms,
+                depth_func="less" if mode is None else None, painter=mode)
+        images[mode] = fb.color.copy()
+    return run
+
+
 def painter_rows(size: int, counts: Sequence[int], repeat: int) -> list[list[str]]:
     """The painter table: z-buffer against painter "sort" and "exact" as the triangle count grows."""
     import pyraster as pr
@@ -341,16 +353,7 @@ def painter_rows(size: int, counts: Sequence[int], repeat: int) -> list[list[str
         d = spec.draws[0]
         fb = pr.Framebuffer(size, size)
         images: dict[str, np.ndarray] = {}
-
-        def frame(mode: Optional[str]) -> Callable[[], None]:
-            def run() -> None:
-                fb.clear(CLEAR, 1.0)
-                pr.draw(fb, spec.program, d.attributes, d.indices, d.uniforms,
-                        depth_func="less" if mode is None else None, painter=mode)
-                images[mode] = fb.color.copy()
-            return run
-
-        frames = [frame(None), frame("sort"), frame("exact")]
+        frames = [_painter_frame(fb, spec.program, d, images, mode) for mode in (None, "sort", "exact")]
         for f in frames:
             f()  # warm-up: compile or load the kernels
         times = time_frames(frames, repeat)
@@ -643,8 +646,7 @@ def _pct(x: Optional[float]) -> str:
     return "-" if x is None else f"{100 * x:.3f}%"
 
 
-def main(argv: Optional[list[str]] = None) -> int:
-    """Parse arguments, run every scene and the compile-cost rows, print the tables."""
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m pyraster.bench", description=__doc__.split("\n")[0])
     ap.add_argument("--size", type=int, default=None, help="framebuffer width = height (default 1024)")
     ap.add_argument("--repeat", type=int, default=None, help="timed frames per renderer (default 15)")
@@ -658,21 +660,13 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap.add_argument("--threads", type=int, default=None,
                     help="numba threads (also LP_NUM_THREADS for llvmpipe unless already set)")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
-    args = ap.parse_args(argv)
-    size = args.size or (256 if args.quick else 1024)
-    repeat = args.repeat or (3 if args.quick else 15)
-    ntris = 10_000 if args.quick else 100_000
-    subdiv = 4 if args.quick else 6
-    if args.threads:
-        os.environ.setdefault("LP_NUM_THREADS", str(args.threads))  # before any GL context
+    return ap
 
+
+def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optional[str],
+                  argv: Optional[list[str]]) -> None:
     import numba
 
-    if args.threads:
-        numba.set_num_threads(args.threads)
-
-    reason = gl_unavailable_reason()
-    gl = GLBench(size) if reason is None else None
     cmd = "python -m pyraster.bench" + ("" if argv is None and len(sys.argv) < 2 else
                                         " " + shlex.join(sys.argv[1:] if argv is None else argv))
     gl_text = (f"{gl.name}; {gl.version}; LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', 'default')}"
@@ -685,16 +679,21 @@ def main(argv: Optional[list[str]] = None) -> int:
     print(f"# command: {cmd}")
     print()
 
+
+def _scene_rows(args, size: int, repeat: int, gl: Optional[GLBench]) -> tuple[list[Row], Optional[SceneSpec]]:
+    """The main table's rows (pyraster against llvmpipe), and the mesh scene for later tables."""
+    ntris = 10_000 if args.quick else 100_000
+    subdiv = 4 if args.quick else 6
     specs: list[Callable[[], SceneSpec]] = [
         lambda: small_tris(size, ntris), fill_8x, lambda: mesh_scene(size, subdiv, args.mesh)]
     rows: list[Row] = []
-    failed_outputs = False
     mesh_spec: Optional[SceneSpec] = None
     for make in specs:
         try:
             spec = make()
         except Exception as e:  # noqa: BLE001
-            rows.append(Row("mesh" if make is specs[-1] else "?", 0, error=f"setup: {type(e).__name__}: {e}"))
+            name = "mesh" if make is specs[-1] else "?"
+            rows.append(Row(name, 0, error=f"setup: {type(e).__name__}: {e}"))
             continue
         if spec.name == "mesh":
             mesh_spec = spec
@@ -705,7 +704,10 @@ def main(argv: Optional[list[str]] = None) -> int:
                                 args.repeat or 3, None, height=2160))
         rows[-1].notes.append("3840x2160, pyraster only")
         print("  done big-4k", file=sys.stderr, flush=True)
+    return rows, mesh_spec
 
+
+def _scene_table(rows: list[Row], markdown: bool) -> str:
     header = ["scene", "triangles", "pyraster ms", "llvmpipe ms", "ratio pr/gl", "coverage agree",
               "channels <=2/255", "pr first draw ms", "frame peak MiB", "fb+geom MiB", "notes"]
     body = []
@@ -716,30 +718,14 @@ def main(argv: Optional[list[str]] = None) -> int:
         body.append([r.name, str(r.triangles), _f(r.pr_ms), _f(r.gl_ms), _f(ratio, 3),
                      _pct(r.coverage), _pct(r.channels), _f(r.pr_first_ms, 1), _f(r.peak_mb, 1),
                      _f(r.data_mb, 1), notes])
-    print(table(header, body, args.markdown))
-    print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
-    print()
+    return table(header, body, markdown)
 
-    counts = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
-    print(table(["painter: small-tris", "z-buffer ms", "sort ms", "exact ms", "exact / z-buffer",
-                 "order ms", "candidate pairs", "edges", "cycles", "splits", "bin px",
-                 "sort = z-buffer", "exact = z-buffer"],
-                painter_rows(size, counts, repeat), args.markdown))
-    print()
-    if mesh_spec is not None and (args.outputs or not args.quick):
-        try:
-            orows = bench_outputs(mesh_spec, size, repeat, gl)
-            print(table(["mesh scene, one draw", "ms", "ratio to colour only", "first draw ms", "notes"], orows,
-                        args.markdown))
-        except Exception as e:  # noqa: BLE001 - report and go on
-            print(f"# extra outputs table failed: {type(e).__name__}: {e}")
-            failed_outputs = True
-        print()
 
+def _compile_table(mesh_spec: Optional[SceneSpec], size: int, threads: Optional[int], markdown: bool) -> str:
     crow = []
     with tempfile.TemporaryDirectory(prefix="pyraster-bench-cache-") as cache:
         for label in ("cold (empty PYRASTER_CACHE_DIR)", "warm (same cache dir)"):
-            res = fresh_process(cache, args.threads)
+            res = fresh_process(cache, threads)
             if "error" in res:
                 crow.append([f"fresh process, {label}", "-", "-", _f(res["wall"] * 1e3, 0), res["error"]])
             else:
@@ -750,8 +736,44 @@ def main(argv: Optional[list[str]] = None) -> int:
         ms, compiled, err = second_program(mesh_spec, size)
         crow.append(["second Program, same shaders, same process", "-", _f(ms, 1), "-",
                      err or f"compiled={compiled} (must be False); mesh scene frame"])
-    print(table(["compile cost (diffuse)", "import ms", "first draw ms", "process wall ms", "notes"],
-                crow, args.markdown))
+    return table(["compile cost (diffuse)", "import ms", "first draw ms", "process wall ms", "notes"],
+                 crow, markdown)
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    """Parse arguments, run every scene and the compile-cost rows, print the tables."""
+    args = _parser().parse_args(argv)
+    size = args.size or (256 if args.quick else 1024)
+    repeat = args.repeat or (3 if args.quick else 15)
+    if args.threads:
+        os.environ.setdefault("LP_NUM_THREADS", str(args.threads))  # before any GL context
+        import numba
+
+        numba.set_num_threads(args.threads)
+    reason = gl_unavailable_reason()
+    gl = GLBench(size) if reason is None else None
+    _print_header(size, repeat, gl, reason, argv)
+
+    rows, mesh_spec = _scene_rows(args, size, repeat, gl)
+    print(_scene_table(rows, args.markdown))
+    print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
+    print()
+    counts = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
+    print(table(["painter: small-tris", "z-buffer ms", "sort ms", "exact ms", "exact / z-buffer",
+                 "order ms", "candidate pairs", "edges", "cycles", "splits", "bin px",
+                 "sort = z-buffer", "exact = z-buffer"],
+                painter_rows(size, counts, repeat), args.markdown))
+    print()
+    failed_outputs = False
+    if mesh_spec is not None and (args.outputs or not args.quick):
+        try:
+            head = ["mesh scene, one draw", "ms", "ratio to colour only", "first draw ms", "notes"]
+            print(table(head, bench_outputs(mesh_spec, size, repeat, gl), args.markdown))
+        except Exception as e:  # noqa: BLE001 - report and go on
+            print(f"# extra outputs table failed: {type(e).__name__}: {e}")
+            failed_outputs = True
+        print()
+    print(_compile_table(mesh_spec, size, args.threads, args.markdown))
     if gl is not None:
         gl.release()
     failed = any(r.error for r in rows) or failed_outputs

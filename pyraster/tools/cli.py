@@ -271,7 +271,8 @@ def _parser() -> argparse.ArgumentParser:
                         "(default 20,15 and a distance that fits the mesh); write --camera=-30,10 "
                         "when the first number is negative")
     r.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="explicit camera position (overrides --camera)")
-    r.add_argument("--target", type=_vec3, metavar="X,Y,Z", help="point looked at (default: the mesh's centre)")
+    r.add_argument("--target", type=_vec3, metavar="X,Y,Z",
+                   help="point looked at (default: the mesh's centre)")
     r.add_argument("--fov", type=float, default=40.0, help="vertical field of view in degrees (default 40)")
     r.add_argument("--light", type=_light_arg, action="append", metavar="X,Y,Z[,R,G,B]",
                    help="a directional light towards X,Y,Z in camera space (x right, y up, z towards "

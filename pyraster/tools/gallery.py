@@ -4,17 +4,26 @@ Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writ
 gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, and aux_color.png,
 aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of a coarse torus
 lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
-on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat shading shows its
-facets and Gouraud smears the highlight that Phong keeps.
+on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat
+shading shows its facets and Gouraud smears the highlight that Phong keeps.
+
+``python -m pyraster.gallery --notebooks [NOTEBOOK ...]`` (default every ``notebooks/*.ipynb``)
+runs each notebook top to bottom in a fresh Jupyter kernel (nbclient and ipykernel, from the
+``test`` extra) and writes it back with its outputs, so a reader browsing the repository sees the
+images; the tests execute the same notebooks the same way (``execute_notebook``).
 """
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 from pathlib import Path
+from typing import Any, Optional
 
 import numpy as np
 
 W, H = 320, 240
+NOTEBOOK_CELL_TIMEOUT = 300  # seconds; a cold cell compiles one or two programs
 
 
 def render_all(out_dir: str | Path) -> list[Path]:
@@ -89,8 +98,42 @@ def render_all(out_dir: str | Path) -> list[Path]:
     return written
 
 
+def execute_notebook(path: str | Path, cwd: Optional[str | Path] = None,
+                     timeout: int = NOTEBOOK_CELL_TIMEOUT) -> Any:
+    """Run a notebook top to bottom in a fresh ``python3`` kernel; returns the executed
+    ``nbformat`` notebook. Raises ``nbclient.exceptions.CellExecutionError`` (with the failing
+    cell's source and traceback) when a cell fails. The kernel inherits this process's
+    environment (``PYRASTER_CACHE_DIR`` among it) and runs in ``cwd`` (default: a scratch folder,
+    so files a notebook writes land nowhere near the repository)."""
+    import nbclient
+    import nbformat
+
+    nb = nbformat.read(str(path), as_version=4)
+    with tempfile.TemporaryDirectory(prefix="pyraster-notebook-") as scratch:
+        client = nbclient.NotebookClient(nb, timeout=timeout, kernel_name="python3", record_timing=False,
+                                         resources={"metadata": {"path": str(cwd or scratch)}})
+        client.execute(env=dict(os.environ))
+    return nb
+
+
+def write_notebooks(paths: list[Path]) -> None:
+    """Execute each notebook and write it back in place, outputs included (atomically)."""
+    import nbformat
+
+    for path in paths:
+        nb = execute_notebook(path)
+        tmp = path.with_name(path.name + ".tmp")
+        nbformat.write(nb, str(tmp))
+        os.replace(tmp, path)
+        print(f"wrote {path}")
+
+
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
+    if args and args[0] == "--notebooks":
+        paths = [Path(p) for p in args[1:]] or sorted(Path("notebooks").glob("*.ipynb"))
+        write_notebooks(paths)
+        return 0
     for path in render_all(args[0] if args else "docs/gallery"):
         print(f"wrote {path}")
     return 0

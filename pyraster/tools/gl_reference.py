@@ -537,7 +537,8 @@ class GLRenderer:
             ctx.disable(moderngl.DEPTH_TEST)
         else:
             if depth_func not in _DEPTH_FUNCS:
-                raise ValueError(f"depth_func must be one of {sorted(_DEPTH_FUNCS)} or None, got {depth_func!r}")
+                raise ValueError(f"depth_func must be one of {sorted(_DEPTH_FUNCS)} or None, "
+                                 f"got {depth_func!r}")
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.depth_func = _DEPTH_FUNCS[depth_func]
         fbo.depth_mask = bool(depth_write)

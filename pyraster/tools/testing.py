@@ -115,9 +115,11 @@ def compare_images(actual: ImageLike, expected: ImageLike, tolerance: int = TOLE
     max_fraction : float
         Fraction of the pixels, in [0, 1], allowed to differ by more than ``tolerance``.
     """
-    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, np.integer)) or not 0 <= tolerance <= 255:
+    if (isinstance(tolerance, bool) or not isinstance(tolerance, (int, np.integer))
+            or not 0 <= tolerance <= 255):
         raise ValueError(f"tolerance must be an int in 0..255, got {tolerance!r}")
-    if isinstance(max_fraction, bool) or not isinstance(max_fraction, (int, float)) or not 0.0 <= max_fraction <= 1.0:
+    if (isinstance(max_fraction, bool) or not isinstance(max_fraction, (int, float))
+            or not 0.0 <= max_fraction <= 1.0):
         raise ValueError(f"max_fraction must be a number in [0, 1], got {max_fraction!r}")
     a = as_image(actual, "actual")
     e = as_image(expected, "expected")
@@ -164,7 +166,8 @@ def assert_image_equal(actual: ImageLike, golden: Union[str, os.PathLike], *, to
     stem = golden.stem
     if not golden.is_file():
         _write_png(out / f"{stem}-actual.png", img)
-        raise ImageMismatch(f"no golden image {golden}; the actual image is in {out / (stem + '-actual.png')}\n"
+        actual = out / (stem + "-actual.png")
+        raise ImageMismatch(f"no golden image {golden}; the actual image is in {actual}\n"
                             "create the golden with: pytest --pyraster-regen-goldens (and review it)")
     c = compare_images(img, golden, tolerance, max_fraction)
     if not c.ok:

@@ -87,7 +87,8 @@ class Hits(NamedTuple):
 
 def pixel_rays(projection: np.ndarray, width: int, height: int, samples: int = 1) -> np.ndarray:
     """Eye-space ray directions (not normalized: each is a point of the ray in front of the eye,
-    which is at the origin) of a perspective projection through a ``samples`` x ``samples`` grid in every pixel: (H, W, samples**2, 3).
+    which is at the origin) of a perspective projection through a ``samples`` x ``samples`` grid
+    in every pixel: (H, W, samples**2, 3).
 
     With ``samples=1`` the rays pass through the pixel centres (x + 0.5, y + 0.5), row 0 at the
     top, exactly where the rasterizer samples coverage and interpolates.

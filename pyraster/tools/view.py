@@ -69,7 +69,8 @@ class Camera:
     def __post_init__(self) -> None:
         for name in ("azimuth", "elevation", "fov"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
+            if (isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating))
+                    or not math.isfinite(v)):
                 raise TypeError(f"Camera {name} must be a finite number, got {v!r}")
         if not -90.0 < self.elevation < 90.0:
             raise ValueError(f"Camera elevation must be in (-90, 90) degrees, got {self.elevation}")
@@ -80,7 +81,8 @@ class Camera:
             raise ValueError(f"Camera distance must be a positive number or None, got {self.distance!r}")
         for name in ("target", "eye"):
             v = getattr(self, name)
-            if v is not None and (np.shape(v) != (3,) or not np.all(np.isfinite(np.asarray(v, dtype=np.float64)))):
+            if v is not None and (np.shape(v) != (3,)
+                                  or not np.all(np.isfinite(np.asarray(v, dtype=np.float64)))):
                 raise ValueError(f"Camera {name} must be 3 finite numbers or None, got {v!r}")
 
     def orbited(self, degrees: float) -> "Camera":
@@ -88,7 +90,8 @@ class Camera:
         through the target for an orbit camera; for an explicit ``eye``, through ``target``, or
         through the origin when no target is set."""
         if self.eye is not None:
-            return dataclasses.replace(self, eye=tuple(_rotate_y(np.asarray(self.eye, np.float64) - self._t0, degrees) + self._t0))
+            eye = _rotate_y(np.asarray(self.eye, np.float64) - self._t0, degrees) + self._t0
+            return dataclasses.replace(self, eye=tuple(eye))
         return dataclasses.replace(self, azimuth=self.azimuth + degrees)
 
     @property
@@ -101,7 +104,8 @@ class Camera:
         half_x = math.atan(math.tan(half_y) * aspect)  # the horizontal half-angle
         return FIT_MARGIN * max(float(radius), 1e-9) / math.sin(min(half_x, half_y))
 
-    def matrices(self, centre: Sequence[float], radius: float, aspect: float) -> tuple[np.ndarray, np.ndarray]:
+    def matrices(self, centre: Sequence[float], radius: float,
+                 aspect: float) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection) for a scene inside the sphere (``centre``, ``radius``), width/height
         ``aspect``."""
         centre = np.asarray(centre, dtype=np.float64)
@@ -115,7 +119,8 @@ class Camera:
             else:
                 dist = float(self.distance)
             az, el = math.radians(self.azimuth), math.radians(self.elevation)
-            eye = target + dist * np.array([math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)])
+            direction = (math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az))
+            eye = target + dist * np.array(direction)
         d = float(np.linalg.norm(eye - centre))
         # Near and far hug the bounding sphere (depth precision); an eye inside it gets a small near.
         near = max(d - radius * 1.05, (d + radius) * 1e-3)
@@ -253,7 +258,8 @@ class Renderer:
                  uniforms: Optional[dict] = None) -> None:
         if isinstance(shader, str):
             if shader not in SHADERS:
-                raise ValueError(f"shader must be one of {list(SHADERS)} or a pyraster.Program, got {shader!r}")
+                raise ValueError(f"shader must be one of {list(SHADERS)} or a pyraster.Program, "
+                                 f"got {shader!r}")
         elif not isinstance(shader, Program):
             raise TypeError(f"shader must be a name from {list(SHADERS)} or a pyraster.Program, "
                             f"got {type(shader).__name__}")
@@ -272,8 +278,8 @@ class Renderer:
         if shader == "textured":
             missing = [p.name or "the mesh" for p in self.parts if "uv" not in p.mesh.attributes]
             if missing:
-                raise ValueError(f"shader 'textured' needs texture coordinates; {', '.join(missing)} has none "
-                                 "(use flat, gouraud or phong)")
+                raise ValueError(f"shader 'textured' needs texture coordinates; {', '.join(missing)} "
+                                 "has none (use flat, gouraud or phong)")
         world = []
         for p in self.parts:
             pos = p.mesh.attributes["position"]

@@ -87,7 +87,7 @@ def measure(name: str, pos: np.ndarray, col: np.ndarray, size: int, repeat: int)
             if painter == "exact":
                 opts["on_cycle"] = "split"
 
-        def frame():
+        def frame(fb=fb, opts=opts):  # bound now: the loop rebinds both
             fb.clear((0.0, 0.0, 0.0, 0.0))
             return pr.draw(fb, unlit.program, attrs, None, u, **opts)
 
