@@ -22,6 +22,9 @@ Inputs
 - ``uniforms``: name -> scalar / tuple / ndarray.  Matrices are given in the
   numpy (row-major, mathematical) convention, so ``u_mvp * v`` in GLSL equals
   ``u_mvp @ v`` in numpy; they are transposed to GL's column-major order here.
+  A ``pyraster.Texture`` (2D) goes to a ``sampler2D`` uniform: :meth:`GLRenderer.texture`
+  uploads the very texels pyraster samples (every mip level, rounded to RGBA8) with the
+  same filter and wrap modes, and :meth:`GLRenderer.draw` binds it to a texture unit.
 - Fixed-function state: culling, front face, depth function / write, clear
   values, blending (a ``pyraster.Blend``; off by default); the viewport is the
   whole framebuffer.
@@ -331,6 +334,7 @@ class GLRenderer:
             self.resolve_fbo = self.fbo
         self.fbo.viewport = (0, 0, self.width, self.height)
         self._programs: dict[tuple[str, str], Any] = {}
+        self._textures: dict[int, tuple[Any, Any]] = {}  # id(pyraster.Texture) -> (it, GL texture)
 
     # ------------------------------------------------------------------ info
     @property
@@ -358,6 +362,80 @@ class GLRenderer:
             prog = self.ctx.program(vertex_shader=vertex_glsl, fragment_shader=fragment_glsl)
             self._programs[key] = prog
         return prog
+
+
+    # -------------------------------------------------------------- textures
+    @_current
+    def texture(self, tex: Any) -> "moderngl.Texture":
+        """The GL texture holding ``tex`` (a 2D ``pyraster.Texture``), uploaded on first use.
+
+        Every level of ``tex`` (its mip chain when it has one) is uploaded as RGBA8, rounded
+        from the float32 texels pyraster samples (exact for uint8 images), so both renderers
+        filter the same texels; the filter (``linear`` with mipmaps is LINEAR_MIPMAP_LINEAR,
+        ``nearest`` with mipmaps NEAREST_MIPMAP_NEAREST) and the wrap modes are the texture's.
+
+        Parameters
+        ----------
+        tex : pyraster.Texture
+            A 2D texture with wrap modes ``repeat`` or ``clamp`` (moderngl cannot set mirrored
+            repeat).
+
+        Returns
+        -------
+        moderngl.Texture
+            Owned by this renderer (released with it).
+        """
+        moderngl = _import_moderngl()
+        got = self._textures.get(id(tex))
+        if got is not None and got[0] is tex:
+            return got[1]
+        if getattr(tex, "dims", None) != 2:
+            raise ValueError(f"only 2D pyraster.Texture objects can be uploaded, got {tex!r}")
+        if any(w not in ("repeat", "clamp") for w in tex.wrap):
+            raise ValueError(f"moderngl sets only repeat or clamp wrap modes, got {tex.wrap}")
+        levels = [_level_rgba8(tex, k) for k in range(len(tex.levels))]
+        w, h = tex.size
+        gtex = self.ctx.texture((w, h), 4, levels[0].tobytes(), alignment=1)
+        if len(levels) > 1:
+            gtex.build_mipmaps()  # allocates the chain; its contents are replaced by pyraster's
+            for k in range(1, len(levels)):
+                gtex.write(levels[k].tobytes(), level=k, alignment=1)
+        lin, near = moderngl.LINEAR, moderngl.NEAREST
+        if tex.mipmap:
+            gtex.filter = ((moderngl.LINEAR_MIPMAP_LINEAR, lin) if tex.filter == "linear"
+                           else (moderngl.NEAREST_MIPMAP_NEAREST, near))
+        else:
+            gtex.filter = (lin, lin) if tex.filter == "linear" else (near, near)
+        gtex.repeat_x = tex.wrap[0] == "repeat"
+        gtex.repeat_y = tex.wrap[1] == "repeat"
+        self._textures[id(tex)] = (tex, gtex)
+        return gtex
+
+    @_current
+    def bind_textures(self, program: "moderngl.Program",
+                      uniforms: Mapping[str, Any] | None) -> tuple[dict, list]:
+        """Bind the ``pyraster.Texture`` values of ``uniforms`` to texture units 0, 1, ... (in the
+        order given) and point the program's samplers of those names at them.
+
+        Returns
+        -------
+        rest : dict
+            The other uniforms, for :meth:`set_uniforms`.
+        bound : list of moderngl.Texture
+            The GL textures by unit: a caller drawing with other textures in between binds them
+            again with ``bound[k].use(k)``.
+        """
+        rest, bound = {}, []
+        for name, value in (uniforms or {}).items():
+            if not _is_texture(value):
+                rest[name] = value
+                continue
+            gtex = self.texture(value)
+            gtex.use(len(bound))
+            if name in program:
+                program[name].value = len(bound)
+            bound.append(gtex)
+        return rest, bound
 
     # -------------------------------------------------------------- geometry
     @_current
@@ -439,6 +517,9 @@ class GLRenderer:
                 continue
             u = program[name]
             gl_type = getattr(u, "gl_type", None)
+            if _is_texture(value):
+                raise TypeError(f"uniform {name!r} is a texture: bind it with GLRenderer.bind_textures "
+                                "(GLRenderer.draw does)")
             if gl_type in _GL_MATRIX_TYPES:
                 m = np.asarray(value, dtype=np.float32)
                 u.write(np.ascontiguousarray(np.swapaxes(m, -1, -2)).tobytes())
@@ -544,6 +625,7 @@ class GLRenderer:
         fbo.depth_mask = bool(depth_write)
 
         if uniforms:
+            uniforms, _ = self.bind_textures(handle.program, uniforms)
             self._write_uniforms(handle.program, uniforms)  # already in this context
         if handle.vertices > 0:
             handle.vao.render(moderngl.TRIANGLES, vertices=handle.vertices)
@@ -598,6 +680,9 @@ class GLRenderer:
         for p in self._programs.values():
             p.release()
         self._programs.clear()
+        for _, gtex in self._textures.values():
+            gtex.release()
+        self._textures.clear()
         if self.resolve_fbo is not self.fbo:
             self.resolve_fbo.release()
         self.fbo.release()
@@ -611,6 +696,21 @@ class GLRenderer:
 
     def __exit__(self, *exc: Any) -> None:
         self.release()
+
+
+def _is_texture(value: Any) -> bool:
+    """A pyraster.Texture, by its attributes: this module imports nothing of pyraster's."""
+    return hasattr(value, "uniform") and hasattr(value, "levels") and hasattr(value, "mipmap")
+
+
+def _level_rgba8(tex: Any, k: int) -> np.ndarray:
+    """Level ``k`` of a 2D pyraster.Texture as (h, w, 4) uint8, rows bottom-up (GL's order).
+
+    ``tex.data`` holds every level's RGBA float32 texels, rows already from t = 0 upwards;
+    ``tex.table`` row k is (offset in texels, w, h, d)."""
+    off, w, h, _ = (int(x) for x in tex.table[k])
+    x = np.asarray(tex.data[4 * off:4 * (off + w * h)], np.float64).reshape(h, w, 4)
+    return np.ascontiguousarray(np.rint(np.clip(x, 0.0, 1.0) * 255.0).astype(np.uint8))
 
 
 # GL enum values (moderngl passes them through; it names only some of them).
