@@ -4,23 +4,53 @@ What is measured
 ----------------
 For each scene, one *frame* = clear colour + depth, the scene's draw call(s), and the colour
 image available in numpy (pyraster: ``fb.color`` already is; llvmpipe: ``glReadPixels`` into a
-preallocated numpy array, seen row 0 at the top through a flipped view, no copy). Geometry is
-prepared once, outside the timed loop, for both renderers (numpy arrays; VBOs + VAO). After a
-warm-up (pyraster's first draw generates/loads and compiles its kernels; llvmpipe's first draw
-compiles its shaders), ``--repeat`` frames are timed for each renderer, alternating the two
-frame by frame so both see the same machine noise; the table gives the median ms per frame and
-the ratio pyraster / llvmpipe (< 1: pyraster faster).
+preallocated numpy array, seen row 0 at the top through a flipped view, no copy; multisampled
+scenes resolve first, a blit on llvmpipe's side). Geometry and textures are prepared once,
+outside the timed loop, for both renderers (numpy arrays and ``pyraster.Texture``; VBOs, VAO and
+GL textures holding the same texels). After a warm-up (pyraster's first draw generates/loads and
+compiles its kernels; llvmpipe's first draw compiles its shaders), ``--repeat`` frames are timed
+for each renderer, alternating the two frame by frame so both see the same machine noise; the
+table gives the median ms per frame and the ratio pyraster / llvmpipe (< 1: pyraster faster).
 
-Scenes (1024x1024 by default)
-    small-tris  100,000 random triangles a few pixels wide (vertices within +-4 px of a random
-                centre), random clip-space depth, w = 1; depth test less; unlit flat colour.
-    fill-8x     one full-screen quad (2 triangles) drawn by 8 draw calls in one frame, depth test
-                off, flat colour: fill rate.
-    mesh        a closed ~80k-triangle mesh (icosphere(6), or ``--mesh PATH``), per-fragment
-                Lambert (``pyraster.shaders.diffuse``), depth test less, back faces culled.
+Scenes (1024x1024 by default; the GLSL beside each computes what the pyraster shaders compute)
+    small-tris      100,000 random triangles a few pixels wide (vertices within +-4 px of a random
+                    centre), random clip-space depth, w = 1; depth test less; unlit flat colour.
+    mesh            a closed ~80k-triangle mesh (icosphere(6), or ``--mesh PATH``), per-fragment
+                    Lambert (``pyraster.shaders.diffuse``), depth test less, back faces culled.
+    small-scene     a terrain of 3,200 triangles at half the width and 3/8 of the size (512x384),
+                    the camera low over it so that the triangles under it cross the near plane
+                    (clipped), diffuse, back faces culled: the fixed cost of a draw call.
+    fill-8x         one full-screen quad (2 triangles) drawn by 8 draw calls in one frame, depth
+                    test off, flat colour: fill rate with nothing but the colour store.
+    overdraw-8x     8 full-screen quads with per-vertex colours in one draw, back to front, depth
+                    test less: every fragment passes the test, is shaded and written (8 per pixel).
+    large-tris      random triangles of 50-400 px (a vertex 25-200 px from a random centre), per-
+                    vertex colours and depths, depth test less, as many as give a depth complexity
+                    of 4 (the sum of their areas is 4 frames): about 2 of 4 fragments pass.
+    plane-bilinear  a ground plane filling the frame, seen from 1 unit above at a grazing angle
+                    (the top rows 3 degrees below the horizon), a 1024x1024 RGBA8 texture repeated
+                    every 4 units, bilinear, no mipmaps (GLSL ``texture`` on a LINEAR texture).
+    plane-trilinear the same with the mip chain: ``pyraster.shaders.textured`` (level of detail
+                    from exact per-pixel derivatives) against ``texture`` with
+                    LINEAR_MIPMAP_LINEAR, whose level of detail llvmpipe computes per 2x2 quad: the
+                    levels differ where the derivatives change fast, so do some colours.
+    textured-mesh   spot (Keenan Crane's cow, 5,856 triangles, its 1024x1024 texture; from
+                    ``--meshes DIR``, by default ../shared/data/meshes beside the repository) or,
+                    without it, a textured uv-sphere of 16,128 triangles: the texture trilinear
+                    times Lambert lighting, depth test, back faces culled.
+    mesh-msaa4x     the mesh scene on 4x multisampled framebuffers (llvmpipe: multisampled
+                    renderbuffers resolved by a blit before the read).
 
 Pixel agreement per scene: the fraction of pixels whose coverage (alpha > 0 over a transparent
 clear) is the same in both images, and the fraction of colour channels within 2/255.
+
+Per pixel (the second table): ms per frame over the fragments written (``DrawStats.fragments``,
+summed over the frame's draws; one per pixel that passed, samples not counted), for both
+renderers, and a floor measured in the same run: the time numpy (one thread, ``ndarray.fill``, a
+plain vectorized store) takes to write the bytes such a frame must write at the least, the clear
+(colour, and depth where tested) of every pixel and sample plus one colour and one depth value
+per fragment and sample, into arrays the size of the frame's. "x floor" is how far each renderer
+is from that limit.
 
 Memory per scene (pyraster): "frame peak MiB" is the most memory a frame holds beyond what existed
 before it (``tracemalloc`` over one extra, untimed frame: numpy arrays of the vertex stage,
@@ -43,20 +73,27 @@ median ms per frame of the same draw writing colour only (the baseline), colour 
 built-in output (``triangle_id``, ``depth_linear``, ``normal``, ``barycentric``), colour plus all
 four, ``triangle_id`` alone, MSAA 4x (colour, resolved every frame) and SSAA 2x, each on its own
 framebuffer holding just what it writes (clear included); beside them llvmpipe's single-sampled
-frame and its MSAA 4x frame (multisampled renderbuffers, resolved by a blit before the read), all
-timed alternating in one loop. Ratios are to pyraster's colour-only frame.
+frame and its MSAA 4x frame, all timed alternating in one loop. Ratios are to pyraster's
+colour-only frame.
 
 Compile-cost rows: the first diffuse image in a fresh ``python`` process with an empty
 ``PYRASTER_CACHE_DIR`` (generate + compile) and again with that folder (load from disk), and
 the first draw of a second ``Program`` built from the same shader functions in this process
 (must compile nothing: ``stats.compiled`` is False).
 
-Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--quick] [--big]
-[--outputs] [--threads N] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
+Threads: ``--threads N`` sets Numba's threads and ``LP_NUM_THREADS`` (llvmpipe reads it when its
+first context is made, so it is set before). ``--scaling [1,2]`` runs the scene tables once per
+thread count, each in a child process (``--main-only --json``), and prints them and the speed-up
+of every row from the first count to the others, for both renderers.
+
+Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--meshes DIR]
+[--rows a,b] [--quick] [--big] [--outputs] [--threads N] [--scaling [1,2]] [--main-only]
+[--json PATH] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -69,12 +106,17 @@ import tempfile
 import time
 import tracemalloc
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
+import pyraster as pr
+
 CLEAR = (0.0, 0.0, 0.0, 0.0)  # transparent: coverage = alpha > 0 (every shader writes alpha 1)
 LIGHT_DIR = tuple(np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8]))
+SHARED_MESHES = Path(__file__).resolve().parents[3] / "shared" / "data" / "meshes"  # beside the repository
+SPOT = ("spot_triangulated.obj", "spot_texture.png")
 
 UNLIT_VS = """#version 330
 uniform mat4 mvp;
@@ -114,6 +156,74 @@ void main() {
     f_color = vec4(color * (ambient + lambert), 1.0);
 }
 """
+# GLSL reserves the name ``texture`` (a function): the sampler is ``u_texture`` on the GL side.
+TEXTURE_VS = """#version 330
+uniform mat4 mvp;
+in vec3 in_position;
+in vec2 in_uv;
+out vec2 v_uv;
+void main() {
+    gl_Position = mvp * vec4(in_position, 1.0);
+    v_uv = in_uv;
+}
+"""
+TEXTURE_FS = """#version 330
+uniform sampler2D u_texture;
+in vec2 v_uv;
+out vec4 f_color;
+void main() { f_color = texture(u_texture, v_uv); }
+"""
+TEXTURED_DIFFUSE_VS = """#version 330
+uniform mat4 mvp;
+uniform mat3 normal_matrix;
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+out vec3 v_normal;
+out vec2 v_uv;
+void main() {
+    gl_Position = mvp * vec4(in_position, 1.0);
+    v_normal = normal_matrix * in_normal;
+    v_uv = in_uv;
+}
+"""
+TEXTURED_DIFFUSE_FS = """#version 330
+uniform vec3 light_dir;
+uniform float ambient;
+uniform sampler2D u_texture;
+in vec3 v_normal;
+in vec2 v_uv;
+out vec4 f_color;
+void main() {
+    vec3 n = normalize(v_normal);
+    float lambert = max(dot(n, light_dir), 0.0);
+    f_color = vec4(texture(u_texture, v_uv).rgb * (ambient + lambert), 1.0);
+}
+"""
+GL_UNIFORM_NAMES = {"texture": "u_texture"}
+
+
+# Shaders of the textured rows that pyraster.shaders does not have; the GLSL above is the same.
+@pr.fragment
+def fs_texture(v, u):
+    return pr.texture(u.texture, v[0])  # base level with the texture's filter, as GLSL's texture()
+
+
+@pr.vertex
+def vs_textured_diffuse(a, u):
+    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
+    n_eye = pr.mul(u.normal_matrix, a.normal)  # in eye coordinates; normalized per fragment
+    return pos_clip, (n_eye, a.uv)
+
+
+@pr.fragment
+def fs_textured_diffuse(v, u, frag, dv):
+    n = pr.normalize(v[0])
+    lambert = max(pr.dot(n, u.light_dir), 0.0)
+    texel = pr.texture_grad(u.texture, v[1], dv[0][1], dv[1][1])  # trilinear with a mip chain
+    c = pr.mul(pr.vec3(texel), u.ambient + lambert)
+    return (c[0], c[1], c[2], 1.0)
+
 
 # Run in a fresh interpreter for the compile-cost rows; prints one JSON line.
 _FRESH_SCRIPT = r"""
@@ -143,7 +253,8 @@ class DrawSpec:
     """One draw call: pyraster inputs plus the GL attribute names for the same arrays.
 
     Attributes are rounded to float32 values (kept as float64 for pyraster) so that both
-    renderers get exactly the same numbers.
+    renderers get exactly the same numbers. Uniforms may hold a ``pyraster.Texture``: llvmpipe
+    gets the same texels (``gl_reference.GLRenderer.texture``).
     """
     attributes: dict[str, np.ndarray]  # pyraster name -> (n, c) float64 holding float32 values
     indices: Optional[np.ndarray]  # (m, 3) or None
@@ -165,6 +276,15 @@ class SceneSpec:
     draws: list[DrawSpec]
     cull: str = "none"
     depth_func: Optional[str] = "less"
+    width: Optional[int] = None  # None: the benchmark's --size
+    height: Optional[int] = None  # None: the width
+    samples: int = 1  # 4: MSAA 4x on both sides
+    notes: list[str] = field(default_factory=list)  # shown beside the row
+
+    def size(self, default: int) -> tuple[int, int]:
+        """(width, height) of this scene's framebuffers."""
+        w = self.width or default
+        return w, self.height or w
 
 
 @dataclass
@@ -172,12 +292,17 @@ class Row:
     """Results of one scene."""
     name: str
     triangles: int
+    width: int = 0
+    height: int = 0
+    samples: int = 1
     pr_ms: Optional[float] = None
     gl_ms: Optional[float] = None
     coverage: Optional[float] = None
     channels: Optional[float] = None
     pr_first_ms: Optional[float] = None  # warm-up draw, including kernel load / compile
     fragments: Optional[int] = None
+    covered: Optional[int] = None  # pixels pyraster's image covers (alpha > 0)
+    floor_ms: Optional[float] = None  # numpy storing the frame's least bytes (see the docstring)
     peak_mb: Optional[float] = None  # most memory one frame allocates beyond what existed before
     data_mb: Optional[float] = None  # framebuffer + attribute and index arrays
     error: Optional[str] = None
@@ -186,6 +311,11 @@ class Row:
 
 # ----------------------------------------------------------------------------------------------
 # Scenes
+
+def _unlit_draw(pos_ndc: np.ndarray, colors: np.ndarray, indices: Optional[np.ndarray] = None) -> DrawSpec:
+    return DrawSpec({"position": pos_ndc, "color": colors}, indices, {"mvp": np.eye(4)},
+                    {"position": "in_position", "color": "in_color"})
+
 
 def small_tris(size: int, count: int, seed: int = 1, height: Optional[int] = None,
                name: str = "small-tris") -> SceneSpec:
@@ -202,22 +332,146 @@ def small_tris(size: int, count: int, seed: int = 1, height: Optional[int] = Non
     z = rng.uniform(-0.9, 0.9, (count, 1, 1)) + rng.uniform(-0.05, 0.05, (count, 3, 1))
     pos = np.concatenate([xy, z], axis=2).reshape(-1, 3)
     col = np.repeat(rng.uniform(0.05, 1.0, (count, 1, 3)), 3, axis=1).reshape(-1, 3)
-    d = DrawSpec({"position": pos, "color": col}, None, {"mvp": np.eye(4)},
-                 {"position": "in_position", "color": "in_color"})
-    return SceneSpec(name, count, unlit.program, (UNLIT_VS, UNLIT_FS), [d], "none", "less")
+    spec = SceneSpec(name, count, unlit.program, (UNLIT_VS, UNLIT_FS), [_unlit_draw(pos, col)], "none",
+                     "less")
+    if height is not None:
+        spec.width, spec.height = size, height
+    return spec
+
+
+QUAD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], np.float64)  # full screen, in NDC
+QUAD_INDICES = np.array([[0, 1, 2], [0, 2, 3]], np.int64)
 
 
 def fill_8x(copies: int = 8) -> SceneSpec:
     """A full-screen quad (2 triangles) drawn ``copies`` times, depth test off, one flat colour."""
     from pyraster.shaders import unlit
 
-    pos = np.array([[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]], np.float64)
+    pos = np.c_[QUAD, np.zeros(4)]
     col = np.tile([0.2, 0.6, 0.9], (4, 1)).astype(np.float64)
-    idx = np.array([[0, 1, 2], [0, 2, 3]], np.int64)
-    d = DrawSpec({"position": pos, "color": col}, idx, {"mvp": np.eye(4)},
-                 {"position": "in_position", "color": "in_color"})
+    d = _unlit_draw(pos, col, QUAD_INDICES)
     return SceneSpec("fill-8x", 2 * copies, unlit.program, (UNLIT_VS, UNLIT_FS), [d] * copies,
                      "none", None)
+
+
+def overdraw(layers: int = 8, seed: int = 4) -> SceneSpec:
+    """``layers`` full-screen quads with random per-vertex colours in one draw, each nearer than
+    the last (z_ndc from 0.7 down to -0.7), depth test less: every fragment passes and is written."""
+    from pyraster.shaders import unlit
+
+    rng = np.random.default_rng(seed)
+    z = np.linspace(0.7, -0.7, layers)
+    pos = np.concatenate([np.c_[QUAD, np.full(4, zk)] for zk in z])
+    col = rng.uniform(0.05, 0.95, (4 * layers, 3))
+    idx = np.concatenate([QUAD_INDICES + 4 * k for k in range(layers)])
+    spec = SceneSpec(f"overdraw-{layers}x", 2 * layers, unlit.program, (UNLIT_VS, UNLIT_FS),
+                     [_unlit_draw(pos, col, idx)], "none", "less")
+    spec.notes.append("one draw, back to front")
+    return spec
+
+
+def large_tris(size: int, complexity: float = 4.0, seed: int = 3) -> SceneSpec:
+    """Random triangles of 50-400 px (at 1024; scaled with ``size``): each vertex 25-200 px from a
+    random centre, clamped into the frame, so the sum of their areas is exactly known; as many as
+    make it ``complexity`` frames. Per-vertex colours and depths (so they cross), depth test less."""
+    from pyraster.shaders import unlit
+
+    rng = np.random.default_rng(seed)
+    s = size / 1024.0
+    n = 4 * int(complexity * 1024 ** 2 / 7000) + 16  # enough candidates (mean area about 7000 px^2)
+    centre = rng.uniform(0.0, size, (n, 1, 2))
+    ang = rng.uniform(0.0, 2.0 * np.pi, (n, 3))
+    rad = rng.uniform(25.0 * s, 200.0 * s, (n, 3))
+    p = np.clip(centre + rad[..., None] * np.stack([np.cos(ang), np.sin(ang)], -1), 0.0, size)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    area = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    count = int(np.searchsorted(np.cumsum(area), complexity * size * size)) + 1
+    p = p[:count]
+    ndc = np.stack([2.0 * p[..., 0] / size - 1.0, 1.0 - 2.0 * p[..., 1] / size], -1)
+    z = rng.uniform(-0.9, 0.9, (count, 3, 1))
+    pos = np.concatenate([ndc, z], -1).reshape(-1, 3)
+    col = rng.uniform(0.05, 0.95, (3 * count, 3))
+    spec = SceneSpec("large-tris", count, unlit.program, (UNLIT_VS, UNLIT_FS), [_unlit_draw(pos, col)],
+                     "none", "less")
+    spec.notes.append(f"depth complexity {complexity:g}")
+    return spec
+
+
+def bench_image(n: int = 1024, seed: int = 5) -> np.ndarray:
+    """An (n, n, 4) RGBA8 image with structure at every scale (smooth colour waves, 16x16 checker
+    cells, per-texel noise), opaque, so filtering differences show."""
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:n, 0:n] / n
+    checker = ((np.floor(x * 16) + np.floor(y * 16)) % 2)[..., None]
+    waves = np.stack([0.5 + 0.5 * np.sin(2 * np.pi * 3 * x), 0.5 + 0.5 * np.cos(2 * np.pi * 2 * y),
+                      0.5 + 0.5 * np.sin(2 * np.pi * (x + y))], -1)
+    rgb = 0.25 + 0.5 * (0.6 * waves + 0.4 * checker) + rng.uniform(-0.06, 0.06, (n, n, 3))
+    img = np.empty((n, n, 4), np.uint8)
+    img[..., :3] = np.rint(np.clip(rgb, 0.0, 1.0) * 255.0)
+    img[..., 3] = 255
+    return img
+
+
+def ground_plane(size: int, mipmap: bool, image: Optional[np.ndarray] = None) -> SceneSpec:
+    """A textured ground plane filling the frame at a grazing angle (see the module docstring):
+    bilinear without mipmaps (``fs_texture``), or trilinear (``pyraster.shaders.textured``)."""
+    from pyraster import scene
+    from pyraster.shaders import textured
+
+    fovy, below = 60.0, 3.0  # the top rows look ``below`` degrees under the horizon
+    pitch = np.radians(fovy / 2 + below)
+    eye = np.array([0.0, 1.0, 0.0])
+    view = scene.look_at(eye, eye + (0.0, -np.sin(pitch), -np.cos(pitch)))
+    proj = scene.perspective(fovy, 1.0, 0.1, 100.0)
+    # The frame's corner rays meet the ground between z = z_near and z_far; the quad reaches past
+    # them (the sides and the far edge off screen, so clipped) and stays in front of the camera.
+    inv = np.linalg.inv(proj @ view)
+    ends = np.array([inv @ (x, y, 1.0, 1.0) for x in (-1, 1) for y in (-1, 1)])
+    rays = ends[:, :3] / ends[:, 3:] - eye
+    hits = eye + rays * (-eye[1] / rays[:, 1])[:, None]
+    x1 = 1.2 * np.abs(hits[:, 0]).max()
+    z_near, z_far = hits[:, 2].max() + 0.3, hits[:, 2].min() - 5.0
+    pos = np.array([[-x1, 0.0, z_near], [x1, 0.0, z_near], [x1, 0.0, z_far], [-x1, 0.0, z_far]])
+    uv = np.c_[pos[:, 0], -pos[:, 2]] / 4.0  # the texture repeats every 4 units
+    img = bench_image() if image is None else image
+    tex = pr.Texture(img, filter="linear", mipmap=mipmap, wrap="repeat")
+    d = DrawSpec({"position": pos, "uv": uv}, QUAD_INDICES, {"mvp": proj @ view, "texture": tex},
+                 {"position": "in_position", "uv": "in_uv"})
+    if mipmap:
+        spec = SceneSpec("plane-trilinear", 2, textured.program, (TEXTURE_VS, TEXTURE_FS), [d])
+        spec.notes.append("LOD per pixel (pyraster), per 2x2 quad (llvmpipe)")
+    else:
+        spec = SceneSpec("plane-bilinear", 2, pr.Program(textured.vs, fs_texture), (TEXTURE_VS, TEXTURE_FS),
+                         [d])
+    spec.notes.append(f"texture {img.shape[1]}x{img.shape[0]} RGBA8, repeat")
+    return spec
+
+
+def textured_mesh(folder: Optional[Path] = None) -> SceneSpec:
+    """Spot with its texture from ``folder`` (default ``SHARED_MESHES``), or a textured uv-sphere
+    when the files are not there: trilinear texture times Lambert, back faces culled."""
+    from pyraster import meshes, scene
+
+    folder = SHARED_MESHES if folder is None else Path(folder)
+    obj, png = (folder / name for name in SPOT)
+    if obj.is_file() and png.is_file():
+        m = meshes.load(str(obj))
+        pos, nrm, uv, faces = (m.attributes["position"], m.attributes["normal"], m.attributes["uv"],
+                               m.faces)
+        tex, label = pr.Texture(str(png), mipmap=True), "spot"
+    else:
+        pos, nrm, uv, faces = scene.uv_sphere(128, 64)
+        tex, label = pr.Texture(bench_image(), mipmap=True), f"uv-sphere ({SPOT[0]} not in {folder})"
+    view, proj = scene.fit_camera(pos, aspect=1.0, direction=(-1.0, 0.3, -0.6))  # spot's face, 3/4 view
+    uniforms = {"mvp": proj @ view, "normal_matrix": scene.normal_matrix(view), "light_dir": LIGHT_DIR,
+                "ambient": 0.15, "texture": tex}
+    d = DrawSpec({"position": pos, "normal": nrm, "uv": uv}, faces, uniforms,
+                 {"position": "in_position", "normal": "in_normal", "uv": "in_uv"})
+    program = pr.Program(vs_textured_diffuse, fs_textured_diffuse)
+    glsl = (TEXTURED_DIFFUSE_VS, TEXTURED_DIFFUSE_FS)
+    spec = SceneSpec("textured-mesh", int(faces.shape[0]), program, glsl, [d], "back", "less")
+    spec.notes.append(f"{label}, texture {tex.size[0]}x{tex.size[1]} trilinear")
+    return spec
 
 
 def load_mesh(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -233,10 +487,22 @@ def load_mesh(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return v, np.asarray(mesh.faces, np.int64), np.asarray(mesh.vertex_normals, np.float64)
 
 
-def mesh_scene(size: int, subdivisions: int, path: Optional[str] = None) -> SceneSpec:
-    """A closed mesh with the built-in diffuse shader, back faces culled, framed by fit_camera."""
+def _diffuse_spec(name: str, v: np.ndarray, f: np.ndarray, n: np.ndarray, view: np.ndarray,
+                  proj: np.ndarray) -> SceneSpec:
     from pyraster import scene
     from pyraster.shaders import diffuse
+
+    uniforms = {"mvp": proj @ view, "normal_matrix": scene.normal_matrix(view),
+                "light_dir": LIGHT_DIR, "color": (0.9, 0.75, 0.55), "ambient": 0.12}
+    d = DrawSpec({"position": v, "normal": n}, f, uniforms,
+                 {"position": "in_position", "normal": "in_normal"})
+    return SceneSpec(name, int(f.shape[0]), diffuse.program, (DIFFUSE_VS, DIFFUSE_FS), [d], "back", "less")
+
+
+def mesh_scene(size: int, subdivisions: int, path: Optional[str] = None, samples: int = 1) -> SceneSpec:
+    """A closed mesh with the built-in diffuse shader, back faces culled, framed by fit_camera;
+    ``samples=4``: the row "mesh-msaa4x"."""
+    from pyraster import scene
 
     if path is None:
         v, f = scene.icosphere(subdivisions)
@@ -244,21 +510,41 @@ def mesh_scene(size: int, subdivisions: int, path: Optional[str] = None) -> Scen
     else:
         v, f, n = load_mesh(path)
     view, proj = scene.fit_camera(v, aspect=1.0)
-    uniforms = {"mvp": proj @ view, "normal_matrix": scene.normal_matrix(view),
-                "light_dir": LIGHT_DIR, "color": (0.9, 0.75, 0.55), "ambient": 0.12}
-    d = DrawSpec({"position": v, "normal": n}, f, uniforms,
-                 {"position": "in_position", "normal": "in_normal"})
-    return SceneSpec("mesh", int(f.shape[0]), diffuse.program, (DIFFUSE_VS, DIFFUSE_FS), [d],
-                     "back", "less")
+    spec = _diffuse_spec("mesh" if samples == 1 else f"mesh-msaa{samples}x", v, f, n, view, proj)
+    spec.samples = samples
+    return spec
+
+
+def small_scene(size: int, cells: int = 40) -> SceneSpec:
+    """Rolling terrain of 2 * cells^2 triangles at (size / 2) x (3 size / 8), diffuse, the camera
+    0.5 above the ground: the triangles around its feet cross the near plane and are clipped."""
+    from pyraster import meshes, scene
+
+    m = scene.plane(24.0, cells)
+    p = m.positions.copy()
+    x, z = p[:, 0], p[:, 2]
+    p[:, 1] = 0.25 * np.sin(1.3 * x) * np.cos(0.9 * z) + 0.1 * np.sin(3.1 * x + 2.0 * z)
+    n = meshes.vertex_normals(p, m.faces)
+    w, h = size // 2, size * 3 // 8
+    view = scene.look_at((0.0, 0.75, 1.0), (0.0, 0.0, -8.0))
+    proj = scene.perspective(60.0, w / h, 0.1, 40.0)
+    spec = _diffuse_spec("small-scene", p, m.faces, n, view, proj)
+    spec.width, spec.height = w, h
+    spec.notes.append(f"{w}x{h}")
+    return spec
 
 
 # ----------------------------------------------------------------------------------------------
 # Renderers: a frame function per scene, returning the (H, W, 4) uint8 image, row 0 at the top
 
+def pyraster_framebuffer(spec: SceneSpec, size: int, **options: Any) -> Any:
+    """A framebuffer for ``spec``: its size and samples, depth24 like llvmpipe's renderbuffer."""
+    w, h = spec.size(size)
+    return pr.Framebuffer(w, h, depth="depth24", samples=spec.samples, **options)
+
+
 def pyraster_frame(spec: SceneSpec, fb: Any, program: Any = None) -> Callable[[], np.ndarray]:
     """Clear + draw(s) into ``fb``; returns ``fb.color``. Stats of the last frame in ``.stats``."""
-    import pyraster as pr
-
     prog = spec.program if program is None else program
 
     def frame() -> np.ndarray:
@@ -272,33 +558,46 @@ def pyraster_frame(spec: SceneSpec, fb: Any, program: Any = None) -> Callable[[]
 
 
 class GLBench:
-    """llvmpipe side: one GLRenderer (context + offscreen framebuffer) shared by every scene."""
+    """llvmpipe side: one GLRenderer (context + offscreen framebuffer) per frame size and sample
+    count, shared by the scenes of that size."""
 
     def __init__(self, size: int) -> None:
+        self.size = size
+        self._renderers: dict[tuple[int, int, int], Any] = {}
+        first = self.renderer(size, size, 1)
+        self.name: str = first.ctx.info["GL_RENDERER"]
+        self.version: str = first.ctx.info["GL_VERSION"]
+        self._handles: list = []  # (renderer, gl_reference.Prepared)
+
+    def renderer(self, width: int, height: int, samples: int) -> Any:
+        """The cached ``gl_reference.GLRenderer`` of that size (multisampled for samples > 1)."""
         from pyraster import gl_reference
 
-        self.size = size
-        self.renderer = gl_reference.GLRenderer(size, size, depth=True)
-        self.name: str = self.renderer.ctx.info["GL_RENDERER"]
-        self.version: str = self.renderer.ctx.info["GL_VERSION"]
-        self._out = np.empty((size, size, 4), np.uint8)
-        self._handles: list = []
+        key = (width, height, samples)
+        if key not in self._renderers:
+            self._renderers[key] = gl_reference.GLRenderer(width, height, depth=True,
+                                                           samples=samples if samples > 1 else 0)
+        return self._renderers[key]
 
     def frame(self, spec: SceneSpec) -> Callable[[], np.ndarray]:
-        """Upload the scene once (VBOs, VAO, uniforms); the returned function draws one frame."""
+        """Upload the scene once (VBOs, VAO, textures, uniforms); the returned function draws one
+        frame: state, clear, draws, the MSAA resolve (a blit) when multisampled, read-back."""
         import moderngl
 
-        r = self.renderer
+        w, h = spec.size(self.size)
+        r = self.renderer(w, h, spec.samples)
         prog = r.program(*spec.glsl)
         handles = {}
         for d in spec.draws:  # repeated draws of one DrawSpec share one VAO
             if id(d) not in handles:
                 bufs = {d.gl_names[k]: np.asarray(a, np.float32) for k, a in d.attributes.items()}
                 handles[id(d)] = r.prepare(prog, bufs, d.indices)
-                self._handles.append(handles[id(d)])
-        r.set_uniforms(prog, spec.draws[0].uniforms)  # one program: uniforms shared by the draws
+                self._handles.append((r, handles[id(d)]))
+        uniforms = {GL_UNIFORM_NAMES.get(k, k): v for k, v in spec.draws[0].uniforms.items()}
+        rest, textures = r.bind_textures(prog, uniforms)  # one program: uniforms shared by the draws
+        r.set_uniforms(prog, rest)
         seq = [handles[id(d)] for d in spec.draws]
-        ctx, fbo, out, s = r.ctx, r.fbo, self._out, self.size
+        ctx, fbo, out = r.ctx, r.fbo, np.empty((h, w, 4), np.uint8)
 
         def frame() -> np.ndarray:
             with ctx:  # moderngl draws into whichever context is current
@@ -310,6 +609,8 @@ class GLBench:
                     ctx.enable(moderngl.CULL_FACE)
                     ctx.cull_face = spec.cull
                 ctx.front_face = "ccw"
+                for unit, gtex in enumerate(textures):  # other scenes use the same units
+                    gtex.use(unit)
                 fbo.depth_mask = True
                 fbo.clear(*CLEAR, depth=1.0)
                 if spec.depth_func is None:
@@ -317,24 +618,28 @@ class GLBench:
                 else:
                     ctx.enable(moderngl.DEPTH_TEST)
                     ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
-                for h in seq:
-                    h.vao.render(moderngl.TRIANGLES, vertices=h.vertices)
-                fbo.read_into(out, viewport=(0, 0, s, s), components=4, alignment=1)
+                for hd in seq:
+                    hd.vao.render(moderngl.TRIANGLES, vertices=hd.vertices)
+                if r.resolve_fbo is not fbo:
+                    ctx.copy_framebuffer(r.resolve_fbo, fbo)  # the MSAA resolve
+                r.resolve_fbo.read_into(out, viewport=(0, 0, w, h), components=4, alignment=1)
                 return out[::-1]  # a view: row 0 at the top
 
         return frame
 
     def release(self) -> None:
-        """Free buffers and the context."""
-        for h in self._handles:
-            h.release()
-        self.renderer.release()
+        """Free buffers, textures and the contexts."""
+        for r, hd in self._handles:
+            with r.ctx:  # GL objects are released in their own context
+                hd.release()
+        self._handles.clear()
+        for r in self._renderers.values():
+            r.release()
+        self._renderers.clear()
 
 
 def _painter_frame(fb, program, d, images: dict, mode: Optional[str]) -> Callable[[], None]:
     """One frame of the painter table: z-buffer (mode None) or painter ``mode``, keeping its image."""
-    import pyraster as pr
-
     def run() -> None:
         fb.clear(CLEAR, 1.0)
         pr.draw(fb, program, d.attributes, d.indices, d.uniforms,
@@ -345,8 +650,6 @@ def _painter_frame(fb, program, d, images: dict, mode: Optional[str]) -> Callabl
 
 def painter_rows(size: int, counts: Sequence[int], repeat: int) -> list[list[str]]:
     """The painter table: z-buffer against painter "sort" and "exact" as the triangle count grows."""
-    import pyraster as pr
-
     out = []
     for n in counts:
         spec = small_tris(size, n, seed=2)
@@ -371,45 +674,6 @@ def painter_rows(size: int, counts: Sequence[int], repeat: int) -> list[list[str
                     _pct(same["sort"]), _pct(same["exact"])])
         print(f"  done painter {n}", file=sys.stderr, flush=True)
     return out
-
-
-def gl_msaa_frame(spec: SceneSpec, r: Any) -> Callable[[], np.ndarray]:
-    """llvmpipe frame of a one-draw scene on the multisampled renderer ``r``: clear, draw, resolve
-    (blit into the single-sampled framebuffer), read. ``.release()`` frees its buffers."""
-    import moderngl
-
-    prog = r.program(*spec.glsl)
-    d = spec.draws[0]
-    h = r.prepare(prog, {d.gl_names[k]: np.asarray(a, np.float32) for k, a in d.attributes.items()},
-                  d.indices)
-    r.set_uniforms(prog, d.uniforms)
-    size = r.width
-    out = np.empty((size, size, 4), np.uint8)
-
-    def frame() -> np.ndarray:
-        with r.ctx:
-            r.fbo.use()
-            r.ctx.disable(moderngl.BLEND)
-            if spec.cull == "none":
-                r.ctx.disable(moderngl.CULL_FACE)
-            else:
-                r.ctx.enable(moderngl.CULL_FACE)
-                r.ctx.cull_face = spec.cull
-            r.ctx.front_face = "ccw"
-            r.fbo.depth_mask = True
-            r.fbo.clear(*CLEAR, depth=1.0)
-            if spec.depth_func is None:
-                r.ctx.disable(moderngl.DEPTH_TEST)
-            else:
-                r.ctx.enable(moderngl.DEPTH_TEST)
-                r.ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
-            h.vao.render(moderngl.TRIANGLES, vertices=h.vertices)
-            r.ctx.copy_framebuffer(r.resolve_fbo, r.fbo)  # the MSAA resolve
-            r.resolve_fbo.read_into(out, viewport=(0, 0, size, size), components=4, alignment=1)
-            return out[::-1]
-
-    frame.release = h.release
-    return frame
 
 
 def gl_unavailable_reason() -> Optional[str]:
@@ -450,6 +714,29 @@ def time_frames(frames: Sequence[Callable[[], Any]], repeat: int) -> list[list[f
     return times
 
 
+def store_floor(pixels: int, fragments: int, layers: int, repeat: int = 9) -> float:
+    """Median seconds numpy takes (one thread, ``ndarray.fill``) to clear ``layers`` uint32 arrays
+    of ``pixels`` elements once and then store ``fragments`` values into each: the bytes a frame
+    of that many pixels (or samples) and fragments writes to colour (and depth) at the least.
+
+    The arrays have the frame's size, so they sit in the same level of the cache hierarchy as
+    the framebuffer does; writing whole arrays in turn is the fastest order there is.
+    """
+    bufs = [np.zeros(pixels, np.uint32) for _ in range(layers)]
+    full, rest = divmod(fragments, pixels)
+    times = []
+    for i in range(repeat):
+        v = np.uint32(i)
+        t = time.perf_counter()
+        for _ in range(full + 1):  # the clear, then the fragments' whole frames
+            for b in bufs:
+                b.fill(v)
+        for b in bufs:
+            b[:rest].fill(v)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
 def frame_peak_bytes(frame: Callable[[], Any]) -> int:
     """Most bytes ``frame()`` holds at once beyond what was allocated before it (tracemalloc)."""
     tracemalloc.start()
@@ -461,10 +748,13 @@ def frame_peak_bytes(frame: Callable[[], Any]) -> int:
 
 
 def data_bytes(spec: SceneSpec, fb: Any) -> int:
-    """Framebuffer colour + depth, and every attribute and index array the scene draws."""
+    """Framebuffer colour + depth (samples and resolved images), and every attribute and index
+    array the scene draws."""
     arrays = {id(a): a for d in spec.draws for a in [*d.attributes.values(), d.indices] if a is not None}
-    depth = 0 if fb.depth is None else fb.depth.nbytes
-    return fb.color.nbytes + depth + sum(a.nbytes for a in arrays.values())
+    for name in ("color",) + (("depth",) if fb.depth is not None else ()):
+        arrays[id(fb.target(name))] = fb.target(name)
+        arrays[id(fb[name])] = fb[name]
+    return sum(a.nbytes for a in arrays.values())
 
 
 def peak_rss_mb() -> float:
@@ -473,27 +763,33 @@ def peak_rss_mb() -> float:
     return r / 2 ** 20 if sys.platform == "darwin" else r / 2 ** 10
 
 
-def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench],
-                height: Optional[int] = None) -> Row:
-    """Warm up, time alternating frames, compare the images, then measure one frame's memory."""
-    import pyraster as pr
+def _warm_up(spec: SceneSpec, size: int, row: Row) -> tuple[Any, Callable[[], np.ndarray], np.ndarray]:
+    """pyraster's framebuffer, frame function and first image; fills the row's first-draw time,
+    fragments and covered pixels."""
+    fb = pyraster_framebuffer(spec, size)
+    prf = pyraster_frame(spec, fb)
+    t = time.perf_counter()
+    img = prf().copy()
+    row.pr_first_ms = (time.perf_counter() - t) * 1e3
+    if any(s.compiled for s in prf.stats):
+        row.notes.append("compiled on first draw")
+    prf()
+    row.fragments = sum(s.fragments for s in prf.stats)
+    row.covered = int(np.count_nonzero(img[..., 3]))
+    return fb, prf, img
 
-    row = Row(spec.name, spec.triangles)
-    frames: list[Callable[[], np.ndarray]] = []
+
+def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) -> Row:
+    """Warm up, time alternating frames, compare the images, measure the store floor, then one
+    frame's memory."""
+    w, h = spec.size(size)
+    row = Row(spec.name, spec.triangles, w, h, spec.samples)
     try:
-        fb = pr.Framebuffer(size, size if height is None else height, depth="depth24")  # as GL's
-        prf = pyraster_frame(spec, fb)
-        t = time.perf_counter()
-        pr_img = prf().copy()
-        row.pr_first_ms = (time.perf_counter() - t) * 1e3
-        if any(s.compiled for s in prf.stats):
-            row.notes.append("compiled on first draw")
-        prf()
-        row.fragments = sum(s.fragments for s in prf.stats)
-        frames.append(prf)
+        fb, prf, pr_img = _warm_up(spec, size, row)
     except Exception as e:  # noqa: BLE001 - report and go on with the other scenes
         row.error = f"pyraster: {type(e).__name__}: {e}"
         return row
+    frames = [prf]
     if gl is not None:
         try:
             glf = gl.frame(spec)
@@ -507,8 +803,11 @@ def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench],
     row.pr_ms = statistics.median(times[0]) * 1e3
     if len(times) > 1:
         row.gl_ms = statistics.median(times[1]) * 1e3
+    layers = 1 + (spec.depth_func is not None)
+    row.floor_ms = store_floor(w * h * spec.samples, row.fragments * spec.samples, layers) * 1e3
     row.peak_mb = frame_peak_bytes(prf) / 2 ** 20  # untimed: tracing slows allocations
     row.data_mb = data_bytes(spec, fb) / 2 ** 20
+    row.notes = spec.notes + row.notes
     return row
 
 
@@ -529,8 +828,7 @@ OUTPUT_VARIANTS = [
 
 def bench_outputs(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) -> list[list[str]]:
     """Rows of the extra-outputs table for ``spec`` (one draw): see the module docstring."""
-    import pyraster as pr
-    from pyraster import gl_reference, scene
+    from pyraster import scene
 
     d = spec.draws[0]
     _, proj = scene.fit_camera(d.attributes["position"], aspect=1.0)
@@ -551,15 +849,10 @@ def bench_outputs(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]
         labels.append(label)
         frames.append(frame)
     if gl is not None:
-        frames.append(gl.frame(spec))
-        labels.append("llvmpipe, single-sampled")
-        ms = gl_reference.GLRenderer(size, size, depth=True, samples=4)
-        gl_msaa = gl_msaa_frame(spec, ms)
-
-        frames.append(gl_msaa)
-        labels.append("llvmpipe, MSAA 4x")
-        for f in frames[-2:]:
-            f()
+        for label, samples in (("llvmpipe, single-sampled", 1), ("llvmpipe, MSAA 4x", 4)):
+            frames.append(gl.frame(dataclasses.replace(spec, samples=samples)))
+            labels.append(label)
+            frames[-1]()
     times = time_frames(frames, repeat)
     msaa_note = ""
     if gl is not None:  # how close the two MSAA images are
@@ -573,20 +866,15 @@ def bench_outputs(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]
         pr_side = i < len(OUTPUT_VARIANTS)
         rows.append([label, _f(med[i]), _f(med[i] / base, 2), _f(firsts[i], 1) if pr_side else "-",
                      msaa_note if label == "MSAA 4x colour" else ""])
-    if gl is not None:
-        gl_msaa.release()
-        ms.release()
     return rows
 
 
 def second_program(spec: SceneSpec, size: int) -> tuple[Optional[float], Optional[bool], Optional[str]]:
     """First draw of a new Program from ``spec.program``'s shader functions: (ms, compiled, error)."""
-    import pyraster as pr
-
     try:
         p = pr.Program(spec.program.vertex_shader, spec.program.fragment_shader,
                        interpolation=spec.program.interpolation)
-        f = pyraster_frame(spec, pr.Framebuffer(size, size, depth="depth24"), p)
+        f = pyraster_frame(spec, pyraster_framebuffer(spec, size), p)
         t = time.perf_counter()
         f()
         ms = (time.perf_counter() - t) * 1e3
@@ -627,6 +915,14 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine() or "unknown CPU"
 
 
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages ('?' where the system does not tell)."""
+    try:
+        return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "?"
+
+
 def table(header: list[str], rows: list[list[str]], markdown: bool) -> str:
     """A plain (aligned) or Markdown table."""
     if markdown:
@@ -646,11 +942,44 @@ def _pct(x: Optional[float]) -> str:
     return "-" if x is None else f"{100 * x:.3f}%"
 
 
+def _div(a: Optional[float], b: Optional[float]) -> Optional[float]:
+    return a / b if a is not None and b else None
+
+
+ROW_NAMES = ("small-tris", "mesh", "small-scene", "fill-8x", "overdraw-8x", "large-tris", "plane-bilinear",
+             "plane-trilinear", "textured-mesh", "mesh-msaa4x")
+SCALING_GOALS = (0.8, 1.8, 5.0)  # issue 13: ratio pr/gl at most 0.8; speed-up 1 -> 2 threads >= 1.8 over 5 ms
+
+
+def scene_factories(args: argparse.Namespace, size: int) -> dict[str, Callable[[], SceneSpec]]:
+    """The main table's scenes by row name (``ROW_NAMES``), built when called."""
+    ntris = 10_000 if args.quick else 100_000
+    subdiv = 4 if args.quick else 6
+    return {
+        "small-tris": lambda: small_tris(size, ntris),
+        "mesh": lambda: mesh_scene(size, subdiv, args.mesh),
+        "small-scene": lambda: small_scene(size),
+        "fill-8x": fill_8x,
+        "overdraw-8x": overdraw,
+        "large-tris": lambda: large_tris(size),
+        "plane-bilinear": lambda: ground_plane(size, mipmap=False),
+        "plane-trilinear": lambda: ground_plane(size, mipmap=True),
+        "textured-mesh": lambda: textured_mesh(args.meshes),
+        "mesh-msaa4x": lambda: mesh_scene(size, subdiv, args.mesh, samples=4),
+    }
+
+
 def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m pyraster.bench", description=__doc__.split("\n")[0])
     ap.add_argument("--size", type=int, default=None, help="framebuffer width = height (default 1024)")
     ap.add_argument("--repeat", type=int, default=None, help="timed frames per renderer (default 15)")
-    ap.add_argument("--mesh", default=None, help="mesh file for the 'mesh' scene (read with trimesh)")
+    ap.add_argument("--mesh", default=None, help="mesh file for the 'mesh' scenes (read with trimesh)")
+    ap.add_argument("--meshes", default=None,
+                    help=f"folder holding {SPOT[0]} and {SPOT[1]} for 'textured-mesh' "
+                         f"(default {SHARED_MESHES})")
+    ap.add_argument("--rows", default=None,
+                    help="comma-separated rows of the scene table to run (default all: "
+                         + ",".join(ROW_NAMES) + ")")
     ap.add_argument("--quick", action="store_true",
                     help="256x256, 10k small triangles, icosphere(4), repeat 3 (smoke test)")
     ap.add_argument("--big", action="store_true",
@@ -658,9 +987,24 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--outputs", action="store_true",
                     help="run the extra-outputs / anti-aliasing table also with --quick")
     ap.add_argument("--threads", type=int, default=None,
-                    help="numba threads (also LP_NUM_THREADS for llvmpipe unless already set)")
+                    help="numba threads, and LP_NUM_THREADS for llvmpipe")
+    ap.add_argument("--scaling", nargs="?", const="1,2", default=None, metavar="COUNTS",
+                    help="run the scene tables at each thread count (default 1,2), each in a child "
+                         "process, and print the speed-up per row")
+    ap.add_argument("--main-only", action="store_true", help="only the scene and per-pixel tables")
+    ap.add_argument("--json", default=None, metavar="PATH", help="also write the scene rows as JSON")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
     return ap
+
+
+def _selected(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[str]:
+    if args.rows is None:
+        return list(ROW_NAMES)
+    names = [n.strip() for n in args.rows.split(",") if n.strip()]
+    unknown = [n for n in names if n not in ROW_NAMES]
+    if unknown or not names:
+        ap.error(f"--rows: unknown row(s) {unknown}; choose from {','.join(ROW_NAMES)}")
+    return names
 
 
 def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optional[str],
@@ -674,37 +1018,30 @@ def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optiona
     print(f"# pyraster bench, {size}x{size}, median of {repeat} frames "
           f"(frame = clear + draw + colour in numpy)")
     print(f"# machine: {cpu_model()}, {os.cpu_count()} logical CPUs, {platform.system()} "
-          f"{platform.release()}, Python {platform.python_version()}")
+          f"{platform.release()}, Python {platform.python_version()}; load average {load_average()}")
     print(f"# numba {numba.__version__}, {numba.get_num_threads()} threads; GL: {gl_text}")
     print(f"# command: {cmd}")
     print()
 
 
-def _scene_rows(args, size: int, repeat: int, gl: Optional[GLBench]) -> tuple[list[Row], Optional[SceneSpec]]:
-    """The main table's rows (pyraster against llvmpipe), and the mesh scene for later tables."""
-    ntris = 10_000 if args.quick else 100_000
-    subdiv = 4 if args.quick else 6
-    specs: list[Callable[[], SceneSpec]] = [
-        lambda: small_tris(size, ntris), fill_8x, lambda: mesh_scene(size, subdiv, args.mesh)]
+def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional[GLBench]) -> list[Row]:
+    """The main table's rows (pyraster against llvmpipe)."""
+    factories = scene_factories(args, size)
     rows: list[Row] = []
-    mesh_spec: Optional[SceneSpec] = None
-    for make in specs:
+    for name in names:
         try:
-            spec = make()
+            spec = factories[name]()
         except Exception as e:  # noqa: BLE001
-            name = "mesh" if make is specs[-1] else "?"
             rows.append(Row(name, 0, error=f"setup: {type(e).__name__}: {e}"))
             continue
-        if spec.name == "mesh":
-            mesh_spec = spec
         rows.append(bench_scene(spec, size, repeat, gl))
         print(f"  done {spec.name}", file=sys.stderr, flush=True)
     if args.big:
         rows.append(bench_scene(small_tris(3840, 1_000_000, height=2160, name="big-4k"), 3840,
-                                args.repeat or 3, None, height=2160))
+                                args.repeat or 3, None))
         rows[-1].notes.append("3840x2160, pyraster only")
         print("  done big-4k", file=sys.stderr, flush=True)
-    return rows, mesh_spec
+    return rows
 
 
 def _scene_table(rows: list[Row], markdown: bool) -> str:
@@ -712,16 +1049,31 @@ def _scene_table(rows: list[Row], markdown: bool) -> str:
               "channels <=2/255", "pr first draw ms", "frame peak MiB", "fb+geom MiB", "notes"]
     body = []
     for r in rows:
-        ratio = r.pr_ms / r.gl_ms if r.pr_ms and r.gl_ms else None
         notes = "; ".join(([r.error] if r.error else []) + r.notes +
                           ([f"{r.fragments} fragments"] if r.fragments is not None else []))
-        body.append([r.name, str(r.triangles), _f(r.pr_ms), _f(r.gl_ms), _f(ratio, 3),
+        body.append([r.name, str(r.triangles), _f(r.pr_ms), _f(r.gl_ms), _f(_div(r.pr_ms, r.gl_ms), 3),
                      _pct(r.coverage), _pct(r.channels), _f(r.pr_first_ms, 1), _f(r.peak_mb, 1),
                      _f(r.data_mb, 1), notes])
     return table(header, body, markdown)
 
 
-def _compile_table(mesh_spec: Optional[SceneSpec], size: int, threads: Optional[int], markdown: bool) -> str:
+def _pixel_table(rows: list[Row], markdown: bool) -> str:
+    """ns per fragment written for both renderers, against the numpy store floor (docstring)."""
+    header = ["per pixel", "size", "fragments", "covered px", "pyraster ns/frag", "llvmpipe ns/frag",
+              "store floor ms", "floor ns/frag", "pyraster x floor", "llvmpipe x floor"]
+    body = []
+    for r in rows:
+        if not r.fragments:
+            continue
+        ns = lambda ms, n=r.fragments: None if ms is None else ms * 1e6 / n  # noqa: E731
+        size = f"{r.width}x{r.height}" + (f"x{r.samples}" if r.samples > 1 else "")
+        body.append([r.name, size, str(r.fragments), str(r.covered), _f(ns(r.pr_ms)), _f(ns(r.gl_ms)),
+                     _f(r.floor_ms, 3), _f(ns(r.floor_ms)), _f(_div(r.pr_ms, r.floor_ms), 1),
+                     _f(_div(r.gl_ms, r.floor_ms), 1)])
+    return table(header, body, markdown)
+
+
+def _compile_table(mesh_spec: SceneSpec, size: int, threads: Optional[int], markdown: bool) -> str:
     crow = []
     with tempfile.TemporaryDirectory(prefix="pyraster-bench-cache-") as cache:
         for label in ("cold (empty PYRASTER_CACHE_DIR)", "warm (same cache dir)"):
@@ -732,21 +1084,123 @@ def _compile_table(mesh_spec: Optional[SceneSpec], size: int, threads: Optional[
                 crow.append([f"fresh process, {label}", _f(res["import"] * 1e3, 0),
                              _f(res["draw"] * 1e3, 0), _f(res["wall"] * 1e3, 0),
                              f"compiled={res['compiled']}"])
-    if mesh_spec is not None:
-        ms, compiled, err = second_program(mesh_spec, size)
-        crow.append(["second Program, same shaders, same process", "-", _f(ms, 1), "-",
-                     err or f"compiled={compiled} (must be False); mesh scene frame"])
+    ms, compiled, err = second_program(mesh_spec, size)
+    crow.append(["second Program, same shaders, same process", "-", _f(ms, 1), "-",
+                 err or f"compiled={compiled} (must be False); mesh scene frame"])
     return table(["compile cost (diffuse)", "import ms", "first draw ms", "process wall ms", "notes"],
                  crow, markdown)
 
 
+def _other_tables(args, size: int, repeat: int, gl: Optional[GLBench]) -> bool:
+    """The painter, extra-outputs and compile-cost tables; True when one of them failed."""
+    counts = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
+    print(table(["painter: small-tris", "z-buffer ms", "sort ms", "exact ms", "exact / z-buffer",
+                 "order ms", "candidate pairs", "edges", "cycles", "splits", "bin px",
+                 "sort = z-buffer", "exact = z-buffer"],
+                painter_rows(size, counts, repeat), args.markdown))
+    print()
+    failed = False
+    mesh_spec = scene_factories(args, size)["mesh"]()
+    if args.outputs or not args.quick:
+        try:
+            head = ["mesh scene, one draw", "ms", "ratio to colour only", "first draw ms", "notes"]
+            print(table(head, bench_outputs(mesh_spec, size, repeat, gl), args.markdown))
+        except Exception as e:  # noqa: BLE001 - report and go on
+            print(f"# extra outputs table failed: {type(e).__name__}: {e}")
+            failed = True
+        print()
+    print(_compile_table(mesh_spec, size, args.threads, args.markdown))
+    return failed
+
+
+def write_json(path: str, rows: list[Row], gl: Optional[GLBench]) -> None:
+    """The scene rows and what they ran on, for ``--scaling`` (one file per thread count)."""
+    import numba
+
+    head = {"threads": numba.get_num_threads(), "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
+            "gl": gl.name if gl else None, "load_average": load_average()}
+    with open(path, "w") as fh:
+        json.dump({"header": head, "rows": [dataclasses.asdict(r) for r in rows]}, fh)
+
+
+# ----------------------------------------------------------------------------------------------
+# Thread scaling: one child process per thread count (llvmpipe fixes its threads per process)
+
+def _child_argv(args: argparse.Namespace, threads: int, json_path: str) -> list[str]:
+    """The command line of the child that runs the scene tables at ``threads`` threads."""
+    out = ["--main-only", "--threads", str(threads), "--json", json_path]
+    for opt in ("size", "repeat", "mesh", "meshes", "rows"):
+        if getattr(args, opt) is not None:
+            out += [f"--{opt}", str(getattr(args, opt))]
+    out += [f"--{opt}" for opt in ("quick", "big", "markdown") if getattr(args, opt)]
+    return out
+
+
+def run_scaling(args: argparse.Namespace, counts: Sequence[int]) -> int:
+    """Run the scene tables once per thread count in child processes (``NUMBA_NUM_THREADS`` and
+    ``LP_NUM_THREADS`` set in their environment), print their output and the speed-up table."""
+    results, failed = [], False
+    for n in counts:
+        with tempfile.TemporaryDirectory(prefix="pyraster-bench-") as tmp:
+            path = os.path.join(tmp, "rows.json")
+            env = dict(os.environ, NUMBA_NUM_THREADS=str(n), LP_NUM_THREADS=str(n))
+            cmd = [sys.executable, "-m", "pyraster.bench", *_child_argv(args, n, path)]
+            print(f"# {n} thread(s): {shlex.join(['python', *cmd[1:]])}", flush=True)
+            p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, text=True)
+            print(p.stdout, flush=True)
+            if not os.path.exists(path):
+                print(f"# the {n}-thread run failed (exit {p.returncode})")
+                return 1
+            failed |= p.returncode != 0
+            with open(path) as fh:
+                results.append(json.load(fh))
+    print(scaling_table(counts, results, args.markdown))
+    return 1 if failed else 0
+
+
+def scaling_table(counts: Sequence[int], results: Sequence[dict], markdown: bool) -> str:
+    """Per row: both renderers' ms at each thread count, the ratio, the speed-up from the first
+    count to the last, and the goals of issue 13 the row misses (``SCALING_GOALS``)."""
+    lo, hi = counts[0], counts[-1]
+    header = (["scene"] + [f"pyraster ms @{n}" for n in counts] + [f"llvmpipe ms @{n}" for n in counts]
+              + [f"ratio @{n}" for n in counts]
+              + [f"pyraster speed-up {lo}->{hi}", f"llvmpipe speed-up {lo}->{hi}", "misses"])
+    max_ratio, min_speedup, over_ms = SCALING_GOALS
+    by_count = [{r["name"]: r for r in res["rows"]} for res in results]
+    body = []
+    for name in [r["name"] for r in results[0]["rows"]]:
+        rs = [rows.get(name, {}) for rows in by_count]
+        prs = [r.get("pr_ms") for r in rs]
+        gls = [r.get("gl_ms") for r in rs]
+        ratios = [_div(a, b) for a, b in zip(prs, gls)]
+        pr_up, gl_up = _div(prs[0], prs[-1]), _div(gls[0], gls[-1])
+        misses = []
+        if ratios[-1] is not None and ratios[-1] > max_ratio:
+            misses.append(f"ratio > {max_ratio:g}")
+        if pr_up is not None and prs[0] > over_ms and pr_up < min_speedup:
+            misses.append(f"speed-up < {min_speedup:g}")
+        body.append([name] + [_f(x) for x in prs] + [_f(x) for x in gls] + [_f(x, 3) for x in ratios]
+                    + [_f(pr_up), _f(gl_up), ", ".join(misses) or "-"])
+    return table(header, body, markdown)
+
+
 def main(argv: Optional[list[str]] = None) -> int:
-    """Parse arguments, run every scene and the compile-cost rows, print the tables."""
-    args = _parser().parse_args(argv)
+    """Parse arguments, run every scene and the other tables (or the thread scaling), print them."""
+    ap = _parser()
+    args = ap.parse_args(argv)
+    names = _selected(ap, args)
+    if args.scaling is not None:
+        try:
+            counts = [int(x) for x in args.scaling.split(",")]
+        except ValueError:
+            ap.error(f"--scaling takes thread counts such as 1,2, got {args.scaling!r}")
+        if len(counts) < 2 or min(counts) < 1:
+            ap.error("--scaling needs at least two thread counts, each >= 1")
+        return run_scaling(args, counts)
     size = args.size or (256 if args.quick else 1024)
     repeat = args.repeat or (3 if args.quick else 15)
     if args.threads:
-        os.environ.setdefault("LP_NUM_THREADS", str(args.threads))  # before any GL context
+        os.environ["LP_NUM_THREADS"] = str(args.threads)  # before any GL context
         import numba
 
         numba.set_num_threads(args.threads)
@@ -754,29 +1208,19 @@ def main(argv: Optional[list[str]] = None) -> int:
     gl = GLBench(size) if reason is None else None
     _print_header(size, repeat, gl, reason, argv)
 
-    rows, mesh_spec = _scene_rows(args, size, repeat, gl)
+    rows = _scene_rows(args, names, size, repeat, gl)
     print(_scene_table(rows, args.markdown))
+    print()
+    print(_pixel_table(rows, args.markdown))
     print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
     print()
-    counts = (1_000, 10_000) if args.quick else (1_000, 10_000, 100_000)
-    print(table(["painter: small-tris", "z-buffer ms", "sort ms", "exact ms", "exact / z-buffer",
-                 "order ms", "candidate pairs", "edges", "cycles", "splits", "bin px",
-                 "sort = z-buffer", "exact = z-buffer"],
-                painter_rows(size, counts, repeat), args.markdown))
-    print()
-    failed_outputs = False
-    if mesh_spec is not None and (args.outputs or not args.quick):
-        try:
-            head = ["mesh scene, one draw", "ms", "ratio to colour only", "first draw ms", "notes"]
-            print(table(head, bench_outputs(mesh_spec, size, repeat, gl), args.markdown))
-        except Exception as e:  # noqa: BLE001 - report and go on
-            print(f"# extra outputs table failed: {type(e).__name__}: {e}")
-            failed_outputs = True
-        print()
-    print(_compile_table(mesh_spec, size, args.threads, args.markdown))
+    if args.json:
+        write_json(args.json, rows, gl)
+    failed = any(r.error for r in rows)
+    if not args.main_only:
+        failed |= _other_tables(args, size, repeat, gl)
     if gl is not None:
         gl.release()
-    failed = any(r.error for r in rows) or failed_outputs
     return 1 if failed else 0
 
 
