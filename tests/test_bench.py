@@ -60,6 +60,10 @@ def test_bench_quick_runs() -> None:
             coverage = float(_column(scenes, name, "coverage agree").rstrip("%"))
             assert coverage >= 99.9, f"{name}: llvmpipe and pyraster images differ:\n{p.stdout}"
             assert float(_column(pixels, name, "llvmpipe ns/frag")) > 0
+        # the same texels, the same way up (gl_reference.GLRenderer.texture): colours agree
+        for name in ("plane-bilinear", "textured-mesh"):
+            channels = float(_column(scenes, name, "channels <=2/255").rstrip("%"))
+            assert channels >= 99.0, f"{name}: llvmpipe and pyraster colours differ:\n{p.stdout}"
 
 
 def test_bench_scaling_runs_one_child_per_thread_count() -> None:

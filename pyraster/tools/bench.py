@@ -46,11 +46,12 @@ clear) is the same in both images, and the fraction of colour channels within 2/
 
 Per pixel (the second table): ms per frame over the fragments written (``DrawStats.fragments``,
 summed over the frame's draws; one per pixel that passed, samples not counted), for both
-renderers, and a floor measured in the same run: the time numpy (one thread, ``ndarray.fill``, a
-plain vectorized store) takes to write the bytes such a frame must write at the least, the clear
-(colour, and depth where tested) of every pixel and sample plus one colour and one depth value
-per fragment and sample, into arrays the size of the frame's. "x floor" is how far each renderer
-is from that limit.
+renderers, and a floor measured in the same run: the least time numpy (one thread,
+``ndarray.fill``, a plain vectorized store) takes to write the bytes such a frame writes at the
+least, the clear (colour, and depth where tested) of every pixel and sample plus one colour and
+one depth value per fragment and sample, into arrays the size of the frame's. "x floor" is how
+far each renderer is from that limit. Under MSAA every fragment is counted with all its samples,
+which overstates the stores of pixels on triangle edges.
 
 Memory per scene (pyraster): "frame peak MiB" is the most memory a frame holds beyond what existed
 before it (``tracemalloc`` over one extra, untimed frame: numpy arrays of the vertex stage,
@@ -94,6 +95,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import platform
@@ -715,12 +717,13 @@ def time_frames(frames: Sequence[Callable[[], Any]], repeat: int) -> list[list[f
 
 
 def store_floor(pixels: int, fragments: int, layers: int, repeat: int = 9) -> float:
-    """Median seconds numpy takes (one thread, ``ndarray.fill``) to clear ``layers`` uint32 arrays
+    """Least seconds numpy takes (one thread, ``ndarray.fill``) to clear ``layers`` uint32 arrays
     of ``pixels`` elements once and then store ``fragments`` values into each: the bytes a frame
     of that many pixels (or samples) and fragments writes to colour (and depth) at the least.
 
     The arrays have the frame's size, so they sit in the same level of the cache hierarchy as
-    the framebuffer does; writing whole arrays in turn is the fastest order there is.
+    the framebuffer does; writing whole arrays in turn is the fastest order there is. The least
+    of ``repeat`` runs, not the median: a floor, and other work on the machine only adds to it.
     """
     bufs = [np.zeros(pixels, np.uint32) for _ in range(layers)]
     full, rest = divmod(fragments, pixels)
@@ -734,7 +737,43 @@ def store_floor(pixels: int, fragments: int, layers: int, repeat: int = 9) -> fl
         for b in bufs:
             b[:rest].fill(v)
         times.append(time.perf_counter() - t)
-    return statistics.median(times)
+    return min(times)
+
+
+@functools.lru_cache(maxsize=1)
+def _spin_kernel() -> Callable[[int], float]:
+    import numba
+
+    @numba.njit(nogil=True, cache=True)
+    def spin(n: int) -> float:
+        s = 0.0
+        for _ in range(n):
+            s = s * 0.999999 + 1.0  # a dependent chain: compute only, no memory traffic
+        return s
+
+    spin(1)
+    return spin
+
+
+def parallel_headroom(threads: int, iterations: int = 4_000_000) -> float:
+    """How many times faster ``threads`` copies of a compute loop run on ``threads`` threads at
+    once than one after the other, right now (best of 3): about ``threads`` on an idle machine, 1
+    when other work holds every other core. A thread-scaling measurement of this run can show
+    no more than this."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    spin = _spin_kernel()
+    best = 0.0
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        for _ in range(3):
+            t = time.perf_counter()
+            for _ in range(threads):
+                spin(iterations)
+            serial = time.perf_counter() - t
+            t = time.perf_counter()
+            list(pool.map(spin, [iterations] * threads))
+            best = max(best, serial / (time.perf_counter() - t))
+    return best
 
 
 def frame_peak_bytes(frame: Callable[[], Any]) -> int:
@@ -1008,7 +1047,7 @@ def _selected(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[str
 
 
 def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optional[str],
-                  argv: Optional[list[str]]) -> None:
+                  argv: Optional[list[str]], headroom: Optional[float]) -> None:
     import numba
 
     cmd = "python -m pyraster.bench" + ("" if argv is None and len(sys.argv) < 2 else
@@ -1020,8 +1059,15 @@ def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optiona
     print(f"# machine: {cpu_model()}, {os.cpu_count()} logical CPUs, {platform.system()} "
           f"{platform.release()}, Python {platform.python_version()}; load average {load_average()}")
     print(f"# numba {numba.__version__}, {numba.get_num_threads()} threads; GL: {gl_text}")
+    if headroom is not None:
+        print(f"# {_headroom_text(numba.get_num_threads(), headroom)}")
     print(f"# command: {cmd}")
     print()
+
+
+def _headroom_text(threads: int, headroom: float) -> str:
+    return (f"parallel headroom: {threads} copies of a compute loop on {threads} threads ran {headroom:.2f}x "
+            f"as fast as one after another ({threads:.2f} = a free core each)")
 
 
 def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional[GLBench]) -> list[Row]:
@@ -1113,12 +1159,14 @@ def _other_tables(args, size: int, repeat: int, gl: Optional[GLBench]) -> bool:
     return failed
 
 
-def write_json(path: str, rows: list[Row], gl: Optional[GLBench]) -> None:
-    """The scene rows and what they ran on, for ``--scaling`` (one file per thread count)."""
+def write_json(path: str, rows: list[Row], gl: Optional[GLBench],
+               headroom: Sequence[Optional[float]]) -> None:
+    """The scene rows and what they ran on, for ``--scaling`` (one file per thread count);
+    ``headroom``: ``parallel_headroom`` before and after the scene rows (None on one thread)."""
     import numba
 
     head = {"threads": numba.get_num_threads(), "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
-            "gl": gl.name if gl else None, "load_average": load_average()}
+            "gl": gl.name if gl else None, "load_average": load_average(), "headroom": list(headroom)}
     with open(path, "w") as fh:
         json.dump({"header": head, "rows": [dataclasses.asdict(r) for r in rows]}, fh)
 
@@ -1155,6 +1203,11 @@ def run_scaling(args: argparse.Namespace, counts: Sequence[int]) -> int:
             with open(path) as fh:
                 results.append(json.load(fh))
     print(scaling_table(counts, results, args.markdown))
+    for n, res in zip(counts, results):
+        h = [x for x in res["header"].get("headroom", []) if x is not None]
+        if h:
+            print(f"# {n} threads: parallel headroom {' and '.join(f'{x:.2f}' for x in h)} before and after "
+                  f"the rows (the most speed-up the machine allowed; {n:.2f} = a free core per thread)")
     return 1 if failed else 0
 
 
@@ -1199,23 +1252,29 @@ def main(argv: Optional[list[str]] = None) -> int:
         return run_scaling(args, counts)
     size = args.size or (256 if args.quick else 1024)
     repeat = args.repeat or (3 if args.quick else 15)
+    import numba
+
     if args.threads:
         os.environ["LP_NUM_THREADS"] = str(args.threads)  # before any GL context
-        import numba
-
         numba.set_num_threads(args.threads)
     reason = gl_unavailable_reason()
     gl = GLBench(size) if reason is None else None
-    _print_header(size, repeat, gl, reason, argv)
+    threads = numba.get_num_threads()
+    headroom = [parallel_headroom(threads) if threads > 1 else None]
+    _print_header(size, repeat, gl, reason, argv, headroom[0])
 
     rows = _scene_rows(args, names, size, repeat, gl)
     print(_scene_table(rows, args.markdown))
     print()
     print(_pixel_table(rows, args.markdown))
-    print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB")
+    print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB; load average "
+          f"{load_average()}")
+    if threads > 1:
+        headroom.append(parallel_headroom(threads))
+        print(f"# after the scene rows, {_headroom_text(threads, headroom[1])}")
     print()
     if args.json:
-        write_json(args.json, rows, gl)
+        write_json(args.json, rows, gl, headroom)
     failed = any(r.error for r in rows)
     if not args.main_only:
         failed |= _other_tables(args, size, repeat, gl)
