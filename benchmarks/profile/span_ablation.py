@@ -105,8 +105,8 @@ def load(src: str, folder: Path, name: str):
     return mod
 
 
-def ablate(name: str, size: int, repeat: int) -> list[tuple[str, float]]:
-    """(label, ns per fragment) of each step for bench scene ``name``, one thread."""
+def ablate(name: str, size: int, repeat: int) -> tuple[list[tuple[str, float]], str]:
+    """(label, ns per fragment) of each step for bench scene ``name``, one thread; the frame size."""
     spec = scene(name, size)
     with captured_raster() as calls:
         fb, frame = first_draw(spec, size)
@@ -131,7 +131,8 @@ def ablate(name: str, size: int, repeat: int) -> list[tuple[str, float]]:
             sec = median_time(lambda k=kern: k(0, 1, *args), repeat, reset)
             results.append((label, sec * 1e9 / fragments))
             print(f"  {name}: {label}: {results[-1][1]:.2f} ns/fragment", file=sys.stderr, flush=True)
-    return results
+    w, h = spec.size(size)
+    return results, f"{w}x{h}, {fragments} fragments"
 
 
 def main() -> None:
@@ -141,8 +142,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=11)
     args = ap.parse_args()
     for name in args.scenes:
-        res = ablate(name, args.size, args.repeat)
-        print(f"\n| {name} ({args.size}x{args.size}, 1 thread) | ns per fragment | part taken out: ns |")
+        res, what = ablate(name, args.size, args.repeat)
+        print(f"\n| {name} ({what}, 1 thread) | ns per fragment | part taken out: ns |")
         print("|---|---|---|")
         for i, (label, ns) in enumerate(res):
             part = "" if i == 0 else f"{res[i - 1][1] - ns:.2f}"

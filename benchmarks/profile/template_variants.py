@@ -7,7 +7,7 @@ unchanged kernel's. Changes:
 
     unsigned-index   the pixel loop runs over ``np.uint64`` indices: Numba then emits no
                      negative-index wrap-around for ``depth[py, px]`` and ``color[py, px]``, and
-                     LLVM vectorises the span loop (the packed instructions are counted)
+                     LLVM vectorises the span loop (its packed SIMD instructions are counted)
     inline-sampler   the fragment shader's ``pr.texture`` / ``pr.texture_grad`` call replaced by
                      the same generated sampler source (``glsl``'s, private) compiled with Numba's
                      ``inline="always"``: no call per pixel, so no reference counting of the
@@ -101,7 +101,7 @@ def measure(name: str, changes: list[str], size: int, repeat: int) -> list[tuple
             ref = got if ref is None else ref
             same = np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
             sec = median_time(lambda k=kern: k(0, 1, *args), repeat, reset)
-            packed = packed_ops(kern)["packed ymm/zmm arithmetic"]
+            packed = packed_ops(kern)["packed"]
             rows.append((label, sec * 1e9 / n, packed, same, ""))
             print(f"  {name}: {label}: {rows[-1][1]:.2f} ns/fragment, {packed} packed, same bytes {same}",
                   file=sys.stderr, flush=True)
@@ -116,7 +116,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=7)
     args = ap.parse_args()
     changes = args.changes.split(",")
-    print("| scene | kernel | ns per fragment | speed-up | packed ymm/zmm arithmetic | same bytes |")
+    print("| scene | kernel | ns per fragment | speed-up | packed (SIMD) arithmetic | same bytes |")
     print("|---|---|---|---|---|---|")
     for name in args.scenes:
         rows = measure(name, changes, args.size, args.repeat)
