@@ -9,6 +9,8 @@ time, ns per sample:
     texture 1024 bilinear    ``pr.texture`` on the bench's 1024x1024 texture (float32 RGBA texels,
                              16 bytes each: 16 MiB), all pixels / the bottom quarter / the top quarter
     texture 64 bilinear      the same uv on a 64x64 texture (64 KiB, cache-resident)
+    ... wrapped              the plane's uv brought into [0, 1) in numpy first: no remainder in the
+                             sampler's repeat wrap (the texels read are the same)
     texture 1024 nearest     ``filter="nearest"``
     texture_lod trilinear    ``pr.texture_lod`` on the mip chain, the level of detail from the
                              uv differences between neighbouring pixels (numpy, outside the loop)
@@ -150,6 +152,10 @@ def main() -> None:
         for label, t in (("texture 1024 bilinear", tex), ("texture 64 bilinear", small)):
             timed(f"{label}, {part}", lambda c=coords, o=out, t=t: loop_texture(t.uniform, c, o), len(coords))
     out = np.empty(len(uv))
+    wrapped = uv - np.floor(uv)  # the same texels: repeat wraps whole periods
+    outside = float(np.mean((uv < 0.0) | (uv >= 1.0)))
+    timed(f"texture 1024 bilinear, uv wrapped into [0, 1) beforehand ({100 * outside:.0f}% were outside)",
+          lambda: loop_texture(tex.uniform, wrapped, out), len(uv))
     timed("texture 1024 nearest, all", lambda: loop_texture(near.uniform, uv, out), len(uv))
     timed("texture_lod trilinear, all", lambda: loop_texture_lod(mip.uniform, uv, lam, out), len(uv))
     timed("texture_grad trilinear, all", lambda: loop_texture_grad(mip.uniform, uv, dx, dy, out), len(uv))

@@ -84,8 +84,12 @@ the first draw of a second ``Program`` built from the same shader functions in t
 
 Threads: ``--threads N`` sets Numba's threads and ``LP_NUM_THREADS`` (llvmpipe reads it when its
 first context is made, so it is set before). ``--scaling [1,2]`` runs the scene tables once per
-thread count, each in a child process (``--main-only --json``), and prints them and the speed-up
-of every row from the first count to the others, for both renderers.
+thread count, each in a child process (``--main-only --json``), and prints them, the speed-up of
+every row from the first count to the last for both renderers, and the goals of issue 13 each row
+misses (ratio at most 0.8; speed-up at least 1.8 where a row takes over 5 ms on one thread).
+Every run measures the machine's *parallel headroom* before and after its scene rows (how much
+faster copies of a compute loop run on N >= 2 threads at once than one after the other: N when
+the cores are free, 1 when other work holds them): a speed-up can be no better than that.
 
 Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--meshes DIR]
 [--rows a,b] [--quick] [--big] [--outputs] [--threads N] [--scaling [1,2]] [--main-only]
@@ -1047,7 +1051,7 @@ def _selected(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[str
 
 
 def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optional[str],
-                  argv: Optional[list[str]], headroom: Optional[float]) -> None:
+                  argv: Optional[list[str]], headroom: float) -> None:
     import numba
 
     cmd = "python -m pyraster.bench" + ("" if argv is None and len(sys.argv) < 2 else
@@ -1059,8 +1063,7 @@ def _print_header(size: int, repeat: int, gl: Optional[GLBench], reason: Optiona
     print(f"# machine: {cpu_model()}, {os.cpu_count()} logical CPUs, {platform.system()} "
           f"{platform.release()}, Python {platform.python_version()}; load average {load_average()}")
     print(f"# numba {numba.__version__}, {numba.get_num_threads()} threads; GL: {gl_text}")
-    if headroom is not None:
-        print(f"# {_headroom_text(numba.get_num_threads(), headroom)}")
+    print(f"# {_headroom_text(max(numba.get_num_threads(), 2), headroom)}")
     print(f"# command: {cmd}")
     print()
 
@@ -1160,9 +1163,9 @@ def _other_tables(args, size: int, repeat: int, gl: Optional[GLBench]) -> bool:
 
 
 def write_json(path: str, rows: list[Row], gl: Optional[GLBench],
-               headroom: Sequence[Optional[float]]) -> None:
+               headroom: Sequence[float]) -> None:
     """The scene rows and what they ran on, for ``--scaling`` (one file per thread count);
-    ``headroom``: ``parallel_headroom`` before and after the scene rows (None on one thread)."""
+    ``headroom``: ``parallel_headroom`` (of at least 2 threads) before and after the scene rows."""
     import numba
 
     head = {"threads": numba.get_num_threads(), "lp_num_threads": os.environ.get("LP_NUM_THREADS"),
@@ -1204,10 +1207,10 @@ def run_scaling(args: argparse.Namespace, counts: Sequence[int]) -> int:
                 results.append(json.load(fh))
     print(scaling_table(counts, results, args.markdown))
     for n, res in zip(counts, results):
-        h = [x for x in res["header"].get("headroom", []) if x is not None]
+        h = res["header"].get("headroom", [])
         if h:
-            print(f"# {n} threads: parallel headroom {' and '.join(f'{x:.2f}' for x in h)} before and after "
-                  f"the rows (the most speed-up the machine allowed; {n:.2f} = a free core per thread)")
+            print(f"# the {n}-thread run: parallel headroom {' and '.join(f'{x:.2f}' for x in h)} before and "
+                  "after its rows (2.00: two free cores; the most speed-up the machine allowed)")
     return 1 if failed else 0
 
 
@@ -1259,8 +1262,8 @@ def main(argv: Optional[list[str]] = None) -> int:
         numba.set_num_threads(args.threads)
     reason = gl_unavailable_reason()
     gl = GLBench(size) if reason is None else None
-    threads = numba.get_num_threads()
-    headroom = [parallel_headroom(threads) if threads > 1 else None]
+    threads = max(numba.get_num_threads(), 2)  # on one thread too: were the other cores busy?
+    headroom = [parallel_headroom(threads)]
     _print_header(size, repeat, gl, reason, argv, headroom[0])
 
     rows = _scene_rows(args, names, size, repeat, gl)
@@ -1269,9 +1272,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     print(_pixel_table(rows, args.markdown))
     print(f"# peak resident memory of this process (ru_maxrss): {peak_rss_mb():.0f} MiB; load average "
           f"{load_average()}")
-    if threads > 1:
-        headroom.append(parallel_headroom(threads))
-        print(f"# after the scene rows, {_headroom_text(threads, headroom[1])}")
+    headroom.append(parallel_headroom(threads))
+    print(f"# after the scene rows, {_headroom_text(threads, headroom[1])}")
     print()
     if args.json:
         write_json(args.json, rows, gl, headroom)
