@@ -361,8 +361,21 @@ def fill_8x(copies: int = 8) -> SceneSpec:
 
 
 def overdraw(layers: int = 8, seed: int = 4) -> SceneSpec:
-    """``layers`` full-screen quads with random per-vertex colours in one draw, each nearer than
-    the last (z_ndc from 0.7 down to -0.7), depth test less: every fragment passes and is written."""
+    """The row "overdraw-Nx": full-screen quads drawn back to front, every fragment written.
+
+    Parameters
+    ----------
+    layers : int
+        Quads, in one draw, each nearer than the last (z_ndc from 0.7 down to -0.7) and with
+        random per-vertex colours; depth test less, so every fragment passes, is shaded and
+        written: ``layers`` fragments per pixel.
+    seed : int
+        For the colours.
+
+    Returns
+    -------
+    SceneSpec
+    """
     from pyraster.shaders import unlit
 
     rng = np.random.default_rng(seed)
@@ -377,9 +390,24 @@ def overdraw(layers: int = 8, seed: int = 4) -> SceneSpec:
 
 
 def large_tris(size: int, complexity: float = 4.0, seed: int = 3) -> SceneSpec:
-    """Random triangles of 50-400 px (at 1024; scaled with ``size``): each vertex 25-200 px from a
-    random centre, clamped into the frame, so the sum of their areas is exactly known; as many as
-    make it ``complexity`` frames. Per-vertex colours and depths (so they cross), depth test less."""
+    """The row "large-tris": random triangles of 50-400 px drawn over each other.
+
+    Each vertex lies 25-200 px (at 1024 wide; scaled with ``size``) from a random centre, clamped
+    into the frame, so the sum of the areas is known exactly; there are as many triangles as make
+    it ``complexity`` frames. Per-vertex colours and depths (so they cross), depth test less.
+
+    Parameters
+    ----------
+    size : int
+        Framebuffer width = height.
+    complexity : float
+        Depth complexity: the sum of the triangles' areas over the frame's.
+    seed : int
+
+    Returns
+    -------
+    SceneSpec
+    """
     from pyraster.shaders import unlit
 
     rng = np.random.default_rng(seed)
@@ -404,8 +432,13 @@ def large_tris(size: int, complexity: float = 4.0, seed: int = 3) -> SceneSpec:
 
 
 def bench_image(n: int = 1024, seed: int = 5) -> np.ndarray:
-    """An (n, n, 4) RGBA8 image with structure at every scale (smooth colour waves, 16x16 checker
-    cells, per-texel noise), opaque, so filtering differences show."""
+    """The textured rows' image: structure at every scale (smooth colour waves, 16x16 checker
+    cells, per-texel noise), opaque, so filtering differences show.
+
+    Returns
+    -------
+    (n, n, 4) uint8
+    """
     rng = np.random.default_rng(seed)
     y, x = np.mgrid[0:n, 0:n] / n
     checker = ((np.floor(x * 16) + np.floor(y * 16)) % 2)[..., None]
@@ -419,8 +452,26 @@ def bench_image(n: int = 1024, seed: int = 5) -> np.ndarray:
 
 
 def ground_plane(size: int, mipmap: bool, image: Optional[np.ndarray] = None) -> SceneSpec:
-    """A textured ground plane filling the frame at a grazing angle (see the module docstring):
-    bilinear without mipmaps (``fs_texture``), or trilinear (``pyraster.shaders.textured``)."""
+    """The rows "plane-bilinear" and "plane-trilinear": a textured ground plane filling the frame.
+
+    The camera is 1 unit above the plane, its top rows 3 degrees below the horizon; the texture
+    repeats every 4 units.
+
+    Parameters
+    ----------
+    size : int
+        Framebuffer width = height.
+    mipmap : bool
+        False: bilinear from the base level (``fs_texture``, GLSL ``texture`` on a LINEAR
+        texture); True: trilinear (``pyraster.shaders.textured``, the level of detail from exact
+        per-pixel derivatives, against LINEAR_MIPMAP_LINEAR).
+    image : (h, w, 4) uint8, optional
+        The texture (default ``bench_image()``).
+
+    Returns
+    -------
+    SceneSpec
+    """
     from pyraster import scene
     from pyraster.shaders import textured
 
@@ -454,8 +505,18 @@ def ground_plane(size: int, mipmap: bool, image: Optional[np.ndarray] = None) ->
 
 
 def textured_mesh(folder: Optional[Path] = None) -> SceneSpec:
-    """Spot with its texture from ``folder`` (default ``SHARED_MESHES``), or a textured uv-sphere
-    when the files are not there: trilinear texture times Lambert, back faces culled."""
+    """The row "textured-mesh": trilinear texture times Lambert lighting, back faces culled.
+
+    Parameters
+    ----------
+    folder : path, optional
+        Where ``SPOT`` (Keenan Crane's spot and its texture) lie (default ``SHARED_MESHES``);
+        without them a textured uv-sphere (128 x 64) with ``bench_image()`` is drawn.
+
+    Returns
+    -------
+    SceneSpec
+    """
     from pyraster import meshes, scene
 
     folder = SHARED_MESHES if folder is None else Path(folder)
@@ -522,8 +583,22 @@ def mesh_scene(size: int, subdivisions: int, path: Optional[str] = None, samples
 
 
 def small_scene(size: int, cells: int = 40) -> SceneSpec:
-    """Rolling terrain of 2 * cells^2 triangles at (size / 2) x (3 size / 8), diffuse, the camera
-    0.5 above the ground: the triangles around its feet cross the near plane and are clipped."""
+    """The row "small-scene": the fixed cost of a draw call.
+
+    Rolling terrain of 2 * cells^2 triangles at (size / 2) x (3 size / 8), diffuse, back faces
+    culled, the camera low over it, so the triangles around its feet cross the near plane.
+
+    Parameters
+    ----------
+    size : int
+        The bench's size; the frame is half as wide.
+    cells : int
+        Grid cells along each side of the terrain.
+
+    Returns
+    -------
+    SceneSpec
+    """
     from pyraster import meshes, scene
 
     m = scene.plane(24.0, cells)
@@ -721,13 +796,28 @@ def time_frames(frames: Sequence[Callable[[], Any]], repeat: int) -> list[list[f
 
 
 def store_floor(pixels: int, fragments: int, layers: int, repeat: int = 9) -> float:
-    """Least seconds numpy takes (one thread, ``ndarray.fill``) to clear ``layers`` uint32 arrays
-    of ``pixels`` elements once and then store ``fragments`` values into each: the bytes a frame
-    of that many pixels (or samples) and fragments writes to colour (and depth) at the least.
+    """The memory floor of a frame: numpy storing the bytes it writes at the least.
 
-    The arrays have the frame's size, so they sit in the same level of the cache hierarchy as
-    the framebuffer does; writing whole arrays in turn is the fastest order there is. The least
-    of ``repeat`` runs, not the median: a floor, and other work on the machine only adds to it.
+    The least time numpy takes (one thread, ``ndarray.fill``, a plain vectorized store) to clear
+    ``layers`` uint32 arrays of ``pixels`` elements once and then store ``fragments`` values into
+    each. The arrays have the frame's size, so they sit in the same level of the cache hierarchy
+    as the framebuffer; writing whole arrays in turn is the fastest order there is. The least of
+    ``repeat`` runs, not the median: a floor, and other work on the machine only adds to it.
+
+    Parameters
+    ----------
+    pixels : int
+        Pixels (or samples) of the frame.
+    fragments : int
+        Values stored into each array after the clear.
+    layers : int
+        1 (colour) or 2 (colour and depth).
+    repeat : int
+
+    Returns
+    -------
+    float
+        Seconds.
     """
     bufs = [np.zeros(pixels, np.uint32) for _ in range(layers)]
     full, rest = divmod(fragments, pixels)
@@ -760,10 +850,22 @@ def _spin_kernel() -> Callable[[int], float]:
 
 
 def parallel_headroom(threads: int, iterations: int = 4_000_000) -> float:
-    """How many times faster ``threads`` copies of a compute loop run on ``threads`` threads at
-    once than one after the other, right now (best of 3): about ``threads`` on an idle machine, 1
-    when other work holds every other core. A thread-scaling measurement of this run can show
-    no more than this."""
+    """How much faster ``threads`` copies of a compute loop run on ``threads`` threads at once
+    than one after the other, right now (best of 3).
+
+    About ``threads`` on an idle machine, 1 when other work holds every other core: a
+    thread-scaling measurement made at the same time can show no more than this.
+
+    Parameters
+    ----------
+    threads : int
+    iterations : int
+        Of the loop (a dependent multiply-add chain, no memory traffic), per copy.
+
+    Returns
+    -------
+    float
+    """
     from concurrent.futures import ThreadPoolExecutor
 
     spin = _spin_kernel()
@@ -1215,8 +1317,22 @@ def run_scaling(args: argparse.Namespace, counts: Sequence[int]) -> int:
 
 
 def scaling_table(counts: Sequence[int], results: Sequence[dict], markdown: bool) -> str:
-    """Per row: both renderers' ms at each thread count, the ratio, the speed-up from the first
-    count to the last, and the goals of issue 13 the row misses (``SCALING_GOALS``)."""
+    """The thread-scaling table of ``--scaling``.
+
+    Parameters
+    ----------
+    counts : sequence of int
+        The thread counts, in the order run.
+    results : sequence of dict
+        Per count, the ``--json`` output of that run (``{"header": ..., "rows": [Row as dict]}``).
+    markdown : bool
+
+    Returns
+    -------
+    str
+        Per row: both renderers' ms at each count, the ratio, the speed-up from the first count
+        to the last, and the goals of issue 13 it misses (``SCALING_GOALS``).
+    """
     lo, hi = counts[0], counts[-1]
     header = (["scene"] + [f"pyraster ms @{n}" for n in counts] + [f"llvmpipe ms @{n}" for n in counts]
               + [f"ratio @{n}" for n in counts]
