@@ -851,7 +851,7 @@ def _spin_kernel() -> Callable[[int], float]:
 
 def parallel_headroom(threads: int, iterations: int = 4_000_000) -> float:
     """How much faster ``threads`` copies of a compute loop run on ``threads`` threads at once
-    than one after the other, right now (best of 3).
+    than one after the other, right now (the least of 3 interleaved runs of each).
 
     About ``threads`` on an idle machine, 1 when other work holds every other core: a
     thread-scaling measurement made at the same time can show no more than this.
@@ -869,17 +869,19 @@ def parallel_headroom(threads: int, iterations: int = 4_000_000) -> float:
     from concurrent.futures import ThreadPoolExecutor
 
     spin = _spin_kernel()
-    best = 0.0
+    serial, parallel = [], []
     with ThreadPoolExecutor(max_workers=threads) as pool:
-        for _ in range(3):
+        for _ in range(3):  # interleaved, so both see the same machine
             t = time.perf_counter()
             for _ in range(threads):
                 spin(iterations)
-            serial = time.perf_counter() - t
+            serial.append(time.perf_counter() - t)
             t = time.perf_counter()
             list(pool.map(spin, [iterations] * threads))
-            best = max(best, serial / (time.perf_counter() - t))
-    return best
+            parallel.append(time.perf_counter() - t)
+    # each at its least: other work only adds time, and a ratio of two samples taken in one round
+    # overstates when only the serial one was disturbed
+    return min(serial) / min(parallel)
 
 
 def frame_peak_bytes(frame: Callable[[], Any]) -> int:
