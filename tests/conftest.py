@@ -1,4 +1,5 @@
-"""Shared test helpers: a session-wide kernel cache, shared-mesh lookup and a coverage program.
+"""Shared test helpers: a session-wide kernel cache, shared-mesh lookup and a coverage program;
+the option ``--pyraster-regen-snapshots`` of tests/test_codegen.py.
 
 Every new (program, state) pair costs ~3 s of Numba compile the first time; the cache folder below
 is reused across runs, so test files should share the few programs defined here (or define one or
@@ -19,6 +20,23 @@ import pytest  # noqa: E402
 import pyraster as pr  # noqa: E402
 
 SHARED_MESHES = Path(__file__).resolve().parents[2] / "shared" / "data" / "meshes"
+
+
+def pytest_addoption(parser) -> None:
+    parser.addoption("--pyraster-regen-snapshots", action="store_true", default=False,
+                     help="write the generated modules checked by tests/test_codegen.py as the new "
+                          "snapshots (tests/snapshots/) instead of comparing (review the diff)")
+
+
+def pytest_configure(config) -> None:
+    config.pyraster_snapshots_written = []
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    if config.pyraster_snapshots_written:
+        terminalreporter.section("pyraster snapshots written (review the diff before committing)")
+        for p in config.pyraster_snapshots_written:
+            terminalreporter.write_line(str(p))
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -48,7 +48,7 @@ from ..stages import assembly, parallel, raster
 from ..targets.blend import Blend
 from . import glsl
 
-__all__ = ["ShaderError", "Variant", "compile_variant", "cache_dir"]
+__all__ = ["ShaderError", "Variant", "compile_variant", "module_source", "cache_dir"]
 
 
 class ShaderError(Exception):
@@ -945,6 +945,16 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now)
         _loaded[key] = var
         return var
+
+
+def module_source(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_values: dict,
+                  state: State) -> str:
+    """The source of the module ``compile_variant`` generates for these inputs, made anew: the
+    shaders are typed (in a namespace of their own), nothing is written, no kernel is compiled.
+    For reading the generated code, and for tests/test_codegen.py."""
+    src, _ = _generate(vs, fs, _source_for(vs, "vs"), _source_for(fs, "fs"), attr_spec, uniform_values,
+                       state, "pyraster_module_source", {})
+    return src
 
 
 def _check_outputs(fs, fdef, fret, base, state: State) -> list:

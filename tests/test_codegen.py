@@ -1,0 +1,159 @@
+"""Generated code: snapshots of the module a draw compiles, for a handful of states.
+
+Each state's whole generated module (the shaders' copies, the vertex kernel ``_pr_vertex`` and
+the tile kernel ``_pr_raster``) is compared exactly with ``tests/snapshots/<state>.py``; on a
+mismatch the test shows the unified diff. Any change to the generated code shows up here to be
+read: layout and comments, or arithmetic (which may change images bit for bit).
+
+The source comes from the real code path: each draw below runs ``pyraster.draw`` up to
+``compiler.compile_variant``, whose arguments are captured and given to ``compiler.module_source``
+(the same generation, without writing the cache or compiling the kernels: a test takes about a
+second, for typing the shaders). Absolute paths in the source (the shaders' files) are made
+relative to the repository, so the snapshots do not depend on the machine.
+
+After an intended change, regenerate the snapshots and review their diff before committing::
+
+    pytest tests/test_codegen.py --pyraster-regen-snapshots
+"""
+from __future__ import annotations
+
+import difflib
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pyraster as pr
+from pyraster import scene
+from pyraster.frontend import compiler
+
+# The shaders first, so that editing the tests below does not move their line numbers (which
+# the snapshots show).
+
+
+@pr.vertex
+def plain_vs(a, u):
+    return pr.mul(u.mvp, pr.vec4(a.position, 1.0)), (a.color,)
+
+
+@pr.fragment
+def plain_fs(v, u):
+    c = v[0]
+    return (c[0], c[1], c[2], 1.0)
+
+
+@pr.fragment
+def cutout_fs(v, u):
+    c = v[0]
+    if c[0] < u.threshold:
+        return None  # discard
+    return (c[0], c[1], c[2], 0.5)
+
+
+@pr.vertex
+def position_vs(a, u):
+    return pr.mul(u.mvp, pr.vec4(a.position, 1.0)), (a.position,)
+
+
+@pr.fragment(outputs=("color", "position"))
+def position_fs(v, u):
+    p = v[0]
+    return (0.5 + 0.1 * p[0], 0.5 + 0.1 * p[1], 0.5, 1.0), p
+
+
+def offset(c, d):  # a plain function that a shader calls: copied into the module with it
+    return c + SCALE * d
+
+
+SCALE = 0.5  # a constant the copied function reads: a literal in the module
+
+
+@pr.fragment
+def gradient_fs(v, u, frag_coord, d):
+    dx, dy = d
+    c = v[0]
+    return (offset(c[0], dx[0][0]), offset(c[1], dy[0][1]), frag_coord[2], 1.0)
+
+
+HERE = Path(__file__).parent
+ROOT = HERE.parent
+SNAPSHOTS = HERE / "snapshots"
+PLAIN = pr.Program(plain_vs, plain_fs)
+CUTOUT = pr.Program(plain_vs, cutout_fs)
+POSITION = pr.Program(position_vs, position_fs)
+GRADIENT = pr.Program(plain_vs, gradient_fs, interpolation="affine")
+BUILTINS = ("triangle_id", "draw_id", "depth_linear", "depth_window", "depth_ndc", "normal",
+            "barycentric", "uv")
+POS = np.array([[-0.5, -0.5, -2.0], [0.5, -0.5, -2.0], [0.0, 0.5, -2.0]])
+COLORS = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+PROJ = scene.perspective(60.0, 1.0, 0.5, 10.0)
+ATTRS = {"position": POS, "color": COLORS}
+U = {"mvp": PROJ}
+
+# state name -> the draw whose generated module is its snapshot
+STATES = {
+    # rgba8 colour, float32 depth, "less"
+    "plain": lambda: pr.draw(pr.Framebuffer(8, 8), PLAIN, ATTRS, None, U),
+    "msaa4_depth24": lambda: pr.draw(pr.Framebuffer(8, 8, depth="depth24", samples=4), PLAIN, ATTRS, None, U),
+    "discard_alpha_blend": lambda: pr.draw(pr.Framebuffer(8, 8), CUTOUT, ATTRS, None, dict(U, threshold=0.25),
+                                           blend="alpha"),
+    # every built-in output, beside the shader's colour and an rgb32f output of its own
+    "builtin_outputs": lambda: pr.draw(
+        pr.Framebuffer(8, 8, attachments=dict({"position": "rgb32f"}, **{b: None for b in BUILTINS})),
+        POSITION, {"position": POS, "uv": POS[:, :2]}, None, U, outputs=("color", "position") + BUILTINS,
+        projection=PROJ, draw_id=3),
+    "k_nearest": lambda: pr.draw(pr.Framebuffer(8, 8, k_nearest=2), POSITION, {"position": POS}, None, U,
+                                 outputs=("color", "knn"), projection=PROJ),
+    # frag_coord and derivatives, affine interpolation, rgba32f colour with a mask, no depth test
+    "derivatives_affine": lambda: pr.draw(pr.Framebuffer(8, 8, color="rgba32f", depth=None), GRADIENT,
+                                          ATTRS, None, U, depth_func=None,
+                                          color_mask=(True, True, False, True)),
+}
+
+
+class _Captured(Exception):
+    pass
+
+
+def generated_module(state: str) -> str:
+    """The module source the draw of ``state`` generates, absolute paths made relative to the
+    repository."""
+    seen = []
+
+    def capture(*args):
+        seen.append(args)
+        raise _Captured
+
+    real = compiler.compile_variant
+    compiler.compile_variant = capture  # the draw reaches it through the module
+    try:
+        with pytest.raises(_Captured):
+            STATES[state]()
+    finally:
+        compiler.compile_variant = real
+    src = compiler.module_source(*seen[0])
+    for root in {str(ROOT), str(ROOT.resolve()), os.path.realpath(ROOT)}:
+        src = src.replace(root + os.sep, "")
+    return src
+
+
+@pytest.mark.parametrize("state", sorted(STATES))
+def test_generated_module_matches_its_snapshot(state, request):
+    got = generated_module(state)
+    path = SNAPSHOTS / f"{state}.py"
+    if request.config.getoption("--pyraster-regen-snapshots"):
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(got)
+        request.config.pyraster_snapshots_written.append(path)
+        return
+    regen = "pytest tests/test_codegen.py --pyraster-regen-snapshots (and review the diff)"
+    if not path.is_file():
+        pytest.fail(f"no snapshot {path.relative_to(ROOT)}; write it with: {regen}", pytrace=False)
+    want = path.read_text()
+    if got != want:
+        diff = "".join(difflib.unified_diff(want.splitlines(keepends=True), got.splitlines(keepends=True),
+                                            f"tests/snapshots/{state}.py", "generated now"))
+        pytest.fail(f"the generated module differs from its snapshot:\n{diff}\n"
+                    f"If the change is intended, regenerate with: {regen}", pytrace=False)
+
