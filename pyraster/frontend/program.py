@@ -3,14 +3,14 @@
 Stage: none (frontend). Marks user functions with their role and output names and checks, from
 their source alone, that they take the parameters their stage passes; what they read (attributes,
 uniforms) is found here too, so a draw can name what is missing before anything compiles. The
-compilation itself is ``compiler.py``'s.
+compilation itself is ``compiler.py``'s (reading the source: ``analysis.py``).
 """
 from __future__ import annotations
 
 from typing import Callable, Optional, Sequence
 
-from . import compiler
-from .compiler import ShaderError
+from . import analysis
+from .analysis import ShaderError
 
 __all__ = ["Program", "vertex", "fragment"]
 
@@ -62,11 +62,12 @@ def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color"
         raise ValueError(f"outputs must be distinct names, at least one; got {outputs!r}")
     for name in outputs:
         if not isinstance(name, str) or not name.isidentifier() or name in ("depth", "knn"):
-            raise ValueError(f"fragment output name {name!r} must be an identifier other than 'depth' and 'knn'")
+            raise ValueError(f"fragment output name {name!r} must be an identifier other than 'depth' "
+                             "and 'knn'")
     if fn is None:
         return lambda f: fragment(f, outputs=outputs)
     fn.__pyraster_stage__ = "fragment"
-    compiler.pyfunc(fn).__pyraster_outputs__ = outputs
+    analysis.pyfunc(fn).__pyraster_outputs__ = outputs
     return fn
 
 
@@ -87,29 +88,31 @@ class Program:
         for fn, want in ((vertex_shader, "vertex"), (fragment_shader, "fragment")):
             if not callable(fn):
                 raise TypeError(f"{want} shader must be a function, got {type(fn).__name__}")
-            got = getattr(compiler.pyfunc(fn), "__pyraster_stage__", want)
+            got = getattr(analysis.pyfunc(fn), "__pyraster_stage__", want)
             if got != want:
-                raise ShaderError(f"{fn.__name__!r} is marked as a {got} shader but was given as the {want} shader")
+                raise ShaderError(f"{fn.__name__!r} is marked as a {got} shader but was given as the "
+                                  f"{want} shader")
         if interpolation not in ("perspective", "affine"):
             raise ValueError(f"interpolation must be 'perspective' or 'affine', got {interpolation!r}")
         self.vertex_shader = vertex_shader
         self.fragment_shader = fragment_shader
         self.interpolation = interpolation
         # the fragment shader's outputs, in the order it returns them (see ``fragment``)
-        self.outputs: tuple[str, ...] = getattr(compiler.pyfunc(fragment_shader), "__pyraster_outputs__", ("color",))
-        vdef = compiler.function_ast(vertex_shader)
-        fdef = compiler.function_ast(fragment_shader)
-        vp = compiler.params(vdef)
-        fp = compiler.params(fdef)
+        self.outputs: tuple[str, ...] = getattr(analysis.pyfunc(fragment_shader), "__pyraster_outputs__",
+                                                ("color",))
+        vdef = analysis.function_ast(vertex_shader)
+        fdef = analysis.function_ast(fragment_shader)
+        vp = analysis.params(vdef)
+        fp = analysis.params(fdef)
         if len(vp) != 2:
-            raise ShaderError(f"vertex shader {vdef.name!r} ({compiler.where(vertex_shader)}) must "
+            raise ShaderError(f"vertex shader {vdef.name!r} ({analysis.where(vertex_shader)}) must "
                               f"take (attributes, uniforms); it takes {tuple(vp)}")
         if len(fp) not in (2, 3, 4):
-            raise ShaderError(f"fragment shader {fdef.name!r} ({compiler.where(fragment_shader)}) must "
+            raise ShaderError(f"fragment shader {fdef.name!r} ({analysis.where(fragment_shader)}) must "
                               f"take (varyings, uniforms[, frag_coord[, derivatives]]); it takes {tuple(fp)}")
-        self._attrs_read, self._attrs_all = compiler.attribute_uses(vdef, vp[0])
-        vu, vu_all = compiler.attribute_uses(vdef, vp[1])
-        fu, fu_all = compiler.attribute_uses(fdef, fp[1])
+        self._attrs_read, self._attrs_all = analysis.attribute_uses(vdef, vp[0])
+        vu, vu_all = analysis.attribute_uses(vdef, vp[1])
+        fu, fu_all = analysis.attribute_uses(fdef, fp[1])
         self._uniforms_read = vu | fu
         self._uniforms_all = vu_all or fu_all
 

@@ -1,7 +1,7 @@
 """Rasterization, interpolation, fragment stage and output merger, per screen tile.
 
 Stage: after binning. This file holds the fixed helpers (edge functions, row spans) and the
-template of the tile kernel; ``compiler.py`` fills the template with the program's fragment shader,
+template of the tile kernel; ``frontend/codegen.py`` fills the template with the program's fragment shader,
 its varyings and the depth/colour state, and compiles it. Tiles run in parallel (each thread of
 ``parallel.py`` takes every n-th tile); within a tile, triangles run in submission order, so output
 bytes do not depend on the thread count.
@@ -111,7 +111,7 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
     return lo, hi
 
 
-# The tile kernel. Placeholders are filled by compiler.py:
+# The tile kernel. Placeholders are filled by frontend/codegen.py (tile_kernel):
 #   {load}     per-triangle loads of the varyings the fragment shader reads
 #   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
 #   {interp}   the interpolated varyings and the tuple ``v`` passed to the fragment shader
@@ -120,7 +120,7 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {coverage} per-pixel sample coverage mask ``cv`` (MSAA only)
 #   {early}    depth test before shading (when the fragment shader cannot discard)
 #   {shade}    the fragment shader call, discard, late depth test and the output writes
-# The arguments after ``frags`` feed the built-in outputs (``compiler._builtin_code``); a draw that
+# The arguments after ``frags`` feed the built-in outputs (``codegen.builtin_code``); a draw that
 # requests none passes empty arrays, which the generated code never reads.
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
