@@ -1,26 +1,53 @@
 """Code generation: a program variant's module, its vertex kernel and its tile kernel.
 
 Stage: none at draw time; the third step of shader compilation, after typing (``shader_types.py``
-gives a ``ShaderInfo``). The tile kernel is ``raster.RASTER_TEMPLATE`` with its placeholders
-filled for the program and the fixed-function state (``compiler.State``): only the outputs a draw
-writes, built-in outputs from ``builtin_code``, stores from one function per attachment kind
-(blending: ``targets/blend.py``).
+gives a ``ShaderInfo``). Like llvmpipe's fragment pipeline, the tile kernel is assembled from one
+small generator per fixed-function sub-stage, each steered by fields of the variant's state
+(``compiler.State``) and returning a ``Code`` piece (``stages/emitter.py``: statements at a
+relative indent, with the names they define and read):
+
+==================  ==========================================================================
+generator           sub-stage
+==================  ==========================================================================
+varying_loads       the varyings the fragment shader reads, at the triangle's vertices
+weights             interpolation weights: perspective-correct or affine
+interpolation       the interpolated varyings and their tuple ``v``
+derivatives         exact screen-space derivatives ``dv`` (fragment shaders taking 4 arguments)
+coverage            the row's span; per-sample offsets and the coverage mask (MSAA)
+depth_test          the depth test at the centre, or per sample (MSAA)
+builtin_outputs     triangle ids, draw id, depths, face normal, barycentrics, uv
+k_nearest           the K nearest fragments of each pixel
+target_bindings     the render target arrays, out of the ``targets`` argument
+fragment_shader     the fragment shader call, discard, its outputs unpacked
+color_store         the colour attachment's store (blending: ``targets/blend.py``'s ``blend_code``)
+target_store        an extra render target's store
+output_stores       every output's store, per covered sample that passed under MSAA
+==================  ==========================================================================
+
+``tile_slots`` is the glue that calls them and says which placeholder of ``raster.RASTER_TEMPLATE``
+each piece fills; ``tile_kernel`` fills the template through ``emitter.fill``, which does all the
+indenting and checks that each piece reads only names defined before it. The names the template
+and the pieces share are tabled in ``raster.py``'s docstring.
 
 Everything here is plain string work on the variant's facts: no Numba, no user code runs.
 """
 from __future__ import annotations
 
 import sys
-import textwrap
+from typing import NamedTuple
 
-from ..stages import raster
+from ..stages.assembly import SUBPIXEL
+from ..stages.emitter import Code, block, check_reads, code, emit, fill
+from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
 from ..targets.blend import blend_code, unorm8_code
 from ..targets.framebuffer import ATTACHMENT_FORMATS
 from .analysis import Item, items_code
-from .shader_types import ShaderInfo, leaf_paths, varying_expr, zeros_expr
+from .shader_types import ShaderInfo, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
-           "vertex_kernel", "tile_kernel"]
+           "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "weights", "interpolation",
+           "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest", "target_bindings",
+           "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
@@ -28,6 +55,17 @@ DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "le
 DEPTH_ENCODE = {"float32": "np.float32({z})",
                 "depth24": "np.uint32(np.rint({z} * 16777215.0))",
                 "depth16": "np.uint16(np.rint({z} * 65535.0))"}
+
+# Built-in outputs: what each needs per triangle and per pixel (``builtin_outputs``).
+BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
+                 "depth_linear": {"ndc", "dlin"}, "normal": {"pid", "normal"},
+                 "barycentric": {"pid", "ndc", "bary"}, "uv": {"pid", "ndc", "bary", "uv"},
+                 "knn": {"pid", "ndc", "dlin"}}
+BUILTINS = tuple(BUILTIN_NEEDS)
+
+# The generated module's globals that kernels read (its header and the shader copies define them).
+MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "row_span", "njit", "_pr_njit",
+                            "_pr_vs", "_pr_fs", "_PrAttributes"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -68,7 +106,6 @@ _PR_PRESET = globals().get("_PR_PRESET", {{}})
 '''
 
 
-
 def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...], state,
                   vs_where: str, fs_where: str) -> str:
     """The variant's module: the header, the shaders' copies (``items``), the input classes,
@@ -92,104 +129,166 @@ def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names:
 # The vertex kernel
 
 
-def _indent(code: str, n: int) -> str:
-    return textwrap.indent(code, " " * n)
-
-
-def vertex_kernel(attrs, info: ShaderInfo) -> str:
+def vertex_kernel(attr_spec, info: ShaderInfo) -> str:
     """``_pr_vertex``: the vertex shader over a share of the vertices; stores the clip position
-    and the varying floats the fragment shader reads."""
-    pos_only, vstruct, used_groups = info.pos_only, info.vstruct, info.used_groups
-    aparams = ", ".join(f"A_{n}" for n, _ in attrs)
-    fields = []
-    for n, w in attrs:
-        if w == 0:
-            fields.append(f"A_{n}[i]")
-        else:
-            fields.append("(" + "".join(f"A_{n}[i, {c}], " for c in range(w)) + ")")
-    lines = [f"a = _PrAttributes({', '.join(fields)})", "out = _pr_vs(a, u)"]
-    if pos_only:
-        lines.append("p = out")
-    else:
-        lines += ["p = out[0]", "vv = out[1]"]
-    lines += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
-    col = 0
-    if vstruct is not None and not pos_only:
-        for g in sorted(used_groups):
-            for path in leaf_paths(vstruct[g], f"vv[{g}]"):
-                lines.append(f"var_out[i, {col}] = float({path})")
-                col += 1
-    elif vstruct is None and not pos_only and 0 in used_groups:
-        lines.append("var_out[i, 0] = float(vv)")
-        col = 1
-    body = _indent("\n".join(lines), 8)
-    return (f"@_pr_njit(cache=True, nogil=True)\n"
-            f"def _pr_vertex(part, nparts, n, {aparams + ', ' if aparams else ''}u, pos_out, var_out):\n"
-            f"    lo = n * part // nparts\n"
-            f"    hi = n * (part + 1) // nparts\n"
-            f"    for i in range(lo, hi):\n{body}\n")
+    and the varying floats the fragment shader reads (``ShaderInfo.stored_varyings``)."""
+    aparams = "".join(f"A_{n}, " for n, _ in attr_spec)
+    fields = [f"A_{n}[i]" if w == 0 else "(" + "".join(f"A_{n}[i, {c}], " for c in range(w)) + ")"
+              for n, w in attr_spec]
+    body = [f"a = _PrAttributes({', '.join(fields)})", "out = _pr_vs(a, u)"]
+    body += ["p = out"] if info.pos_only else ["p = out[0]", "vv = out[1]"]
+    body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
+    body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
+    kernel = code("@_pr_njit(cache=True, nogil=True)",
+                  block(f"def _pr_vertex(part, nparts, n, {aparams}u, pos_out, var_out):",
+                        "lo = n * part // nparts",
+                        "hi = n * (part + 1) // nparts",
+                        block("for i in range(lo, hi):", *body)))
+    check_reads(kernel, MODULE_GLOBALS, "the vertex kernel")
+    return "\n".join(emit(kernel.lines)) + "\n"
 
 
 # ----------------------------------------------------------------------------------------------
-# The tile kernel
+# The tile kernel's sub-stages. Each returns its code unindented; names: raster.py's table.
 
 
-def color_store_code(comps: list[str], st, idx: str) -> tuple[list[str], list[str]]:
-    """Store RGBA ``comps`` into the colour attachment at ``color[idx]``: (lines computing the
-    values, once per pixel; lines writing them, run per covered sample under MSAA). Unindented.
-    Code reading the destination (blending) belongs to the second list."""
-    values, writes = [], []
-    conv = values  # where the stored channels are computed: per pixel, or per sample when blended
-    if st.blend is not None:
-        values, writes, comps = blend_code(st.blend, comps, idx, st.color_format,
-                                           packed_rgba8(st.color_format, st.color_mask))
-        conv = writes
-    if packed_rgba8(st.color_format, st.color_mask):
-        # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
-        for c in range(4):
-            conv += unorm8_code(comps[c], c)
-        packed = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
-        conv.append(f"pk = {packed}")
-        return values, writes + [f"color[{idx}] = pk"]
-    for c in range(4):
-        if not st.color_mask[c]:
-            continue
-        if st.color_format == "rgba8":
-            conv += unorm8_code(comps[c], c)
-            writes.append(f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))")
-        else:
-            writes.append(f"color[{idx}, {c}] = np.float32({comps[c]})")
-    return values, writes
+class Staged(NamedTuple):
+    """A sub-stage's code per triangle (``{load}``) and per pixel."""
+    triangle: Code
+    pixel: Code
 
 
-def target_store_code(tg: str, fmt: str, comps: list[str], idx: str) -> tuple[list[str], list[str]]:
-    """Store ``comps`` into the extra render target ``tg`` of format ``fmt`` at ``tg[idx]``:
-    (value lines, write lines), as ``color_store_code``. Targets are never blended."""
-    ch = ATTACHMENT_FORMATS[fmt][1]
-    if fmt == "rgba8":
-        values, writes = [], []
-        for c in range(4):
-            values += unorm8_code(comps[c], c, f"{tg}c")
-            writes.append(f"{tg}[{idx}, {c}] = np.uint8(np.rint({tg}c{c} * 255.0))")
-        return values, writes
-    if fmt == "r32i":
-        return [], [f"{tg}[{idx}] = np.int32({comps[0]})"]
-    if ch == 1:
-        return [], [f"{tg}[{idx}] = np.float32({comps[0]})"]
-    return [], [f"{tg}[{idx}, {c}] = np.float32({comps[c]})" for c in range(ch)]
+def varying_loads(nvar: int) -> Code:
+    """Per triangle: stored varying float j at vertex k, as t{j}_{k}."""
+    return code(*(f"t{j}_{k} = var[i{k}, {j}]" for j in range(nvar) for k in range(3)),
+                title="varyings at the vertices")
 
 
-# Built-in outputs: what each needs per triangle and per pixel (``builtin_code``).
-BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
-                 "depth_linear": {"ndc", "dlin"}, "normal": {"pid", "normal"},
-                 "barycentric": {"pid", "ndc", "bary"}, "uv": {"pid", "ndc", "bary", "uv"},
-                 "knn": {"pid", "ndc", "dlin"}}
-BUILTINS = tuple(BUILTIN_NEEDS)
+def weights(mode: str) -> Code:
+    """Per pixel: the weights b0, b1, b2 of the vertices' varyings, perspective-correct (the
+    screen barycentrics over w, renormalised; ``mode`` "perspective") or affine (the screen
+    barycentrics); ws, the sum of
+    l_k / w_k, is gl_FragCoord.w either way."""
+    lines = [f"w{k} = l{k} * q{k}" for k in range(3)] + ["ws = w0 + w1 + w2", "iw = 1.0 / ws"]
+    if mode == "perspective":
+        lines += [f"b{k} = w{k} * iw" for k in range(3)]
+    else:
+        lines += [f"b{k} = l{k}" for k in range(3)]
+    return code(*lines, title=f"weights: {mode}")
 
 
-def builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dict[str, list[str]]]:
-    """Code for the built-in outputs in ``names``: (per-draw prologue, per-triangle setup,
-    per-pixel values, components of each output). Only what the requested outputs need is made.
+def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
+    """The varyings' tuple built from flat component names (zeros for unread groups)."""
+    if info.pos_only:
+        return "()"
+    if info.vstruct is None:
+        return flat[0] if 0 in info.used_groups else "0.0"
+    flat = list(flat)
+    parts = [varying_expr(child, flat) if g in info.used_groups else zeros_expr(child)
+             for g, child in enumerate(info.vstruct)]
+    return "(" + "".join(p + ", " for p in parts) + ")"
+
+
+def interpolation(info: ShaderInfo) -> Code:
+    """Per pixel: each stored varying float interpolated, f{j}, and the tuple ``v`` passed to
+    the fragment shader."""
+    lines = [f"f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2" for j in range(info.nvar)]
+    lines.append(f"v = {varyings_tuple(info, [f'f{j}' for j in range(info.nvar)])}")
+    return code(*lines, title="interpolation")
+
+
+def derivatives(info: ShaderInfo, mode: str) -> Staged:
+    """Exact screen-space derivatives (GLSL's dFdx/dFdy, without 2x2 quads) as ``dv``.
+
+    The screen weights l_k are affine in x and y (slopes fa_k, fb_k). Perspective-correct
+    f = N / s, with N = sum l_k q_k t_k and s = sum l_k q_k, so df/dx = (dN/dx - f ds/dx) / s;
+    the slopes of N and s are constant per triangle. Affine: df/dx is constant per triangle.
+    """
+    tri, pix = [], []
+    for axis, g in (("x", "fa"), ("y", "fb")):
+        tri.append(f"s{axis} = {g}0 * q0 + {g}1 * q1 + {g}2 * q2")
+        for j in range(info.nvar):
+            if mode == "perspective":
+                tri.append(f"n{axis}{j} = {g}0 * q0 * t{j}_0 + {g}1 * q1 * t{j}_1 + {g}2 * q2 * t{j}_2")
+                pix.append(f"d{axis}{j} = (n{axis}{j} - f{j} * s{axis}) * iw")
+            else:
+                tri.append(f"d{axis}{j} = {g}0 * t{j}_0 + {g}1 * t{j}_1 + {g}2 * t{j}_2")
+    dx = varyings_tuple(info, [f"dx{j}" for j in range(info.nvar)])
+    dy = varyings_tuple(info, [f"dy{j}" for j in range(info.nvar)])
+    pix.append(f"dv = ({dx}, {dy})")
+    return Staged(code(*tri, title="derivatives: slopes"), code(*pix, title="derivatives"))
+
+
+class Coverage(NamedTuple):
+    """The coverage sub-stage: per triangle, the row's span, per pixel."""
+    triangle: Code
+    span: Code
+    pixel: Code
+
+
+def coverage(samples: int) -> Coverage:
+    """Which pixels (one sample at the centre) or samples (MSAA 4x) a triangle covers.
+
+    Single-sampled, the row's span is exact and nothing is tested per pixel. Multisampled, the span
+    holds every pixel with a covered sample (each edge at its most permissive sample offset: a
+    superset of the union) and ``cv`` marks the covered samples exactly, with the integer edge
+    functions offset per sample; ``zo{s}`` is the depth offset of each sample from the centre.
+    """
+    if samples == 1:
+        return Coverage(Code(), code("xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)"), Code())
+    half = SUBPIXEL // 2
+    pos = MSAA4_POSITIONS
+    tri = [f"e{e}_{s} = (d{e} * {oy - half} + a{e} * {ox - half}) // SUBPIXEL"
+           for s, (ox, oy) in enumerate(pos) for e in range(3)]
+    tri += ["dzx = fa0 * z0 + fa1 * z1 + fa2 * z2", "dzy = fb0 * z0 + fb1 * z1 + fb2 * z2"]
+    tri += [f"zo{s} = dzx * {(ox - half) / SUBPIXEL!r} + dzy * {(oy - half) / SUBPIXEL!r}"
+            for s, (ox, oy) in enumerate(pos)]
+    tri += [f"em{e} = max(max(e{e}_0, e{e}_1), max(e{e}_2, e{e}_3))" for e in range(3)]
+    span = code("xl, xr = row_span(bx0, bx1, a0, c0 + em0, a1, c1 + em1, a2, c2 + em2)")
+    pix = [f"E{e} = a{e} * px + c{e}" for e in range(3)]
+    pix.append("cv = (" + "\n      | ".join(
+        f"(np.int64((E0 + e0_{s} >= 0) & (E1 + e1_{s} >= 0) & (E2 + e2_{s} >= 0)) << {s})"
+        for s in range(samples)) + ")")
+    pix.append(block("if cv == 0:", "continue"))
+    return Coverage(code(*tri, title=f"coverage: {samples} sample offsets"), span,
+                    code(*pix, title="coverage of the samples"))
+
+
+def depth_test(func, write: bool, fmt, samples: int) -> Code:
+    """The depth test ``func`` (a key of DEPTH_FUNCS, None for none) against a depth buffer of
+    format ``fmt``: at the centre (a fragment that fails is dropped), or per covered sample
+    (MSAA: the mask ``m`` of those that pass; a fragment with none is dropped)."""
+    if samples == 1:
+        if func is None:
+            return Code()
+        cond = DEPTH_FUNCS[func].format(z="zb", d="depth[py, px]")
+        lines = [f"zb = {DEPTH_ENCODE[fmt].format(z='z')}", block(f"if not ({cond}):", "continue")]
+        if write:
+            lines.append("depth[py, px] = zb")
+        return code(*lines, title=f"depth test: {func}, {fmt}")
+    if func is None:
+        return code("m = cv", title="no depth test: every covered sample passes")
+    lines = ["m = 0"]  # zr: the unclamped depth at the centre (template)
+    for s in range(samples):
+        cond = DEPTH_FUNCS[func].format(z="zb", d=f"depth[py, px, {s}]")
+        passed = [f"m |= {1 << s}"] + ([f"depth[py, px, {s}] = zb"] if write else [])
+        lines.append(block(f"if cv & {1 << s}:", f"zs = min(max(zr + zo{s}, 0.0), 1.0)",
+                           f"zb = {DEPTH_ENCODE[fmt].format(z='zs')}", block(f"if {cond}:", *passed)))
+    lines.append(block("if m == 0:", "continue"))
+    return code(*lines, title=f"depth test per sample: {func}, {fmt}")
+
+
+class Builtins(NamedTuple):
+    """The built-in outputs' code per draw (``{prologue}``), per triangle and per pixel, and the
+    expressions of each output's components."""
+    prologue: Code
+    triangle: Code
+    pixel: Code
+    comps: dict[str, list[str]]
+
+
+def builtin_outputs(names: set[str]) -> Builtins:
+    """Code for the built-in outputs in ``names``; only what they need (BUILTIN_NEEDS) is made.
 
     Conventions (documented in ``pipeline.draw``): ids are the user's input triangle index
     (``parent``, from assembly); depth_linear is -z_eye of the surface point, from the inverse of
@@ -203,12 +302,22 @@ def builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dict
     need = set()
     for n in names:
         need |= BUILTIN_NEEDS[n]
-    pro, tri, pix = [], [], []
+    pro = []
     if "ndc" in need:  # NDC of pixel centres, as the viewport transform inverted
         pro += ["ndc_sx = 2.0 / width", "ndc_sy = 2.0 / height"]
     rows = (0, 1, 2, 3) if "normal" in need else ((2, 3) if "dlin" in need else ())
     for r in rows:
         pro += [f"ip{r}{c} = inv_proj[{r}, {c}]" for c in range(4)]
+    comps = {"triangle_id": ["pid"], "draw_id": ["draw_id"], "depth_window": ["z"],
+             "depth_ndc": ["z * 2.0 - 1.0"], "depth_linear": ["dlin"], "normal": ["nx", "ny", "nz"],
+             "barycentric": ["bc0", "bc1", "bc2"], "uv": ["ou", "ov"]}
+    return Builtins(code(*pro, title="built-in outputs: per draw"),
+                    code(*_builtin_triangle(need), title="built-in outputs: per triangle"),
+                    code(*_builtin_pixel(need), title="built-in outputs"), comps)
+
+
+def _builtin_triangle(need: set[str]) -> list[str]:
+    tri = []
     if "pid" in need:
         tri.append("pid = parent[ti]  # the user's triangle, also for pieces of a clipped one")
         if need & {"normal", "bary", "uv"}:
@@ -233,7 +342,13 @@ def builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dict
             tri += [f"kx{k} = hy{a} * hw{b} - hw{a} * hy{b}", f"ky{k} = hw{a} * hx{b} - hx{a} * hw{b}",
                     f"kw{k} = hx{a} * hy{b} - hy{a} * hx{b}"]
     if "uv" in need:
-        tri += [f"tu{k} = uvattr[j{k}, 0]\ntv{k} = uvattr[j{k}, 1]" for k in range(3)]
+        for k in range(3):
+            tri += [f"tu{k} = uvattr[j{k}, 0]", f"tv{k} = uvattr[j{k}, 1]"]
+    return tri
+
+
+def _builtin_pixel(need: set[str]) -> list[str]:
+    pix = []
     if "ndc" in need:
         pix += ["xn = (px + 0.5) * ndc_sx - 1.0", "yn = 1.0 - fy * ndc_sy"]
     if "dlin" in need:
@@ -246,206 +361,197 @@ def builtin_code(names: set[str]) -> tuple[list[str], list[str], list[str], dict
         pix += [f"bc{k} = al{k} * asum" for k in range(3)]
     if "uv" in need:
         pix += ["ou = bc0 * tu0 + bc1 * tu1 + bc2 * tu2", "ov = bc0 * tv0 + bc1 * tv1 + bc2 * tv2"]
-    comps = {"triangle_id": ["pid"], "draw_id": ["draw_id"], "depth_window": ["z"],
-             "depth_ndc": ["z * 2.0 - 1.0"], "depth_linear": ["dlin"], "normal": ["nx", "ny", "nz"],
-             "barycentric": ["bc0", "bc1", "bc2"], "uv": ["ou", "ov"]}
-    return pro, tri, pix, comps
+    return pix
 
 
-def _lines(code: list[str], n: int) -> str:
-    return _indent("\n".join(code), n) if code else ""
+def k_nearest() -> Code:
+    """The K nearest fragments of the pixel whatever the depth test, nearest first; a fragment
+    that ties with a stored one goes after it, so the order is submission order on ties."""
+    return code(
+        "kd = np.float32(dlin)",
+        "kl = knn_depth.shape[2] - 1",
+        block("if kd < knn_depth[py, px, kl]:",
+              "kj = kl",
+              block("while kj > 0 and knn_depth[py, px, kj - 1] > kd:",
+                    "knn_depth[py, px, kj] = knn_depth[py, px, kj - 1]",
+                    "knn_id[py, px, kj] = knn_id[py, px, kj - 1]",
+                    "kj -= 1"),
+              "knn_depth[py, px, kj] = kd",
+              "knn_id[py, px, kj] = np.int32(pid)"),
+        title="K-nearest: the fragment into the pixel's sorted list")
 
 
-def tile_kernel(info: ShaderInfo, st) -> str:
-    """The tile kernel's source for this program and state (``compiler.State``).
-
-    ``info.fs_outs`` has, per fragment shader output, its length (None for a scalar);
-    ``st.outputs`` says which outputs (of the shader, or built-in) go to which attachment.
-    """
-    vstruct, pos_only, used_groups, nvar = info.vstruct, info.pos_only, info.used_groups, info.nvar
-    fs_arity, fs_outs, can_discard = info.fs_arity, info.fs_outs, info.can_discard
-    I24 = " " * 24
-    S = st.samples
-    load = "\n".join(f"            t{j}_0 = var[i0, {j}]\n            t{j}_1 = var[i1, {j}]\n"
-                     f"            t{j}_2 = var[i2, {j}]" for j in range(nvar)) or "            pass"
-    weights = (
-        f"{I24}w0 = l0 * q0\n{I24}w1 = l1 * q1\n{I24}w2 = l2 * q2\n{I24}ws = w0 + w1 + w2\n"
-        f"{I24}iw = 1.0 / ws\n")
-    if st.interpolation == "perspective":
-        weights += f"{I24}b0 = w0 * iw\n{I24}b1 = w1 * iw\n{I24}b2 = w2 * iw"
-    else:
-        weights += f"{I24}b0 = l0\n{I24}b1 = l1\n{I24}b2 = l2"
-    interp = [f"{I24}f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2" for j in range(nvar)]
-
-    def structured(flat: list[str]) -> str:
-        """The varyings' tuple built from flat component names (zeros for unread groups)."""
-        if pos_only:
-            return "()"
-        if vstruct is None:
-            return flat[0] if 0 in used_groups else "0.0"
-        parts = [varying_expr(child, flat) if g in used_groups else zeros_expr(child)
-                 for g, child in enumerate(vstruct)]
-        return "(" + "".join(p + ", " for p in parts) + ")"
-
-    interp.append(f"{I24}v = {structured([f'f{j}' for j in range(nvar)])}")
-    if fs_arity == 4:
-        # Exact screen-space derivatives (GLSL's dFdx/dFdy, without 2x2 quads). The screen weights
-        # l_k are affine in x and y (slopes fa_k, fb_k). Perspective-correct f = N / s, with
-        # N = sum l_k q_k t_k and s = sum l_k q_k, so df/dx = (dN/dx - f ds/dx) / s; the slopes of
-        # N and s are constant per triangle.
-        for axis, g in (("x", "fa"), ("y", "fb")):
-            load += f"\n            s{axis} = {g}0 * q0 + {g}1 * q1 + {g}2 * q2"
-            for j in range(nvar):
-                if st.interpolation == "perspective":
-                    load += (f"\n            n{axis}{j} = {g}0 * q0 * t{j}_0 + {g}1 * q1 * t{j}_1"
-                             f" + {g}2 * q2 * t{j}_2")
-                    interp.append(f"{I24}d{axis}{j} = (n{axis}{j} - f{j} * s{axis}) * iw")
-                else:
-                    load += f"\n            d{axis}{j} = {g}0 * t{j}_0 + {g}1 * t{j}_1 + {g}2 * t{j}_2"
-        dx = structured([f"dx{j}" for j in range(nvar)])
-        dy = structured([f"dy{j}" for j in range(nvar)])
-        interp.append(f"{I24}dv = ({dx}, {dy})")
-
-    # Which outputs go where. The fragment shader runs only when one of its outputs is written or
-    # when it can discard (which decides coverage): a draw of built-ins alone costs no shading.
-    builtin_names = {name for name, slot, _ in st.outputs if slot < 0}
-    run_shader = can_discard or any(slot >= 0 for _, slot, _ in st.outputs)
-    pro, tri_setup, pix, bcomps = builtin_code(builtin_names)
-    extra = [name for name, _, _ in st.outputs if name != "color"]
-    tg_index = {}  # output name -> its target's variable
+def target_bindings(outputs) -> tuple[Code, dict[str, str]]:
+    """Per draw: each extra render target's array out of the ``targets`` tuple (in the order of
+    ``State.outputs``; "knn" takes two); returns the code and each output's array name."""
+    lines, names = [], {}
     k = 0
-    for name in extra:
+    for name, _, _ in outputs:
+        if name == "color":
+            continue
         if name == "knn":
-            pro += [f"knn_id = targets[{k}]", f"knn_depth = targets[{k + 1}]"]
+            lines += [f"knn_id = targets[{k}]", f"knn_depth = targets[{k + 1}]"]
             k += 2
         else:
-            tg_index[name] = f"tg{k}"
-            pro.append(f"tg{k} = targets[{k}]")
+            names[name] = f"tg{k}"
+            lines.append(f"tg{k} = targets[{k}]")
             k += 1
-    knn = []
-    if "knn" in builtin_names:
-        # The K nearest fragments of the pixel whatever the depth test, nearest first; a fragment
-        # that ties with a stored one goes after it, so the order is submission order on ties.
-        knn = ["kd = np.float32(dlin)",
-               "kl = knn_depth.shape[2] - 1",
-               "if kd < knn_depth[py, px, kl]:",
-               "    kj = kl",
-               "    while kj > 0 and knn_depth[py, px, kj - 1] > kd:",
-               "        knn_depth[py, px, kj] = knn_depth[py, px, kj - 1]",
-               "        knn_id[py, px, kj] = knn_id[py, px, kj - 1]",
-               "        kj -= 1",
-               "    knn_depth[py, px, kj] = kd",
-               "    knn_id[py, px, kj] = np.int32(pid)"]
+    return code(*lines, title="render targets"), names
 
-    # Depth test: at the centre, or per sample (MSAA: coverage ``cv`` and depth per sample, the
-    # mask ``m`` of samples that pass).
-    depth_code: list[str] = []
-    span = "                xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)"
-    coverage = ""
-    if S == 1:
-        if st.depth_func is not None:
-            cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d="depth[py, px]")
-            enc = DEPTH_ENCODE[st.depth_format].format(z="z")
-            depth_code = [f"zb = {enc}", f"if not ({cond}):", "    continue"]
-            if st.depth_write:
-                depth_code.append("depth[py, px] = zb")
-    else:
-        half = raster.SUBPIXEL // 2
-        pos = raster.MSAA4_POSITIONS
-        for s, (ox, oy) in enumerate(pos):
-            for e in range(3):
-                load += f"\n            e{e}_{s} = (d{e} * {oy - half} + a{e} * {ox - half}) // SUBPIXEL"
-        load += ("\n            dzx = fa0 * z0 + fa1 * z1 + fa2 * z2"
-                 "\n            dzy = fb0 * z0 + fb1 * z1 + fb2 * z2")
-        for s, (ox, oy) in enumerate(pos):
-            load += (f"\n            zo{s} = dzx * {(ox - half) / raster.SUBPIXEL!r}"
-                     f" + dzy * {(oy - half) / raster.SUBPIXEL!r}")
-        # One span per row that holds every pixel with a covered sample: each edge taken at its
-        # most permissive sample offset (a superset of the union; ``cv`` below is exact).
-        for e in range(3):
-            load += f"\n            em{e} = max(max(e{e}_0, e{e}_1), max(e{e}_2, e{e}_3))"
-        span = "                xl, xr = row_span(bx0, bx1, a0, c0 + em0, a1, c1 + em1, a2, c2 + em2)"
-        cov = [f"E{e} = a{e} * px + c{e}" for e in range(3)]
-        cov.append("cv = (" + "\n      | ".join(
-            f"(np.int64((E0 + e0_{s} >= 0) & (E1 + e1_{s} >= 0) & (E2 + e2_{s} >= 0)) << {s})"
-            for s in range(S)) + ")")
-        cov += ["if cv == 0:", "    continue"]
-        coverage = _lines(cov, 24)
-        if st.depth_func is not None:
-            depth_code = ["m = 0"]  # zr: the unclamped depth at the centre (template)
-            enc = DEPTH_ENCODE[st.depth_format].format(z="zs")
-            for s in range(S):
-                cond = DEPTH_FUNCS[st.depth_func].format(z="zb", d=f"depth[py, px, {s}]")
-                depth_code += [f"if cv & {1 << s}:", f"    zs = min(max(zr + zo{s}, 0.0), 1.0)",
-                               f"    zb = {enc}", f"    if {cond}:", f"        m |= {1 << s}"]
-                if st.depth_write:
-                    depth_code.append(f"        depth[py, px, {s}] = zb")
-            depth_code += ["if m == 0:", "    continue"]
-        else:
-            depth_code = ["m = cv"]
 
-    early: list[str] = []
-    shade: list[str] = []
-    # Built-in values are computed where the first consumer needs them: before the depth test for
-    # the K-nearest list (it sees every fragment), else only for fragments that pass.
-    if knn and not can_discard:
-        early += pix + knn
-        pix = []
-    if not can_discard:
-        early += depth_code
-    if run_shader:
-        args = ("v, u" + (", (px + 0.5, fy, z, ws)" if fs_arity >= 3 else "")
-                + (", dv" if fs_arity == 4 else ""))
-        shade.append(f"res = _pr_fs({args})")
-        if can_discard:
-            shade += ["if res is None:", "    continue"]
-        # Unpacking (not indexing) is what Numba can lower once an optional result is known not None.
-        def unpack(src: str, slot: int) -> None:
-            n = fs_outs[slot]
-            names = [f"o{slot}_{c}" for c in range(1 if n is None else n)]
-            shade.append(f"{', '.join(names)}{',' if n == 1 else ''} = {src}")
-        if len(fs_outs) == 1:
-            unpack("res", 0)
-        else:
-            shade.append(", ".join(f"r{j}" for j in range(len(fs_outs))) + " = res")
-            for j in range(len(fs_outs)):
-                if any(slot == j for _, slot, _ in st.outputs):
-                    unpack(f"r{j}", j)
+def fragment_shader(info: ShaderInfo, outputs) -> Code:
+    """The fragment shader's call (with gl_FragCoord and the derivatives if it takes them), the
+    discard, and the outputs that are written unpacked into o{n}_{c}."""
+    args = ("v, u" + (", (px + 0.5, fy, z, ws)" if info.fs_arity >= 3 else "")
+            + (", dv" if info.fs_arity == 4 else ""))
+    lines = [f"res = _pr_fs({args})"]
+    if info.can_discard:
+        lines.append(block("if res is None:", "continue"))
+
+    # Unpacking (not indexing) is what Numba can lower once an optional result is known not None.
+    def unpack(src: str, slot: int) -> None:
+        n = info.fs_outs[slot]
+        names = [f"o{slot}_{c}" for c in range(1 if n is None else n)]
+        lines.append(f"{', '.join(names)}{',' if n == 1 else ''} = {src}")
+
+    if len(info.fs_outs) == 1:
+        unpack("res", 0)
     else:
-        interp = [f"{I24}pass"]
-    if can_discard:
-        if knn:
-            shade += pix + knn
-            pix = []
-        shade += depth_code
-    shade += pix
-    values: list[str] = []
-    writes: list[str] = []
-    idx = "py, px" if S == 1 else "py, px, s"
-    for name, slot, fmt in st.outputs:
+        lines.append(", ".join(f"r{j}" for j in range(len(info.fs_outs))) + " = res")
+        for j in range(len(info.fs_outs)):
+            if any(slot == j for _, slot, _ in outputs):
+                unpack(f"r{j}", j)
+    return code(*lines, title="fragment shader")
+
+
+class Store(NamedTuple):
+    """An output's store: ``values`` once per pixel, ``writes`` per covered sample under MSAA
+    (code reading the destination, as blending, belongs there)."""
+    values: Code
+    writes: Code
+
+
+def color_store(comps: list[str], state, idx: str) -> Store:
+    """Store RGBA ``comps`` into the colour attachment at ``color[idx]``, blended when
+    ``state.blend`` is set: clamped and rounded for rgba8 (one uint32 per pixel when
+    ``packed_rgba8``), rounded once to float32 for rgba32f; only the channels of the colour mask."""
+    packed = packed_rgba8(state.color_format, state.color_mask)
+    blend = None
+    if state.blend is not None:
+        blend = blend_code(state.blend, comps, idx, state.color_format, packed)
+        comps = blend.result
+    pieces = []  # per store: (lines converting the value, lines writing it)
+    if packed:
+        # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
+        conv = [x for c in range(4) for x in unorm8_code(comps[c], c)]
+        packed_px = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
+        pieces.append((conv + [f"pk = {packed_px}"], [f"color[{idx}] = pk"]))
+    else:
+        for c in (c for c in range(4) if state.color_mask[c]):
+            if state.color_format == "rgba8":
+                pieces.append((unorm8_code(comps[c], c),
+                               [f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]))
+            else:
+                pieces.append(([], [f"color[{idx}, {c}] = np.float32({comps[c]})"]))
+    title = f"colour ({state.color_format})"
+    if blend is not None:  # the blended value depends on the stored one: all of it per sample
+        return Store(blend.source,
+                     blend.blend + code(*[x for conv, w in pieces for x in conv + w], title=title))
+    return Store(code(*[x for conv, _ in pieces for x in conv], title=title),
+                 code(*[x for _, w in pieces for x in w], title=f"{title}: store"))
+
+
+def target_store(name: str, tg: str, fmt: str, comps: list[str], idx: str) -> Store:
+    """Store ``comps`` into the extra render target of output ``name``, array ``tg`` of format
+    ``fmt``, at ``tg[idx]``. Targets are never blended."""
+    ch = ATTACHMENT_FORMATS[fmt][1]
+    title = f"output {name!r} ({fmt})"
+    if fmt == "rgba8":
+        values = [x for c in range(4) for x in unorm8_code(comps[c], c, f"{tg}c")]
+        writes = [f"{tg}[{idx}, {c}] = np.uint8(np.rint({tg}c{c} * 255.0))" for c in range(4)]
+        return Store(code(*values, title=title), code(*writes, title=f"{title}: store"))
+    if fmt == "r32i":
+        writes = [f"{tg}[{idx}] = np.int32({comps[0]})"]
+    elif ch == 1:
+        writes = [f"{tg}[{idx}] = np.float32({comps[0]})"]
+    else:
+        writes = [f"{tg}[{idx}, {c}] = np.float32({comps[c]})" for c in range(ch)]
+    return Store(Code(), code(*writes, title=title))
+
+
+def output_stores(info: ShaderInfo, state, builtin_comps: dict[str, list[str]],
+                  targets: dict[str, str]) -> Code:
+    """Every output's store, in the order of ``state.outputs``: the values once per pixel (one
+    shading), then, under MSAA, the writes per covered sample that passed (``m``)."""
+    idx = "py, px" if state.samples == 1 else "py, px, s"
+    values, writes = Code(), Code()
+    for name, slot, fmt in state.outputs:
         if name == "knn":
             continue
         if slot >= 0:
-            n = fs_outs[slot]
+            n = info.fs_outs[slot]
             comps = [f"o{slot}_{c}" for c in range(1 if n is None else n)]
             if len(comps) == 3 and (name == "color" or fmt == "rgba8"):
                 comps.append("1.0")
         else:
-            comps = bcomps[name]
+            comps = builtin_comps[name]
         if name == "color":
-            v, w = color_store_code(comps, st, idx)
+            store = color_store(comps, state, idx)
         else:
-            v, w = target_store_code(tg_index[name], fmt, comps, idx)
-        values += v
-        writes += w
-    if S > 1 and writes:
-        # The values once per pixel (one shading), then the writes per covered sample that passed.
-        writes = [f"for s in range({S}):", "    if (m >> s) & 1:"] + ["        " + x for x in writes]
-    shade += values + writes
-    load += "".join("\n            " + x.replace("\n", "\n            ") for x in tri_setup)
-    return raster.RASTER_TEMPLATE.format(
-        prologue=_lines(pro, 4) or "    pass", load=load, weights=weights, interp="\n".join(interp),
-        span=span, coverage=coverage or f"{I24}pass", early=_lines(early, 24) or f"{I24}pass",
-        shade=_lines(shade, 24) or f"{I24}pass")
+            store = target_store(name, targets[name], fmt, comps, idx)
+        values += store.values
+        writes += store.writes
+    if state.samples > 1 and writes:
+        writes = code(block(f"for s in range({state.samples}):", block("if (m >> s) & 1:", *writes.lines)),
+                      title="stores, per covered sample that passed")
+    return values + writes
 
 
+# ----------------------------------------------------------------------------------------------
+# The glue: which sub-stage fills which placeholder of the template, in which order
+
+
+def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
+    """The code of each placeholder of ``raster.RASTER_TEMPLATE`` for this program and state."""
+    builtin_names = {name for name, slot, _ in state.outputs if slot < 0}
+    # The fragment shader runs only when one of its outputs is written or when it can discard
+    # (which decides coverage): a draw of built-ins alone costs no shading.
+    run_shader = info.can_discard or any(slot >= 0 for _, slot, _ in state.outputs)
+    builtins = builtin_outputs(builtin_names)
+    bindings, targets = target_bindings(state.outputs)
+    cov = coverage(state.samples)
+    deriv = derivatives(info, state.interpolation) if info.fs_arity == 4 else Staged(Code(), Code())
+    depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
+    shader = fragment_shader(info, state.outputs) if run_shader else Code()
+    stores = output_stores(info, state, builtins.comps, targets)
+    # Built-in values are computed where the first consumer needs them: before the depth test for
+    # the K-nearest list (it sees every fragment), else only for fragments that pass.
+    if "knn" in builtin_names:
+        before_test, after_test = builtins.pixel + k_nearest(), Code()
+    else:
+        before_test, after_test = Code(), builtins.pixel
+    if info.can_discard:  # the depth test waits for the shader's verdict
+        early = Code()
+        shade = shader + before_test + depth + after_test + stores
+    else:
+        early = before_test + depth
+        shade = shader + after_test + stores
+    return {
+        "prologue": builtins.prologue + bindings,
+        "load": varying_loads(info.nvar) + deriv.triangle + cov.triangle + builtins.triangle,
+        "span": cov.span,
+        "coverage": cov.pixel,
+        "early": early,
+        "weights": weights(state.interpolation),
+        "interp": interpolation(info) + deriv.pixel if run_shader else Code(),
+        "shade": shade,
+    }
+
+
+def tile_kernel(info: ShaderInfo, state) -> str:
+    """``_pr_raster``, the tile kernel's source for this program and state (``compiler.State``).
+
+    ``info.fs_outs`` has, per fragment shader output, its length (None for a scalar);
+    ``state.outputs`` says which outputs (of the shader, or built-in) go to which attachment.
+    """
+    return fill(RASTER_TEMPLATE, tile_slots(info, state), MODULE_GLOBALS)

@@ -13,7 +13,7 @@ memory, from the disk cache, or made now in four steps, one module each:
    (checked against the formats of the attachments they go to) and whether it can discard.
    Errors here name the user's function and line (``ShaderError``).
 3. ``codegen.py``: the variant's module source, with the vertex kernel and the tile kernel
-   (``raster.py``'s template filled for the program and the state).
+   assembled from one generator per fixed-function sub-stage (into ``raster.py``'s template).
 4. ``cache.py``: the module written to the cache folder under a key hashing everything it
    depends on, and imported. Its kernels use ``cache=True``, so a new process loads the machine
    code from disk instead of compiling. The shader copies are typed in that module's namespace

@@ -1,8 +1,10 @@
 """Rasterization, interpolation, fragment stage and output merger, per screen tile.
 
-Stage: after binning. This file holds the fixed helpers (edge functions, row spans) and the
-template of the tile kernel; ``frontend/codegen.py`` fills the template with the program's fragment shader,
-its varyings and the depth/colour state, and compiles it. Tiles run in parallel (each thread of
+Stage: after binning. This file holds the fixed helpers (edge functions, row spans), the template
+of the tile kernel and the table of the names its code shares; ``frontend/codegen.py`` generates
+the pieces that fill the template (one generator per fixed-function sub-stage: weights,
+interpolation, derivatives, coverage, depth test, built-in outputs, stores; blending in
+``targets/blend.py``) and ``stages/emitter.py`` places them. Tiles run in parallel (each thread of
 ``parallel.py`` takes every n-th tile); within a tile, triangles run in submission order, so output
 bytes do not depend on the thread count.
 
@@ -27,6 +29,76 @@ var (n, k), bin_start, bin_items; for built-in outputs, parent (T,), the clip po
 indices of the input triangles. Outputs: the framebuffer's colour (H, W, 4), depth (H, W) and
 extra render targets (with a sample axis after W when multisampled), and per-tile fragment
 counts. Not here: clipping, culling, binning, the anti-aliasing resolve.
+
+Names of the tile kernel
+------------------------
+The template and the generated pieces talk through these local names (besides the kernel's
+arguments). ``{k}`` is a vertex (0-2, edge ``{e}`` is opposite vertex ``e``), ``{j}`` a stored
+varying float, ``{s}`` a sample, ``{c}`` a channel, ``{n}`` a render target. "defined by" is the
+template or the generator in ``frontend/codegen.py`` (``blend_code``: ``targets/blend.py``).
+Window space has y down, row 0 on top; 1/256 px is ``SUBPIXEL``; tests/test_emitter.py checks
+that every name a kernel assigns is in this table.
+
+==========================  ============================================================  ===============
+name                        meaning (space, units)                                        defined by
+==========================  ============================================================  ===============
+t, tx, ty                   tile index, its column and row                                template
+tx0, ty0, tx1, ty1          the tile's first and last pixel (window px)                   template
+nfrag                       fragments written in the tile                                 template
+k, ti                       bin entry; its triangle, a row of ``tri``                     template
+bx0, by0, bx1, by1          the triangle's pixel box within the tile (window px)          template
+i{k}                        the triangle's vertices (rows of fix, win, var)               template
+X{k}, Y{k}                  snapped vertex position (window, 1/256 px)                    template
+a{e}, d{e}, c{e}            edge function's step per column, per row; value (1/256^2 px)  template
+xf{k}, yf{k}                unsnapped vertex position (window px)                         template
+af, ia                      twice the signed area (window px^2); its inverse              template
+fa{k}, fb{k}                d l_k / dx, d l_k / dy (per px)                               template
+z{k}, q{k}                  vertex depth (window, [0, 1]); 1 / w_clip                     template
+py, px                      pixel row and column (window px)                              template
+xl, xr                      the row's covered pixels (window px)                          coverage
+fy, fx                      centre of row py; of pixel xl (window px)                     template
+l0s, l1s, l2s, o            screen barycentrics at (fx, fy); px - xl                      template
+l{k}                        screen (affine) barycentrics at the pixel centre              template
+zr, z                       depth at the centre (window); clamped to [0, 1]               template
+t{j}_{k}                    stored varying float j at vertex k                            varying_loads
+sx, sy                      slopes of s = sum l_k q_k (per px)                            derivatives
+nx{j}, ny{j}                slopes of N_j = sum l_k q_k t{j}_k (per px)                   derivatives
+dx{j}, dy{j}                d f_j / dx, d f_j / dy (per px)                               derivatives
+dv                          (v_dx, v_dy), each shaped like ``v``                          derivatives
+e{e}_{s}                    offset of edge e at sample s from the centre (1/256^2 px)     coverage
+em{e}                       largest of e{e}_{s} over the samples (1/256^2 px)             coverage
+dzx, dzy, zo{s}             depth slopes (per px); depth offset of sample s (window)      coverage
+E{e}                        edge function at the pixel centre (1/256^2 px)                coverage
+cv                          covered samples: bit s for sample s                           coverage
+zb                          depth as the depth buffer stores it (its format)              depth_test
+zs                          depth at sample s, clamped to [0, 1] (window)                 depth_test
+m                           samples that pass the depth test: bit s                       depth_test
+w{k}, ws, iw                l_k q_k; their sum (gl_FragCoord.w); 1 / ws                   weights
+b{k}                        interpolation weights: perspective-correct, or l{k} (affine)  weights
+f{j}                        interpolated varying float j                                  interpolation
+v                           the varyings' tuple passed to the fragment shader             interpolation
+res, r{n}, o{n}_{c}         the shader's result; its output n; component c of that        fragment_shader
+tg{n}, knn_id, knn_depth    render target arrays, out of ``targets``                      target_bindings
+s                           sample of the per-sample stores                               output_stores
+ch{c}, pk                   colour channel clamped to [0, 1]; packed RGBA8 pixel          color_store
+tg{n}c{c}                   rgba8 target channel clamped to [0, 1]                        target_store
+bs{c}, bk{c}, bd{c}, bl{c}  blend source, constant, stored (destination), result          blend_code
+bdw                         the stored pixel, packed RGBA8                                blend_code
+ndc_sx, ndc_sy              NDC units per pixel                                           builtin_outputs
+ip{r}{c}                    inverse projection, row r, column c (clip to eye)             builtin_outputs
+pid, j{k}                   the user's triangle (row of ``indices``); its vertices        builtin_outputs
+hc{k}_{c}, he{k}_{c}        vertex k: clip position; homogeneous eye position             builtin_outputs
+ex{k}, ey{k}, ez{k}         vertex k's eye position                                       builtin_outputs
+nx, ny, nz, nl              unit face normal (eye); 1 / its length                        builtin_outputs
+hx{k}, hy{k}, hw{k}         vertex k's clip x, y, w                                       builtin_outputs
+kx{k}, ky{k}, kw{k}         2D homogeneous barycentric coefficients (clip)                builtin_outputs
+tu{k}, tv{k}                uv of vertex k                                                builtin_outputs
+xn, yn, zn                  the pixel centre in NDC                                       builtin_outputs
+dlin                        linear depth, -z_eye                                          builtin_outputs
+al{k}, asum, bc{k}          barycentrics: unnormalised; 1 / their sum; normalised         builtin_outputs
+ou, ov                      interpolated uv                                               builtin_outputs
+kd, kl, kj                  K-nearest: depth (eye), last slot, insertion slot             k_nearest
+==========================  ============================================================  ===============
 """
 from __future__ import annotations
 
@@ -111,23 +183,25 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
     return lo, hi
 
 
-# The tile kernel. Placeholders are filled by frontend/codegen.py (tile_kernel):
-#   {load}     per-triangle loads of the varyings the fragment shader reads
-#   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
-#   {interp}   the interpolated varyings and the tuple ``v`` passed to the fragment shader
-#   {prologue} per-draw bindings (the extra render targets, out of the ``targets`` tuple)
+# The tile kernel. Each placeholder, alone on its line, is replaced by generated code at its indent
+# (``emitter.fill``; ``codegen.tile_slots`` says which generators fill which):
+#   {prologue} per-draw bindings: the extra render targets, built-in outputs' constants
+#   {load}     per triangle: the varyings the fragment shader reads, derivative slopes, sample
+#              offsets (MSAA), built-in outputs' setup
 #   {span}     the row's covered pixels [xl, xr]: at centres, or the union over the samples (MSAA)
 #   {coverage} per-pixel sample coverage mask ``cv`` (MSAA only)
 #   {early}    depth test before shading (when the fragment shader cannot discard)
+#   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
+#   {interp}   the interpolated varyings, the tuple ``v`` passed to the fragment shader, ``dv``
 #   {shade}    the fragment shader call, discard, late depth test and the output writes
-# The arguments after ``frags`` feed the built-in outputs (``codegen.builtin_code``); a draw that
-# requests none passes empty arrays, which the generated code never reads.
+# The arguments after ``frags`` feed the built-in outputs (``codegen.builtin_outputs``); a draw
+# that requests none passes empty arrays, which the generated code never reads.
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
-{prologue}
+    {prologue}
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx
         tx = t - ty * ntx
@@ -186,9 +260,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q0 = win[i0, 3]
             q1 = win[i1, 3]
             q2 = win[i2, 3]
-{load}
+            {load}
             for py in range(by0, by1 + 1):
-{span}
+                {span}
                 if xl <= xr:
                     fy = py + 0.5
                     fx = xl + 0.5
@@ -200,13 +274,13 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
-{coverage}
+                        {coverage}
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
-{early}
-{weights}
-{interp}
-{shade}
+                        {early}
+                        {weights}
+                        {interp}
+                        {shade}
                         nfrag += 1
                 c0 += d0
                 c1 += d1

@@ -13,17 +13,19 @@ Arithmetic (as OpenGL for the two colour formats):
   the result is clamped and stored as ``rint(c * 255)``, the same rounding as an unblended write.
 - ``rgba32f``: nothing is clamped; the equation runs in float64 and is rounded once to float32.
 
-Not here: the depth test (``codegen.DEPTH_FUNCS``), the draw order of translucent triangles
+Not here: the depth test (``codegen.depth_test``), the draw order of translucent triangles
 (``painter.py``).
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Optional, Union
+from typing import NamedTuple, Optional, Union
 
-__all__ = ["Blend", "FACTORS", "EQUATIONS", "PRESETS", "as_blend", "blend_code", "blend_factor",
-           "unorm8_code"]
+from ..stages.emitter import Code, code
+
+__all__ = ["Blend", "FACTORS", "EQUATIONS", "PRESETS", "as_blend", "BlendCode", "blend_code",
+           "blend_factor", "unorm8_code"]
 
 # GL's blend factors by their GL names without the GL_ prefix, lower case.
 FACTORS = ("zero", "one", "src_color", "one_minus_src_color", "dst_color", "one_minus_dst_color",
@@ -129,7 +131,7 @@ def as_blend(blend: Union[None, str, Blend]) -> Optional[Blend]:
 
 
 # ----------------------------------------------------------------------------------------------
-# Code generation of the blend sub-stage
+# Code generation of the blend sub-stage (names: raster.py's table)
 
 
 def unorm8_code(value: str, c: int, var: str = "ch") -> list[str]:
@@ -154,14 +156,19 @@ def blend_factor(f: str, c: int) -> str:
     return f"(1.0 - {names[base]})" if one_minus else names[base]
 
 
-def blend_code(b: Blend, comps: list[str], idx: str, color_format: str,
-               packed: bool) -> tuple[list[str], list[str], list[str]]:
+class BlendCode(NamedTuple):
+    """The blend sub-stage: ``source`` runs once per pixel (the fragment's colour and the
+    constant), ``blend`` per covered sample under MSAA (it reads the stored pixel); ``result``
+    names the blended channels, which the colour store then writes as an unblended colour."""
+    source: Code
+    blend: Code
+    result: list[str]
+
+
+def blend_code(b: Blend, comps: list[str], idx: str, color_format: str, packed: bool) -> BlendCode:
     """Blending of the fragment's colour ``comps`` with the stored pixel ``color[idx]`` (the rules
-    at the top of this file), for a colour attachment of ``color_format``; ``packed``: the kernel
-    sees an RGBA8 buffer as one uint32 per pixel. Returns (lines for the source and constant,
-    once per pixel; lines reading the stored value and blending, per covered sample under MSAA;
-    names of the blended channels, which the colour store then writes as an unblended colour:
-    clamped and rounded for rgba8)."""
+    at the top of this file), for a colour attachment of ``color_format``; ``packed``: the
+    kernel sees an RGBA8 buffer as one uint32 per pixel."""
     rgba8 = color_format == "rgba8"
     values = []
     for c in range(4):
@@ -187,4 +194,5 @@ def blend_code(b: Blend, comps: list[str], idx: str, color_format: str,
         expr = {"add": f"{sv} + {dv}", "subtract": f"{sv} - {dv}", "reverse_subtract": f"{dv} - {sv}",
                 "min": f"min(bs{c}, bd{c})", "max": f"max(bs{c}, bd{c})"}[eq]
         writes.append(f"bl{c} = {expr}")
-    return values, writes, [f"bl{c}" for c in range(4)]
+    return BlendCode(code(*values, title="blend: source and constant colour"),
+                     code(*writes, title="blend: with the stored colour"), [f"bl{c}" for c in range(4)])

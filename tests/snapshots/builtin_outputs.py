@@ -64,6 +64,7 @@ def _pr_vertex(part, nparts, n, A_position, u, pos_out, var_out):
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
+    # built-in outputs: per draw
     ndc_sx = 2.0 / width
     ndc_sy = 2.0 / height
     ip00 = inv_proj[0, 0]
@@ -82,6 +83,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
     ip31 = inv_proj[3, 1]
     ip32 = inv_proj[3, 2]
     ip33 = inv_proj[3, 3]
+    # render targets
     tg0 = targets[0]
     tg1 = targets[1]
     tg2 = targets[2]
@@ -149,6 +151,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q0 = win[i0, 3]
             q1 = win[i1, 3]
             q2 = win[i2, 3]
+            # varyings at the vertices
             t0_0 = var[i0, 0]
             t0_1 = var[i1, 0]
             t0_2 = var[i2, 0]
@@ -158,6 +161,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             t2_0 = var[i0, 2]
             t2_1 = var[i1, 2]
             t2_2 = var[i2, 2]
+            # built-in outputs: per triangle
             pid = parent[ti]  # the user's triangle, also for pieces of a clipped one
             j0 = indices[pid, 0]
             j1 = indices[pid, 1]
@@ -240,13 +244,14 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
-                        pass
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
+                        # depth test: less, float32
                         zb = np.float32(z)
                         if not (zb < depth[py, px]):
                             continue
                         depth[py, px] = zb
+                        # weights: perspective
                         w0 = l0 * q0
                         w1 = l1 * q1
                         w2 = l2 * q2
@@ -255,14 +260,17 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         b0 = w0 * iw
                         b1 = w1 * iw
                         b2 = w2 * iw
+                        # interpolation
                         f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
                         f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
                         v = ((f0, f1, f2, ), )
+                        # fragment shader
                         res = _pr_fs(v, u)
                         r0, r1 = res
                         o0_0, o0_1, o0_2, o0_3 = r0
                         o1_0, o1_1, o1_2 = r1
+                        # built-in outputs
                         xn = (px + 0.5) * ndc_sx - 1.0
                         yn = 1.0 - fy * ndc_sy
                         zn = z * 2.0 - 1.0
@@ -277,6 +285,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         bc2 = al2 * asum
                         ou = bc0 * tu0 + bc1 * tu1 + bc2 * tu2
                         ov = bc0 * tv0 + bc1 * tv1 + bc2 * tv2
+                        # colour (rgba8)
                         ch0 = float(o0_0)
                         ch0 = ch0 if ch0 > 0.0 else 0.0
                         ch0 = ch0 if ch0 < 1.0 else 1.0
@@ -290,21 +299,31 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         ch3 = ch3 if ch3 > 0.0 else 0.0
                         ch3 = ch3 if ch3 < 1.0 else 1.0
                         pk = (np.uint32(np.rint(ch0 * 255.0)) << np.uint32(0)) | (np.uint32(np.rint(ch1 * 255.0)) << np.uint32(8)) | (np.uint32(np.rint(ch2 * 255.0)) << np.uint32(16)) | (np.uint32(np.rint(ch3 * 255.0)) << np.uint32(24))
+                        # colour (rgba8): store
                         color[py, px] = pk
+                        # output 'position' (rgb32f)
                         tg0[py, px, 0] = np.float32(o1_0)
                         tg0[py, px, 1] = np.float32(o1_1)
                         tg0[py, px, 2] = np.float32(o1_2)
+                        # output 'triangle_id' (r32i)
                         tg1[py, px] = np.int32(pid)
+                        # output 'draw_id' (r32i)
                         tg2[py, px] = np.int32(draw_id)
+                        # output 'depth_linear' (r32f)
                         tg3[py, px] = np.float32(dlin)
+                        # output 'depth_window' (r32f)
                         tg4[py, px] = np.float32(z)
+                        # output 'depth_ndc' (r32f)
                         tg5[py, px] = np.float32(z * 2.0 - 1.0)
+                        # output 'normal' (rgb32f)
                         tg6[py, px, 0] = np.float32(nx)
                         tg6[py, px, 1] = np.float32(ny)
                         tg6[py, px, 2] = np.float32(nz)
+                        # output 'barycentric' (rgb32f)
                         tg7[py, px, 0] = np.float32(bc0)
                         tg7[py, px, 1] = np.float32(bc1)
                         tg7[py, px, 2] = np.float32(bc2)
+                        # output 'uv' (rg32f)
                         tg8[py, px, 0] = np.float32(ou)
                         tg8[py, px, 1] = np.float32(ov)
                         nfrag += 1

@@ -69,7 +69,6 @@ def _pr_vertex(part, nparts, n, A_color, A_position, u, pos_out, var_out):
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
-    pass
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx
         tx = t - ty * ntx
@@ -128,6 +127,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q0 = win[i0, 3]
             q1 = win[i1, 3]
             q2 = win[i2, 3]
+            # varyings at the vertices
             t0_0 = var[i0, 0]
             t0_1 = var[i1, 0]
             t0_2 = var[i2, 0]
@@ -137,6 +137,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             t2_0 = var[i0, 2]
             t2_1 = var[i1, 2]
             t2_2 = var[i2, 2]
+            # derivatives: slopes
             sx = fa0 * q0 + fa1 * q1 + fa2 * q2
             dx0 = fa0 * t0_0 + fa1 * t0_1 + fa2 * t0_2
             dx1 = fa0 * t1_0 + fa1 * t1_1 + fa2 * t1_2
@@ -158,10 +159,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
-                        pass
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
-                        pass
+                        # weights: affine
                         w0 = l0 * q0
                         w1 = l1 * q1
                         w2 = l2 * q2
@@ -170,13 +170,17 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         b0 = l0
                         b1 = l1
                         b2 = l2
+                        # interpolation
                         f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
                         f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
                         v = ((f0, f1, f2, ), )
+                        # derivatives
                         dv = (((dx0, dx1, dx2, ), ), ((dy0, dy1, dy2, ), ))
+                        # fragment shader
                         res = _pr_fs(v, u, (px + 0.5, fy, z, ws), dv)
                         o0_0, o0_1, o0_2, o0_3 = res
+                        # colour (rgba32f): store
                         color[py, px, 0] = np.float32(o0_0)
                         color[py, px, 1] = np.float32(o0_1)
                         color[py, px, 3] = np.float32(o0_3)

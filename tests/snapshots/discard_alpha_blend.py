@@ -66,7 +66,6 @@ def _pr_vertex(part, nparts, n, A_color, A_position, u, pos_out, var_out):
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
-    pass
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx
         tx = t - ty * ntx
@@ -125,6 +124,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q0 = win[i0, 3]
             q1 = win[i1, 3]
             q2 = win[i2, 3]
+            # varyings at the vertices
             t0_0 = var[i0, 0]
             t0_1 = var[i1, 0]
             t0_2 = var[i2, 0]
@@ -147,10 +147,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
-                        pass
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
-                        pass
+                        # weights: perspective
                         w0 = l0 * q0
                         w1 = l1 * q1
                         w2 = l2 * q2
@@ -159,18 +158,22 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         b0 = w0 * iw
                         b1 = w1 * iw
                         b2 = w2 * iw
+                        # interpolation
                         f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
                         f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
                         v = ((f0, f1, f2, ), )
+                        # fragment shader
                         res = _pr_fs(v, u)
                         if res is None:
                             continue
                         o0_0, o0_1, o0_2, o0_3 = res
+                        # depth test: less, float32
                         zb = np.float32(z)
                         if not (zb < depth[py, px]):
                             continue
                         depth[py, px] = zb
+                        # blend: source and constant colour
                         bs0 = float(o0_0)
                         bs0 = bs0 if bs0 > 0.0 else 0.0
                         bs0 = bs0 if bs0 < 1.0 else 1.0
@@ -187,6 +190,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         bs3 = bs3 if bs3 > 0.0 else 0.0
                         bs3 = bs3 if bs3 < 1.0 else 1.0
                         bk3 = 0.0
+                        # blend: with the stored colour
                         bdw = color[py, px]
                         bd0 = float((bdw >> np.uint32(0)) & np.uint32(255)) / 255.0
                         bd1 = float((bdw >> np.uint32(8)) & np.uint32(255)) / 255.0
@@ -196,6 +200,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         bl1 = bs1 * bs3 + bd1 * (1.0 - bs3)
                         bl2 = bs2 * bs3 + bd2 * (1.0 - bs3)
                         bl3 = bs3 * 1.0 + bd3 * (1.0 - bs3)
+                        # colour (rgba8)
                         ch0 = float(bl0)
                         ch0 = ch0 if ch0 > 0.0 else 0.0
                         ch0 = ch0 if ch0 < 1.0 else 1.0

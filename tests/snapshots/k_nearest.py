@@ -64,6 +64,7 @@ def _pr_vertex(part, nparts, n, A_position, u, pos_out, var_out):
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
+    # built-in outputs: per draw
     ndc_sx = 2.0 / width
     ndc_sy = 2.0 / height
     ip20 = inv_proj[2, 0]
@@ -74,6 +75,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
     ip31 = inv_proj[3, 1]
     ip32 = inv_proj[3, 2]
     ip33 = inv_proj[3, 3]
+    # render targets
     knn_id = targets[0]
     knn_depth = targets[1]
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
@@ -134,6 +136,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q0 = win[i0, 3]
             q1 = win[i1, 3]
             q2 = win[i2, 3]
+            # varyings at the vertices
             t0_0 = var[i0, 0]
             t0_1 = var[i1, 0]
             t0_2 = var[i2, 0]
@@ -143,6 +146,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             t2_0 = var[i0, 2]
             t2_1 = var[i1, 2]
             t2_2 = var[i2, 2]
+            # built-in outputs: per triangle
             pid = parent[ti]  # the user's triangle, also for pieces of a clipped one
             for py in range(by0, by1 + 1):
                 xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)
@@ -157,13 +161,14 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
-                        pass
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
+                        # built-in outputs
                         xn = (px + 0.5) * ndc_sx - 1.0
                         yn = 1.0 - fy * ndc_sy
                         zn = z * 2.0 - 1.0
                         dlin = -(ip20 * xn + ip21 * yn + ip22 * zn + ip23) / (ip30 * xn + ip31 * yn + ip32 * zn + ip33)
+                        # K-nearest: the fragment into the pixel's sorted list
                         kd = np.float32(dlin)
                         kl = knn_depth.shape[2] - 1
                         if kd < knn_depth[py, px, kl]:
@@ -174,10 +179,12 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                                 kj -= 1
                             knn_depth[py, px, kj] = kd
                             knn_id[py, px, kj] = np.int32(pid)
+                        # depth test: less, float32
                         zb = np.float32(z)
                         if not (zb < depth[py, px]):
                             continue
                         depth[py, px] = zb
+                        # weights: perspective
                         w0 = l0 * q0
                         w1 = l1 * q1
                         w2 = l2 * q2
@@ -186,13 +193,16 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         b0 = w0 * iw
                         b1 = w1 * iw
                         b2 = w2 * iw
+                        # interpolation
                         f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
                         f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
                         v = ((f0, f1, f2, ), )
+                        # fragment shader
                         res = _pr_fs(v, u)
                         r0, r1 = res
                         o0_0, o0_1, o0_2, o0_3 = r0
+                        # colour (rgba8)
                         ch0 = float(o0_0)
                         ch0 = ch0 if ch0 > 0.0 else 0.0
                         ch0 = ch0 if ch0 < 1.0 else 1.0
@@ -206,6 +216,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         ch3 = ch3 if ch3 > 0.0 else 0.0
                         ch3 = ch3 if ch3 < 1.0 else 1.0
                         pk = (np.uint32(np.rint(ch0 * 255.0)) << np.uint32(0)) | (np.uint32(np.rint(ch1 * 255.0)) << np.uint32(8)) | (np.uint32(np.rint(ch2 * 255.0)) << np.uint32(16)) | (np.uint32(np.rint(ch3 * 255.0)) << np.uint32(24))
+                        # colour (rgba8): store
                         color[py, px] = pk
                         nfrag += 1
                 c0 += d0

@@ -64,7 +64,6 @@ def _pr_vertex(part, nparts, n, A_color, A_position, u, pos_out, var_out):
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
-    pass
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx
         tx = t - ty * ntx
@@ -123,6 +122,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             q0 = win[i0, 3]
             q1 = win[i1, 3]
             q2 = win[i2, 3]
+            # varyings at the vertices
             t0_0 = var[i0, 0]
             t0_1 = var[i1, 0]
             t0_2 = var[i2, 0]
@@ -132,6 +132,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             t2_0 = var[i0, 2]
             t2_1 = var[i1, 2]
             t2_2 = var[i2, 2]
+            # coverage: 4 sample offsets
             e0_0 = (d0 * 96 + a0 * -32) // SUBPIXEL
             e1_0 = (d1 * 96 + a1 * -32) // SUBPIXEL
             e2_0 = (d2 * 96 + a2 * -32) // SUBPIXEL
@@ -166,6 +167,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
+                        # coverage of the samples
                         E0 = a0 * px + c0
                         E1 = a1 * px + c1
                         E2 = a2 * px + c2
@@ -177,6 +179,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                             continue
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
+                        # depth test per sample: less, depth24
                         m = 0
                         if cv & 1:
                             zs = min(max(zr + zo0, 0.0), 1.0)
@@ -204,6 +207,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                                 depth[py, px, 3] = zb
                         if m == 0:
                             continue
+                        # weights: perspective
                         w0 = l0 * q0
                         w1 = l1 * q1
                         w2 = l2 * q2
@@ -212,12 +216,15 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         b0 = w0 * iw
                         b1 = w1 * iw
                         b2 = w2 * iw
+                        # interpolation
                         f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
                         f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
                         v = ((f0, f1, f2, ), )
+                        # fragment shader
                         res = _pr_fs(v, u)
                         o0_0, o0_1, o0_2, o0_3 = res
+                        # colour (rgba8)
                         ch0 = float(o0_0)
                         ch0 = ch0 if ch0 > 0.0 else 0.0
                         ch0 = ch0 if ch0 < 1.0 else 1.0
@@ -231,8 +238,10 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         ch3 = ch3 if ch3 > 0.0 else 0.0
                         ch3 = ch3 if ch3 < 1.0 else 1.0
                         pk = (np.uint32(np.rint(ch0 * 255.0)) << np.uint32(0)) | (np.uint32(np.rint(ch1 * 255.0)) << np.uint32(8)) | (np.uint32(np.rint(ch2 * 255.0)) << np.uint32(16)) | (np.uint32(np.rint(ch3 * 255.0)) << np.uint32(24))
+                        # stores, per covered sample that passed
                         for s in range(4):
                             if (m >> s) & 1:
+                                # colour (rgba8): store
                                 color[py, px, s] = pk
                         nfrag += 1
                 c0 += d0
