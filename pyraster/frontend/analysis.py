@@ -43,13 +43,16 @@ class Line(NamedTuple):
 
 
 class Func(NamedTuple):
-    """A copied function: the user's def (line numbers as in ``filename``), renamed ``py_name``
-    (the plain Python copy) and compiled as ``name`` (``_pr_vs``, ``_pr_fs``, or the global name
-    a shader calls it by)."""
+    """A copied function: the user's def (line numbers as in ``filename``, where its source
+    starts at ``lineno``, decorators included), renamed ``py_name`` (the plain Python copy) and
+    compiled as ``name`` (``_pr_vs``, ``_pr_fs``, or the global name a shader calls it by);
+    ``what`` says what it is, for the comment above the copy."""
     fdef: ast.FunctionDef
     filename: str
+    lineno: int
     py_name: str
     name: str
+    what: str  # "vertex shader 'vs'", "function 'helper' (called by the shaders)"
 
 
 Item = Union[Line, Func]
@@ -197,7 +200,7 @@ class _Collector:
             self.items.append(Line(line))
         return True
 
-    def add_function(self, f, name: str) -> None:
+    def add_function(self, f, name: str, what: str) -> None:
         pf = pyfunc(f)
         fdef = function_ast(pf)
         fdef.decorator_list = []
@@ -211,7 +214,8 @@ class _Collector:
         for g in sorted((_code_names(pf.__code__) | set(pf.__code__.co_freevars)) & loaded):
             if g in env:  # builtins also appear in co_names
                 self.add_global(g, env[g], pf)
-        self.items.append(Func(fdef, pf.__code__.co_filename, name + "_py", name))
+        code = pf.__code__
+        self.items.append(Func(fdef, code.co_filename, code.co_firstlineno, name + "_py", name, what))
 
     def add_global(self, name: str, v, user) -> None:
         lit = _literal(v)
@@ -231,7 +235,7 @@ class _Collector:
                 mod, attr = ref.split(":")
                 self.bind(name, ref, f"from {mod} import {attr} as {name}")
             elif self.bind(name, f"function {pf.__module__}.{pf.__qualname__}", None):
-                self.add_function(v, name)
+                self.add_function(v, name, f"function {pf.__qualname__!r} (called by the shaders)")
         else:
             raise ShaderError(
                 f"{pyfunc(user).__qualname__!r} ({where(user)}) uses the global {name!r} of type "
@@ -239,6 +243,7 @@ class _Collector:
 
 
 _sources: dict[tuple[Any, str], Source] = {}
+_ROLES = {"vs": "vertex shader", "fs": "fragment shader"}
 
 
 def source_for(f, role: str) -> Source:
@@ -247,19 +252,23 @@ def source_for(f, role: str) -> Source:
     got = _sources.get((f, role))
     if got is None:
         col = _Collector()
-        col.add_function(f, f"_pr_{role}")
+        col.add_function(f, f"_pr_{role}", f"{_ROLES[role]} {pyfunc(f).__qualname__!r}")
         got = _sources[(f, role)] = Source(col.items, col.bound, items_code(col.items))
     return got
 
 
-def items_code(items: list[Item]) -> str:
+def items_code(items: list[Item], origins: bool = False) -> str:
     """The module source of ``items``: each function as its plain copy and its compiled name
-    (the dispatcher typed while compiling, when there is one)."""
+    (the dispatcher typed while compiling, when there is one). ``origins``: a comment above each
+    copy names the user's function and its file and line (left out of the cache key, so that
+    moving a shader within its file does not recompile it)."""
     out = []
     for it in items:
         if isinstance(it, Line):
             out.append(it.code)
             continue
+        if origins:
+            out.append(f"# {it.what}, copied from {it.filename}:{it.lineno}")
         out.append(ast.unparse(it.fdef))
         out.append(f"{it.name} = _PR_PRESET.get({it.name!r}) or _pr_njit({it.py_name})")
     return "\n".join(out)

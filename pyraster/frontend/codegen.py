@@ -108,13 +108,14 @@ _PR_PRESET = globals().get("_PR_PRESET", {{}})
 
 def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...], state,
                   vs_where: str, fs_where: str) -> str:
-    """The variant's module: the header, the shaders' copies (``items``), the input classes,
-    ``_PR_META`` (what the draw needs to know) and the two kernels."""
+    """The variant's module: the header, the shaders' copies (``items``, each with a comment
+    naming the user's function, file and line), the input classes, ``_PR_META`` (what the draw
+    needs to know) and the two kernels."""
     meta = {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
             "varyings": info.varyings_type, "used_groups": sorted(info.used_groups)}
     parts = [
         HEADER.format(vs=vs_where, fs=fs_where),
-        items_code(items),
+        items_code(items, origins=True),
         f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
         f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
         f"_PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', {list(uniform_names)!r})",

@@ -27,13 +27,16 @@ _PR_PRESET = globals().get("_PR_PRESET", {})
 
 
 import pyraster as pr
+# vertex shader 'plain_vs', copied from tests/test_codegen.py:35
 def _pr_vs_py(a, u):
     return (pr.mul(u.mvp, pr.vec4(a.position, 1.0)), (a.color,))
 _pr_vs = _PR_PRESET.get('_pr_vs') or _pr_njit(_pr_vs_py)
 SCALE = 0.5
+# function 'offset' (called by the shaders), copied from tests/test_codegen.py:65
 def offset_py(c, d):
     return c + SCALE * d
 offset = _PR_PRESET.get('offset') or _pr_njit(offset_py)
+# fragment shader 'gradient_fs', copied from tests/test_codegen.py:72
 def _pr_fs_py(v, u, frag_coord, d):
     dx, dy = d
     c = v[0]

@@ -27,9 +27,11 @@ _PR_PRESET = globals().get("_PR_PRESET", {})
 
 
 import pyraster as pr
+# vertex shader 'position_vs', copied from tests/test_codegen.py:54
 def _pr_vs_py(a, u):
     return (pr.mul(u.mvp, pr.vec4(a.position, 1.0)), (a.position,))
 _pr_vs = _PR_PRESET.get('_pr_vs') or _pr_njit(_pr_vs_py)
+# fragment shader 'position_fs', copied from tests/test_codegen.py:59
 def _pr_fs_py(v, u):
     p = v[0]
     return ((0.5 + 0.1 * p[0], 0.5 + 0.1 * p[1], 0.5, 1.0), p)

@@ -27,9 +27,11 @@ _PR_PRESET = globals().get("_PR_PRESET", {})
 
 
 import pyraster as pr
+# vertex shader 'plain_vs', copied from tests/test_codegen.py:35
 def _pr_vs_py(a, u):
     return (pr.mul(u.mvp, pr.vec4(a.position, 1.0)), (a.color,))
 _pr_vs = _PR_PRESET.get('_pr_vs') or _pr_njit(_pr_vs_py)
+# fragment shader 'plain_fs', copied from tests/test_codegen.py:40
 def _pr_fs_py(v, u):
     c = v[0]
     return (c[0], c[1], c[2], 1.0)
