@@ -357,7 +357,8 @@ def _ol_length(a):
         return lambda a: abs(a)
     if k != "v":
         raise TypingError("length: expected a vector")
-    return _compile("def impl(a):\n    return math.sqrt(" + " + ".join(f"a[{i}] * a[{i}]" for i in range(n)) + ")\n")
+    squares = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
+    return _compile(f"def impl(a):\n    return math.sqrt({squares})\n")
 
 
 @overload(distance, inline="always")
