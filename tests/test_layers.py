@@ -203,3 +203,24 @@ def test_public_names_are_the_real_modules():
     assert pyraster.study.depth is tools.study.depth
     for short, real in modules.PUBLIC.items():
         assert real in SOURCES, f"modules.PUBLIC[{short!r}] names {real}, which does not exist"
+
+
+MAX_FUNCTION_LINES = 80  # a function's body, its docstring aside: one screen to read
+
+
+def _body_lines(fn: ast.FunctionDef) -> int:
+    body = fn.body
+    if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+        body = body[1:]  # the docstring
+    return body[-1].end_lineno - body[0].lineno + 1 if body else 0
+
+
+def test_functions_fit_on_a_screen():
+    long = []
+    for path in SOURCES.values():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                n = _body_lines(node)
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}: {n} lines")
+    assert long == [], f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(long)
