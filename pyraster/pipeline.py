@@ -345,7 +345,7 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   depth_format=framebuffer.depth_format if depth_func is not None else None,
                   color_format=framebuffer.color_format, color_mask=mask,
                   interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
-                  samples=framebuffer.samples)
+                  samples=framebuffer.samples, precision=program.precision)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
                     frozenset(builtins), inv_proj, int(draw_id))

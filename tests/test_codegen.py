@@ -83,6 +83,7 @@ PLAIN = pr.Program(plain_vs, plain_fs)
 CUTOUT = pr.Program(plain_vs, cutout_fs)
 POSITION = pr.Program(position_vs, position_fs)
 GRADIENT = pr.Program(plain_vs, gradient_fs, interpolation="affine")
+GRADIENT32 = pr.Program(plain_vs, gradient_fs, precision="float32")
 BUILTINS = ("triangle_id", "draw_id", "depth_linear", "depth_window", "depth_ndc", "normal",
             "barycentric", "uv")
 POS = np.array([[-0.5, -0.5, -2.0], [0.5, -0.5, -2.0], [0.0, 0.5, -2.0]])
@@ -109,6 +110,9 @@ STATES = {
     "derivatives_affine": lambda: pr.draw(pr.Framebuffer(8, 8, color="rgba32f", depth=None), GRADIENT,
                                           ATTRS, None, U, depth_func=None,
                                           color_mask=(True, True, False, True)),
+    # the float32 precision: setup rounded once per triangle and row, float32 per pixel;
+    # frag_coord and derivatives read the float32 values
+    "float32_derivatives": lambda: pr.draw(pr.Framebuffer(8, 8, depth="depth24"), GRADIENT32, ATTRS, None, U),
 }
 
 

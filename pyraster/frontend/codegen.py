@@ -10,6 +10,7 @@ relative indent, with the names they define and read):
 generator           sub-stage
 ==================  ==========================================================================
 varying_loads       the varyings the fragment shader reads, at the triangle's vertices
+screen_weights      screen barycentrics and window depth per pixel, in the draw's precision
 weights             interpolation weights: perspective-correct or affine
 interpolation       the interpolated varyings and their tuple ``v``
 derivatives         exact screen-space derivatives ``dv`` (fragment shaders taking 4 arguments)
@@ -45,9 +46,9 @@ from .analysis import Item, items_code
 from .shader_types import ShaderInfo, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
-           "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "weights", "interpolation",
-           "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest", "target_bindings",
-           "fragment_shader", "color_store", "target_store", "output_stores"]
+           "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
+           "interpolation", "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest",
+           "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
@@ -159,23 +160,58 @@ class Staged(NamedTuple):
     pixel: Code
 
 
-def varying_loads(nvar: int) -> Code:
-    """Per triangle: stored varying float j at vertex k, as t{j}_{k}."""
-    return code(*(f"t{j}_{k} = var[i{k}, {j}]" for j in range(nvar) for k in range(3)),
+def varying_loads(nvar: int, precision: str = "float64") -> Code:
+    """Per triangle: stored varying float j at vertex k, as t{j}_{k} (rounded to float32 in the
+    float32 precision)."""
+    load = "np.float32(var[i{k}, {j}])" if precision == "float32" else "var[i{k}, {j}]"
+    return code(*(f"t{j}_{k} = " + load.format(j=j, k=k) for j in range(nvar) for k in range(3)),
                 title="varyings at the vertices")
 
 
-def weights(mode: str) -> Code:
+class ScreenWeights(NamedTuple):
+    triangle: Code  # per triangle: the slopes and vertex values in the draw's precision
+    row: Code  # per row
+    pixel: Code  # per pixel: l0, l1, l2
+    depth: Code  # per pixel: zr, z
+
+
+def screen_weights(precision: str) -> ScreenWeights:
+    """The screen barycentrics l0, l1, l2 at the pixel centre, stepped along the row from its
+    first pixel, and the window depth zr interpolated with them, then clamped to [0, 1] as z.
+
+    In float64 (the default precision) everything is computed from the template's float64 values.
+    In float32 (``Program(precision="float32")``, as GPUs and llvmpipe interpolate) the row's
+    start, the slopes, the vertex depths and 1/w are rounded to float32 once and the per-pixel
+    arithmetic, the weights and the varyings' interpolation are float32; coverage stays exact
+    integer arithmetic either way.
+    """
+    if precision == "float64":
+        return ScreenWeights(Code(), Code(), code(*(f"l{k} = l{k}s + fa{k} * o" for k in range(3))),
+                             code("zr = l0 * z0 + l1 * z1 + l2 * z2", "z = min(max(zr, 0.0), 1.0)"))
+    # Depth as its plane, as llvmpipe's: the row's start rounded once from float64, one float32
+    # step per pixel (within 2 float32 ulps of the float64 depth; the sum of three rounded
+    # barycentric terms is not).
+    tri = [f"{n}{k} = np.float32({src}{k})" for n, src in (("sa", "fa"), ("sq", "q")) for k in range(3)]
+    tri.append("sdz = np.float32(fa0 * z0 + fa1 * z1 + fa2 * z2)")
+    return ScreenWeights(
+        code(*tri, title="float32 precision: slopes, 1/w"),
+        code(*(f"sl{k} = np.float32(l{k}s)" for k in range(3)),
+             "szr = np.float32(l0s * z0 + l1s * z1 + l2s * z2)"),
+        code("so = np.float32(o)", *(f"l{k} = sl{k} + sa{k} * so" for k in range(3))),
+        code("zr = szr + sdz * so", "z = min(max(zr, np.float32(0.0)), np.float32(1.0))"))
+
+
+def weights(mode: str, precision: str = "float64") -> Code:
     """Per pixel: the weights b0, b1, b2 of the vertices' varyings, perspective-correct (the
     screen barycentrics over w, renormalised; ``mode`` "perspective") or affine (the screen
-    barycentrics); ws, the sum of
-    l_k / w_k, is gl_FragCoord.w either way."""
-    lines = [f"w{k} = l{k} * q{k}" for k in range(3)] + ["ws = w0 + w1 + w2", "iw = 1.0 / ws"]
+    barycentrics); ws, the sum of l_k / w_k, is gl_FragCoord.w either way."""
+    q, one = ("sq", "np.float32(1.0)") if precision == "float32" else ("q", "1.0")
+    lines = [f"w{k} = l{k} * {q}{k}" for k in range(3)] + ["ws = w0 + w1 + w2", f"iw = {one} / ws"]
     if mode == "perspective":
         lines += [f"b{k} = w{k} * iw" for k in range(3)]
     else:
         lines += [f"b{k} = l{k}" for k in range(3)]
-    return code(*lines, title=f"weights: {mode}")
+    return code(*lines, title=f"weights: {mode}, {precision}")
 
 
 def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
@@ -190,11 +226,12 @@ def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
     return "(" + "".join(p + ", " for p in parts) + ")"
 
 
-def interpolation(info: ShaderInfo) -> Code:
+def interpolation(info: ShaderInfo, precision: str = "float64") -> Code:
     """Per pixel: each stored varying float interpolated, f{j}, and the tuple ``v`` passed to
-    the fragment shader."""
+    the fragment shader (whose varyings are float64 in both precisions)."""
     lines = [f"f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2" for j in range(info.nvar)]
-    lines.append(f"v = {varyings_tuple(info, [f'f{j}' for j in range(info.nvar)])}")
+    wrap = "float(f{j})" if precision == "float32" else "f{j}"
+    lines.append(f"v = {varyings_tuple(info, [wrap.format(j=j) for j in range(info.nvar)])}")
     return code(*lines, title="interpolation")
 
 
@@ -246,7 +283,7 @@ def coverage(samples: int) -> Coverage:
             for s, (ox, oy) in enumerate(pos)]
     tri += [f"em{e} = max(max(e{e}_0, e{e}_1), max(e{e}_2, e{e}_3))" for e in range(3)]
     span = code("xl, xr = row_span(bx0, bx1, a0, c0 + em0, a1, c1 + em1, a2, c2 + em2)")
-    pix = [f"E{e} = a{e} * px + c{e}" for e in range(3)]
+    pix = [f"E{e} = a{e} * np.int64(px) + c{e}" for e in range(3)]  # px is unsigned: int64 math
     pix.append("cv = (" + "\n      | ".join(
         f"(np.int64((E0 + e0_{s} >= 0) & (E1 + e1_{s} >= 0) & (E2 + e2_{s} >= 0)) << {s})"
         for s in range(samples)) + ")")
@@ -400,10 +437,11 @@ def target_bindings(outputs) -> tuple[Code, dict[str, str]]:
     return code(*lines, title="render targets"), names
 
 
-def fragment_shader(info: ShaderInfo, outputs) -> Code:
+def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64") -> Code:
     """The fragment shader's call (with gl_FragCoord and the derivatives if it takes them), the
     discard, and the outputs that are written unpacked into o{n}_{c}."""
-    args = ("v, u" + (", (px + 0.5, fy, z, ws)" if info.fs_arity >= 3 else "")
+    frag = "(px + 0.5, fy, z, ws)" if precision == "float64" else "(px + 0.5, fy, float(z), float(ws))"
+    args = ("v, u" + (f", {frag}" if info.fs_arity >= 3 else "")
             + (", dv" if info.fs_arity == 4 else ""))
     lines = [f"res = _pr_fs({args})"]
     if info.can_discard:
@@ -523,7 +561,8 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     cov = coverage(state.samples)
     deriv = derivatives(info, state.interpolation) if info.fs_arity == 4 else Staged(Code(), Code())
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
-    shader = fragment_shader(info, state.outputs) if run_shader else Code()
+    shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
+    screen = screen_weights(state.precision)
     stores = output_stores(info, state, builtins.comps, targets)
     # Built-in values are computed where the first consumer needs them: before the depth test for
     # the K-nearest list (it sees every fragment), else only for fragments that pass.
@@ -539,12 +578,16 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         shade = shader + after_test + stores
     return {
         "prologue": builtins.prologue + bindings,
-        "load": varying_loads(info.nvar) + deriv.triangle + cov.triangle + builtins.triangle,
+        "load": (screen.triangle + varying_loads(info.nvar, state.precision) + deriv.triangle
+                 + cov.triangle + builtins.triangle),
         "span": cov.span,
+        "row": screen.row,
+        "barycentrics": screen.pixel,
         "coverage": cov.pixel,
+        "window_depth": screen.depth,
         "early": early,
-        "weights": weights(state.interpolation),
-        "interp": interpolation(info) + deriv.pixel if run_shader else Code(),
+        "weights": weights(state.interpolation, state.precision),
+        "interp": interpolation(info, state.precision) + deriv.pixel if run_shader else Code(),
         "shade": shade,
     }
 

@@ -61,6 +61,7 @@ class State:
     # the attachment's format), in the order of the kernel's ``targets`` (after "color").
     outputs: tuple[tuple[str, int, str], ...] = (("color", 0, "rgba8"),)
     samples: int = 1  # MSAA samples per pixel: 1, or 4 (raster.MSAA4_POSITIONS)
+    precision: str = "float64"  # of interpolation and depth: "float64" | "float32" (Program's)
 
 
 def packed_color(st: State) -> bool:

@@ -12,7 +12,9 @@ from typing import Callable, Optional, Sequence
 from . import analysis
 from .analysis import ShaderError
 
-__all__ = ["Program", "vertex", "fragment"]
+__all__ = ["Program", "vertex", "fragment", "PRECISIONS"]
+
+PRECISIONS = ("float64", "float32")  # of per-pixel interpolation and depth (``Program``)
 
 
 def vertex(fn: Callable) -> Callable:
@@ -81,10 +83,23 @@ class Program:
     interpolation : {"perspective", "affine"}
         How varyings are interpolated: perspective-correct (as OpenGL's ``smooth``) or linearly
         in screen space (``noperspective``), for comparison.
+    precision : {"float64", "float32"}
+        The arithmetic of interpolation and depth per pixel. "float64" (the default) keeps the
+        exactness the accuracy studies measure, also for huge coordinate ranges; "float32" rounds
+        the per-triangle setup once and interpolates the screen barycentrics, depth, 1/w and the
+        varyings in float32, as GPUs and llvmpipe do (colour within 1/255 of the float64 image on
+        typical scenes). Coverage is exact integer arithmetic in both; the shaders themselves
+        compute in float64 either way.
+
+    Examples
+    --------
+    >>> from pyraster.shaders import unlit
+    >>> Program(unlit.vs, unlit.fs, precision="float32")
+    Program(vs, fs, interpolation='perspective', precision='float32')
     """
 
     def __init__(self, vertex_shader: Callable, fragment_shader: Callable,
-                 interpolation: str = "perspective") -> None:
+                 interpolation: str = "perspective", precision: str = "float64") -> None:
         for fn, want in ((vertex_shader, "vertex"), (fragment_shader, "fragment")):
             if not callable(fn):
                 raise TypeError(f"{want} shader must be a function, got {type(fn).__name__}")
@@ -94,9 +109,12 @@ class Program:
                                   f"{want} shader")
         if interpolation not in ("perspective", "affine"):
             raise ValueError(f"interpolation must be 'perspective' or 'affine', got {interpolation!r}")
+        if precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
         self.vertex_shader = vertex_shader
         self.fragment_shader = fragment_shader
         self.interpolation = interpolation
+        self.precision = precision
         # the fragment shader's outputs, in the order it returns them (see ``fragment``)
         self.outputs: tuple[str, ...] = getattr(analysis.pyfunc(fragment_shader), "__pyraster_outputs__",
                                                 ("color",))
@@ -120,5 +138,5 @@ class Program:
 
     def __repr__(self) -> str:
         return (f"Program({self.vertex_shader.__name__}, {self.fragment_shader.__name__}, "
-                f"interpolation={self.interpolation!r})")
+                f"interpolation={self.interpolation!r}, precision={self.precision!r})")
 

@@ -54,12 +54,14 @@ xf{k}, yf{k}                unsnapped vertex position (window px)               
 af, ia                      twice the signed area (window px^2); its inverse              template
 fa{k}, fb{k}                d l_k / dx, d l_k / dy (per px)                               template
 z{k}, q{k}                  vertex depth (window, [0, 1]); 1 / w_clip                     template
-py, px                      pixel row and column (window px)                              template
+py, px                      pixel row and column (window px; px unsigned)                 template
 xl, xr                      the row's covered pixels (window px)                          coverage
 fy, fx                      centre of row py; of pixel xl (window px)                     template
 l0s, l1s, l2s, o            screen barycentrics at (fx, fy); px - xl                      template
-l{k}                        screen (affine) barycentrics at the pixel centre              template
-zr, z                       depth at the centre (window); clamped to [0, 1]               template
+sa{k}, sq{k}, sdz           float32 precision: fa{k}, q{k}, d z / dx, in float32          screen_weights
+sl{k}, szr, so              float32 precision: l{k}s, the row's first depth; o            screen_weights
+l{k}                        screen (affine) barycentrics at the pixel centre              screen_weights
+zr, z                       depth at the centre (window); clamped to [0, 1]               screen_weights
 t{j}_{k}                    stored varying float j at vertex k                            varying_loads
 sx, sy                      slopes of s = sum l_k q_k (per px)                            derivatives
 nx{j}, ny{j}                slopes of N_j = sum l_k q_k t{j}_k (per px)                   derivatives
@@ -189,7 +191,10 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {load}     per triangle: the varyings the fragment shader reads, derivative slopes, sample
 #              offsets (MSAA), built-in outputs' setup
 #   {span}     the row's covered pixels [xl, xr]: at centres, or the union over the samples (MSAA)
+#   {row}      per row: the row's screen barycentrics in the draw's precision (float32 only)
+#   {barycentrics}  per pixel: the screen barycentrics l0, l1, l2
 #   {coverage} per-pixel sample coverage mask ``cv`` (MSAA only)
+#   {window_depth}  the depth at the pixel centre, zr, and clamped to [0, 1], z
 #   {early}    depth test before shading (when the fragment shader cannot discard)
 #   {weights}  interpolation weights b0, b1, b2 (perspective-correct or affine)
 #   {interp}   the interpolated varyings, the tuple ``v`` passed to the fragment shader, ``dv``
@@ -269,14 +274,15 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     l0s = ((xf2 - xf1) * (fy - yf1) - (yf2 - yf1) * (fx - xf1)) * ia
                     l1s = ((xf0 - xf2) * (fy - yf2) - (yf0 - yf2) * (fx - xf2)) * ia
                     l2s = ((xf1 - xf0) * (fy - yf0) - (yf1 - yf0) * (fx - xf0)) * ia
-                    for px in range(xl, xr + 1):
-                        o = px - xl
-                        l0 = l0s + fa0 * o
-                        l1 = l1s + fa1 * o
-                        l2 = l2s + fa2 * o
+                    {row}
+                    # Unsigned: Numba then emits no negative-index wrap-around for the depth and
+                    # colour accesses, and LLVM vectorises the span loop (3x on an overdraw fill,
+                    # docs/performance.md); the bytes written do not change.
+                    for px in range(np.uint64(xl), np.uint64(xr + 1)):
+                        o = px - np.uint64(xl)
+                        {barycentrics}
                         {coverage}
-                        zr = l0 * z0 + l1 * z1 + l2 * z2
-                        z = min(max(zr, 0.0), 1.0)
+                        {window_depth}
                         {early}
                         {weights}
                         {interp}

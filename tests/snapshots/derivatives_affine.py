@@ -157,14 +157,17 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     l0s = ((xf2 - xf1) * (fy - yf1) - (yf2 - yf1) * (fx - xf1)) * ia
                     l1s = ((xf0 - xf2) * (fy - yf2) - (yf0 - yf2) * (fx - xf2)) * ia
                     l2s = ((xf1 - xf0) * (fy - yf0) - (yf1 - yf0) * (fx - xf0)) * ia
-                    for px in range(xl, xr + 1):
-                        o = px - xl
+                    # Unsigned: Numba then emits no negative-index wrap-around for the depth and
+                    # colour accesses, and LLVM vectorises the span loop (3x on an overdraw fill,
+                    # docs/performance.md); the bytes written do not change.
+                    for px in range(np.uint64(xl), np.uint64(xr + 1)):
+                        o = px - np.uint64(xl)
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
                         zr = l0 * z0 + l1 * z1 + l2 * z2
                         z = min(max(zr, 0.0), 1.0)
-                        # weights: affine
+                        # weights: affine, float64
                         w0 = l0 * q0
                         w1 = l1 * q1
                         w2 = l2 * q2

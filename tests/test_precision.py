@@ -1,0 +1,88 @@
+"""The float32 precision tier (``Program(precision="float32")``) against the float64 default,
+exact references and llvmpipe.
+
+float64 keeps every exactness test in the other files (it is the default they run with). float32
+rounds the triangle's setup once per triangle and row and interpolates in float32, as GPUs and
+llvmpipe do; coverage stays exact integer arithmetic, so the pixels drawn are the same.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_rasterization import VARYING, _render_u
+from test_shading import GL_H, GL_W, GLSL, LIGHTS, MATERIAL, MODEL, PROJ, VIEW, gl  # noqa: F401
+
+import pyraster as pr
+from pyraster import lighting, scene
+from pyraster.shaders import phong, unlit
+
+
+def in_float32(program: pr.Program) -> pr.Program:
+    return pr.Program(program.vertex_shader, program.fragment_shader,
+                      interpolation=program.interpolation, precision="float32")
+
+
+PHONG32 = in_float32(phong.program)
+SPHERE_V, SPHERE_F = scene.icosphere(3)
+
+
+def _phong(program, size=256, depth="float32", threads=None):
+    import numba
+
+    u = lighting.uniforms(MODEL, VIEW, PROJ, LIGHTS, MATERIAL)
+    fb = pr.Framebuffer(size, size, depth=depth).clear((0.0, 0.0, 0.0, 0.0))
+    before = numba.get_num_threads()
+    try:
+        if threads:
+            numba.set_num_threads(threads)
+        pr.draw(fb, program, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
+    finally:
+        numba.set_num_threads(before)
+    return fb
+
+
+def test_precision_is_checked():
+    with pytest.raises(ValueError, match="precision must be one of"):
+        pr.Program(unlit.vs, unlit.fs, precision="float16")
+    assert "precision='float32'" in repr(PHONG32)
+
+
+def test_float32_draws_the_same_pixels_within_one_step_of_colour_and_two_ulps_of_depth():
+    a, b = _phong(phong.program), _phong(PHONG32)
+    np.testing.assert_array_equal(a.color[..., 3] > 0, b.color[..., 3] > 0)  # exact coverage
+    covered = a.color[..., 3] > 0
+    assert covered.sum() > 20000
+    diff = np.abs(a.color.astype(int) - b.color.astype(int)).max(-1)[covered]
+    assert diff.max() <= 1 and (diff == 0).mean() >= 0.999, (diff.max(), (diff == 0).mean())
+    # float32 depth values of the two tiers, in units in the last place (the same sign: a
+    # difference of their bit patterns as integers counts the floats between them)
+    ulps = np.abs(a.depth.view(np.int32).astype(np.int64) - b.depth.view(np.int32).astype(np.int64))
+    assert ulps[covered].max() <= 2, ulps[covered].max()
+
+
+def test_float32_is_the_same_bytes_whatever_the_thread_count():
+    one, two = _phong(PHONG32, threads=1), _phong(PHONG32, threads=2)
+    assert np.array_equal(one.color, two.color) and np.array_equal(one.depth, two.depth)
+
+
+def test_float32_perspective_interpolation_at_a_grazing_angle():
+    err64, _ = _render_u(VARYING, 64)
+    err32, covered = _render_u(in_float32(VARYING), 64)
+    assert covered.sum() > 800
+    # Measured, u in [0, 1] stored in an rgba32f target: float64 2.3e-8 (the target's own
+    # rounding), float32 8.3e-8: within 1e-4 texel of a 1024-texel texture.
+    assert err64.max() < 3e-8 and err32.max() * 1024 < 1e-4, (err64.max(), err32.max())
+
+
+def test_float32_agrees_with_llvmpipe(gl):  # noqa: F811 - the fixture of test_shading
+    u = lighting.uniforms(MODEL, VIEW, PROJ, LIGHTS, MATERIAL)
+    fb = pr.Framebuffer(GL_W, GL_H).clear((0.0, 0.0, 0.0, 0.0))
+    pr.draw(fb, PHONG32, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
+    ours = fb.color.astype(np.int32)
+    theirs, _ = gl.render(gl.program(*GLSL["phong"]), {"in_position": SPHERE_V, "in_normal": SPHERE_V},
+                          SPHERE_F, u, cull="back", depth_func="less")
+    theirs = theirs.astype(np.int32)
+    np.testing.assert_array_equal(ours[..., 3] > 0, theirs[..., 3] > 0)  # the same pixels
+    covered = ours[..., 3] > 0
+    diff = np.abs(ours - theirs).max(-1)[covered]
+    assert covered.sum() > 20000 and (diff <= 1).mean() >= 0.999, (diff.max(), (diff <= 1).mean())
