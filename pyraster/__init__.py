@@ -21,7 +21,7 @@ from .pipeline import DrawStats, draw  # noqa: E402
 from .resources.textures import Texture  # noqa: E402
 from .stages import painter  # noqa: E402
 from .targets.blend import Blend  # noqa: E402
-from .targets.framebuffer import Attachment, Framebuffer, visualize  # noqa: E402
+from .targets.framebuffer import BUILTIN_OUTPUTS, Attachment, Framebuffer, visualize  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -43,4 +43,5 @@ def __getattr__(name: str):
 
 
 __all__ = ["Blend", "Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex",
-           "fragment", "ShaderError", "Texture", "cache_dir", "glsl", "painter"] + list(glsl.__all__)
+           "fragment", "ShaderError", "Texture", "cache_dir", "glsl", "painter",
+           "BUILTIN_OUTPUTS"] + list(glsl.__all__)

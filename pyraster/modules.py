@@ -41,6 +41,7 @@ PUBLIC = {
     "truth": "pyraster.tools.truth",
     "gl_reference": "pyraster.tools.gl_reference",
     "cli": "pyraster.tools.cli",
+    "batch": "pyraster.tools.batch",
 }
 
 

@@ -1,4 +1,5 @@
-"""Command line: ``pyraster render [MESH] -o out.png`` and ``pyraster info`` (also ``python -m pyraster``).
+"""Command line: ``pyraster render [MESH] -o out.png``, ``pyraster batch SPEC -o OUTDIR`` (many views,
+on Dask workers: ``pyraster.batch``) and ``pyraster info`` (also ``python -m pyraster``).
 
 Exit codes, for scripts: 0 success; 1 an unexpected error (a bug: the traceback is printed);
 2 a bad command line (argparse's convention); 3 the mesh file is missing, unreadable, or cannot
@@ -283,7 +284,28 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fps", type=float, default=25.0, help="turntable frames per second (default 25)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     sub.add_parser("info", help="versions, threads, CPU target and cache location")
+    _batch_parser(sub)
     return parser
+
+
+def _batch_parser(sub) -> None:
+    from pyraster import batch
+
+    b = sub.add_parser("batch", help="render many views of many meshes (on Dask workers) into a folder",
+                       description="Render every mesh of SPEC from every camera of SPEC into OUTDIR, "
+                                   "with OUTDIR/manifest.jsonl (one JSON line per view); a rerun skips "
+                                   "the views already done.",
+                       epilog=batch.EXIT_CODES)
+    b.add_argument("spec", help="JSON or TOML file: meshes (globs allowed), cameras, shading, outputs, size")
+    b.add_argument("-o", "--output", required=True, metavar="OUTDIR",
+                   help="folder of the outputs and the manifest")
+    b.add_argument("--workers", type=int, metavar="N",
+                   help="worker processes on this machine (default one per core); 0 renders in this "
+                        "process without Dask")
+    b.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler (tcp://host:8786) instead of a local cluster")
+    b.add_argument("--no-resume", action="store_true", help="render every view again")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
 
 
 def main(argv: Optional[Iterable[str]] = None) -> int:
@@ -292,6 +314,15 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     if args.command == "info":
         print(info())
         return EXIT_OK
+    if args.command == "batch":
+        from pyraster import batch
+
+        if args.workers is not None and args.workers < 0:
+            parser.error(f"--workers must be 0 or more, got {args.workers}")
+        if args.workers is not None and args.scheduler:
+            parser.error("--workers starts a local cluster, --scheduler uses an existing one: give one")
+        return batch.main(args.spec, args.output, workers=args.workers, scheduler=args.scheduler,
+                          resume=not args.no_resume, quiet=args.quiet)
     if args.turntable < 0 or (args.turntable and args.turntable > 3600):
         parser.error(f"--turntable must be between 1 and 3600 frames, got {args.turntable}")
     if not 0 < args.fov < 180:

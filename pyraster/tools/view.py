@@ -245,12 +245,15 @@ class Renderer:
     cull : {"back", "none", "front"}
     uniforms : mapping, optional
         Extra uniforms for a ``Program`` of your own.
+    material : lighting.Material, optional
+        The material of every part (lit sets and a ``Program``'s lighting uniforms); by default
+        each part's base colour with ka 0.15, kd 0.75, ks 0.35 and shininess 40.
     """
 
     def __init__(self, mesh=None, shader: str | Program = "phong", *,
                  lights: Optional[Sequence[lighting.Light]] = None,
                  background: Sequence[float] = BACKGROUND, cull: str = "back",
-                 uniforms: Optional[dict] = None) -> None:
+                 uniforms: Optional[dict] = None, material: Optional[lighting.Material] = None) -> None:
         if isinstance(shader, str):
             if shader not in SHADERS:
                 raise ValueError(f"shader must be one of {list(SHADERS)} or a pyraster.Program, got {shader!r}")
@@ -269,6 +272,9 @@ class Renderer:
         self.parts, self.scene_camera = got[0], got[1]
         self.shader, self.background, self.cull = shader, tuple(float(x) for x in bg), cull
         self.uniforms = dict(uniforms or {})
+        if material is not None and not isinstance(material, lighting.Material):
+            raise TypeError(f"material must be a pyraster.lighting.Material, got {type(material).__name__}")
+        self.material = material
         if shader == "textured":
             missing = [p.name or "the mesh" for p in self.parts if "uv" not in p.mesh.attributes]
             if missing:
@@ -308,8 +314,14 @@ class Renderer:
         return view, scene.perspective(fovy, aspect, near, d + radius * 1.05)
 
     def render(self, camera: Optional[Camera] = None, size: tuple[int, int] = (640, 480),
-               framebuffer: Optional[Framebuffer] = None) -> Framebuffer:
+               framebuffer: Optional[Framebuffer] = None,
+               outputs: Optional[Sequence[str]] = None) -> Framebuffer:
         """Draw every part into a new (or the given, cleared) framebuffer and return it.
+
+        ``outputs`` names what the draws write (see ``pyraster.draw``): ``"color"``, built-ins such
+        as ``"depth_linear"``, ``"triangle_id"`` or ``"normal"``, a ``Program``'s own outputs;
+        None is colour alone. A new framebuffer gets an attachment per built-in; a given one must
+        have them all. Part ``i`` is drawn with ``draw_id=i``.
 
         ``last_stats`` then holds one ``DrawStats`` per part, ``last_seconds`` the wall time and
         ``last_compiled`` whether a program variant was compiled for this frame.
@@ -319,18 +331,24 @@ class Renderer:
         if framebuffer is None:
             if (not isinstance(size, (tuple, list)) or len(size) != 2):
                 raise TypeError(f"size must be (width, height), got {size!r}")
-            framebuffer = Framebuffer(*size)
+            extra = [] if outputs is None else [o for o in outputs if o != "color"]
+            framebuffer = Framebuffer(*size, attachments=extra)
         elif not isinstance(framebuffer, Framebuffer):
             raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
         fb = framebuffer.clear(self.background)
         view, proj = self.camera_matrices(camera, fb.width / fb.height)
         t0 = time.perf_counter()
-        self.last_stats = [self._draw_part(fb, i, p, view, proj) for i, p in enumerate(self.parts)]
+        self.last_stats = []
+        for i, p in enumerate(self.parts):
+            # built-in outputs such as depth_linear need the camera; draw_id tells the parts apart
+            kw = {"cull": self.cull} if outputs is None else {
+                "cull": self.cull, "outputs": tuple(outputs), "projection": proj, "draw_id": i}
+            self.last_stats.append(self._draw_part(fb, i, p, view, proj, kw))
         self.last_seconds = time.perf_counter() - t0
         self.last_compiled = any(s.compiled for s in self.last_stats)
         return fb
 
-    def _draw_part(self, fb: Framebuffer, index: int, part: Part, view, proj) -> DrawStats:
+    def _draw_part(self, fb: Framebuffer, index: int, part: Part, view, proj, kw: dict) -> DrawStats:
         from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
 
         m = part.mesh
@@ -342,21 +360,22 @@ class Renderer:
             if self._checker is None:
                 self._checker = _checker()
             texture = self._checker
-        material = lighting.Material(color=tuple(float(c) for c in m.color[:3]), ka=0.15, kd=0.75,
-                                     ks=0.35, shininess=40.0, alpha=float(m.color[3]))
+        material = self.material or lighting.Material(
+            color=tuple(float(c) for c in m.color[:3]), ka=0.15, kd=0.75, ks=0.35, shininess=40.0,
+            alpha=float(m.color[3]))
         if isinstance(shader, Program):
             u = lighting.uniforms(model, view, proj, self.lights, material)
             u["depth_range"] = depth.uniforms(model, view, proj)["depth_range"]
             if texture is not None:
                 u["texture"] = texture
             u.update(self.uniforms)
-            return draw(fb, shader, a, m.faces, u, cull=self.cull)
+            return draw(fb, shader, a, m.faces, u, **kw)
         if shader == "normals":
             return draw(fb, normals.program, {"position": a["position"], "normal": a["normal"]}, m.faces,
-                        normals.uniforms(model, view, proj), cull=self.cull)
+                        normals.uniforms(model, view, proj), **kw)
         if shader == "depth":
             return draw(fb, depth.program, {"position": a["position"]}, m.faces,
-                        depth.uniforms(model, view, proj), cull=self.cull)
+                        depth.uniforms(model, view, proj), **kw)
         u = lighting.uniforms(model, view, proj, self.lights, material)
         has_tex = texture is not None and "uv" in a
         if has_tex:
@@ -371,7 +390,7 @@ class Renderer:
                 self._flat_cache[index] = attrs
             program = (textured.program_flat if has_tex else
                        flat.program_vertex_color if "color" in attrs else flat.program)
-            return draw(fb, program, attrs, None, u, cull=self.cull)
+            return draw(fb, program, attrs, None, u, **kw)
         smooth = {"position": a["position"], "normal": a["normal"]}
         if has_tex:
             smooth["uv"] = a["uv"]
@@ -381,7 +400,7 @@ class Renderer:
             program = gouraud.program_vertex_color if shader == "gouraud" else phong.program_vertex_color
         else:
             program = gouraud.program if shader == "gouraud" else phong.program
-        return draw(fb, program, smooth, m.faces, u, cull=self.cull)
+        return draw(fb, program, smooth, m.faces, u, **kw)
 
     def summary(self) -> str:
         """One line about the last frame: triangles, fragments, time, and compilation."""
