@@ -935,7 +935,8 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
                 del sys.modules[modname]
                 raise
             folder.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_suffix(f".tmp{os.getpid()}")
+            # a name of its own: processes of two machines sharing the folder may have one pid
+            tmp = path.with_name(f"{path.name}.{os.getpid()}-{os.urandom(4).hex()}.tmp")
             tmp.write_text(src)
             os.replace(tmp, path)  # atomic: concurrent processes never import a half-written file
             compiled_now = True
