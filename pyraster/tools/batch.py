@@ -225,8 +225,13 @@ def _check_outputs(outputs: Any, shading: Any) -> tuple[tuple[str, Optional[str]
     """Outputs as ((name, format or None for a built-in), ...), checked against a framebuffer."""
     if isinstance(outputs, str):
         outputs = (outputs,)
-    items = list(outputs.items()) if isinstance(outputs, Mapping) else [(o, None) for o in outputs]
-    names = [n for n, _ in items]
+    try:  # names, a mapping of name to format, or this function's own result (name, format) pairs
+        items = list(outputs.items()) if isinstance(outputs, Mapping) else [
+            (o, None) if isinstance(o, str) else tuple(o) for o in outputs]
+        names = [n for n, _ in items]
+    except (TypeError, ValueError):
+        raise TypeError(f"outputs must be a sequence of names or a mapping of name to format, "
+                        f"got {outputs!r}") from None
     if not items or len(set(names)) != len(names) or not all(isinstance(n, str) for n in names):
         raise ValueError(f"outputs must be distinct names, at least one, got {outputs!r}")
     own = shading.outputs if isinstance(shading, pr.Program) else ("color",)
@@ -364,19 +369,23 @@ def _source(f) -> str:
                          "defined in a file or a notebook cell") from None
 
 
-def _program_sources(program: pr.Program) -> dict[str, str]:
-    """Source text per file of the user functions a worker compiles: pyraster compiles shaders from
-    their source, which a worker has no copy of for code defined in a notebook or a script."""
-    out = {}
+def _program_sources(program: pr.Program) -> tuple[dict[str, str], list[tuple]]:
+    """What a worker needs to compile the program's user functions from their source, as pyraster
+    does: the text of their files (a worker has no copy of a notebook cell or a script), and each
+    function's (module, qualname, first line, file), because cloudpickle renames the file of the
+    code it sends by value to "<dynamic-code>"."""
+    sources, places = {}, []
     for f in _user_functions(program):
         if f.__module__ == "pyraster" or f.__module__.startswith("pyraster."):
             continue  # installed with pyraster on the workers too
         name = f.__code__.co_filename
-        lines = linecache.getlines(name, f.__globals__)
-        if not lines:
-            _source(f)  # raises, naming the function
-        out[name] = "".join(lines)
-    return out
+        if name not in sources:
+            lines = linecache.getlines(name, f.__globals__)
+            if not lines:
+                _source(f)  # raises, naming the function
+            sources[name] = "".join(lines)
+        places.append((f.__module__, f.__qualname__, f.__code__.co_firstlineno, name))
+    return sources, places
 
 
 def _pack_program(program: pr.Program, where: str) -> bytes:
@@ -384,7 +393,7 @@ def _pack_program(program: pr.Program, where: str) -> bytes:
     saying which part of it cannot be sent."""
     import cloudpickle
 
-    sources = _program_sources(program)
+    sources, places = _program_sources(program)
     try:
         body = cloudpickle.dumps(program)
     except Exception as e:  # noqa: BLE001 - any pickling failure is reported, naming the part
@@ -398,22 +407,33 @@ def _pack_program(program: pr.Program, where: str) -> bytes:
                 why = f"its {role} shader {fn.__name__!r}{at} does not pickle ({type(e2).__name__}: {e2})"
                 break
         raise BatchError(f"{where}: the Program {program!r} cannot be sent to the workers: {why}") from None
-    return pickle.dumps((sources, body))
+    return pickle.dumps((sources, places, body))
 
 
 def _unpack_program(blob: bytes) -> pr.Program:
     import cloudpickle
 
-    sources, body = pickle.loads(blob)
+    sources, places, body = pickle.loads(blob)
     for name, text in sources.items():
         # as IPython registers its cells: an entry without mtime, which checkcache keeps
         linecache.cache[name] = (len(text), None, text.splitlines(True), name)
     try:
-        return cloudpickle.loads(body)
+        program = cloudpickle.loads(body)
     except Exception as e:  # noqa: BLE001 - reported in the manifest with what to do
         raise BatchError(f"the Program cannot be loaded on this worker ({type(e).__name__}: {e}); a "
                          "shader module must be installed on the workers, or sent by value with "
                          "cloudpickle.register_pickle_by_value(module) before render()") from None
+    files = {(m, q, line): name for m, q, line, name in places}
+    for f in _user_functions(program):
+        name = files.get((f.__module__, f.__qualname__, f.__code__.co_firstlineno))
+        if name is not None and f.__code__.co_filename != name:
+            f.__code__ = _in_file(f.__code__, name)  # so that its source, and errors, are found
+    return program
+
+
+def _in_file(code, filename: str):
+    consts = tuple(_in_file(c, filename) if inspect.iscode(c) else c for c in code.co_consts)
+    return code.replace(co_filename=filename, co_consts=consts)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -881,9 +901,9 @@ def render(jobs: Iterable[Job], client: Any = None, *, outdir: Union[str, os.Pat
         raise ValueError("give either a client or a number of local workers, not both")
     here = client is None and workers == 0
     out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
     mpath = Path(manifest) if Path(manifest).is_absolute() else out / manifest
-    plan, programs = _plan(jobs, out, ship=not here)
+    plan, programs = _plan(jobs, out, ship=not here)  # refusals come before anything is written
+    mpath.parent.mkdir(parents=True, exist_ok=True)
     before = {e.get("key"): e for e in read_manifest(mpath)} if resume and mpath.is_file() else {}
     log = _ManifestLog(mpath, fresh=not resume)
     todo = []
@@ -941,10 +961,16 @@ def _dask_client(client: Any, workers: Optional[int], numba_threads: Optional[in
         yield client, max(1, sum(client.nthreads().values()))
         return
     n = workers or _cores()
-    # NUMBA_NUM_THREADS before the worker imports Numba: it caps the threads of its pool
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                                  env={"NUMBA_NUM_THREADS": str(numba_threads or 1)}) as cluster, \
-            distributed.Client(cluster) as local:
+    try:
+        # NUMBA_NUM_THREADS before the worker imports Numba: it caps the threads of its pool
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None,
+                                           env={"NUMBA_NUM_THREADS": str(numba_threads or 1)})
+    except (RuntimeError, OSError) as e:
+        raise BatchError(f"could not start a local Dask cluster ({e}); a script that starts one must "
+                         "run it under `if __name__ == '__main__':`, as its worker processes import "
+                         "the script") from None
+    with cluster, distributed.Client(cluster) as local:
         yield local, n
 
 
