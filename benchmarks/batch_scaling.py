@@ -64,9 +64,7 @@ def run_dask(all_jobs, warm, out: Path, workers: int, threads: int) -> dict:
 
     t0 = time.perf_counter()
     with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=None,
-                                  env={"NUMBA_NUM_THREADS": str(threads)}) as cluster, \
-            distributed.Client(cluster) as client:
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         start = time.perf_counter() - t0
         batch.render(warm, client, outdir=out / "warm", resume=False, progress=False, numba_threads=threads)
         t0 = time.perf_counter()

@@ -35,15 +35,19 @@ SPHERE = scene.uv_sphere(16, 8)
 
 
 @pytest.fixture(scope="module")
-def client():
-    """Two worker processes, one thread each, as ``batch.render`` starts them; the kernels the
-    tests draw with are compiled here first, so the workers load them from the disk cache."""
-    distributed = pytest.importorskip("distributed")
+def kernels():
+    """The program variant most tests draw with, compiled in this process (once for the session's
+    kernel cache), so that worker processes load it from the disk cache."""
     warm = batch.Job(mesh=TORUS, output="warm", outputs=OUTPUTS, size=(8, 8))
     batch.render([warm], outdir=Path(pr.cache_dir()) / "batch-warm", workers=0, resume=False, progress=False)
+
+
+@pytest.fixture(scope="module")
+def client(kernels):
+    """Two worker processes, one thread each, as ``batch.render`` starts them."""
+    distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, env={"NUMBA_NUM_THREADS": "1"}) as cluster, \
-            distributed.Client(cluster) as c:
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as c:
         yield c
 
 
@@ -269,12 +273,12 @@ def _models(folder: Path) -> None:
     _export(SPHERE, folder / "scan.ply")
 
 
-def test_the_issue_spec_on_a_local_cluster_then_as_toml_in_one_process(tmp_path, capsys):
-    pytest.importorskip("distributed")
+def test_the_issue_spec_on_the_cluster_then_as_toml_in_one_process(client, tmp_path, capsys):
     _models(tmp_path)
     (tmp_path / "spec.json").write_text(json.dumps(SPEC))
     out = tmp_path / "out"
-    assert cli.main(["batch", str(tmp_path / "spec.json"), "-o", str(out), "--workers", "2", "-q"]) == 0
+    address = client.scheduler.address
+    assert cli.main(["batch", str(tmp_path / "spec.json"), "-o", str(out), "--scheduler", address, "-q"]) == 0
     lines = [json.loads(x) for x in (out / batch.MANIFEST).read_text().splitlines()]
     assert len(lines) == 3 * 8 * 2
     assert {x["mesh"] for x in lines} == {"models/box.obj", "models/ring.obj", "scan.ply"}
@@ -296,6 +300,29 @@ def test_the_issue_spec_on_a_local_cluster_then_as_toml_in_one_process(tmp_path,
     assert _files(out) == _files(tmp_path / "toml")
     assert cli.main(["batch", str(tmp_path / "spec.json"), "-o", str(out), "--workers", "0"]) == 0
     assert "0 rendered, 48 skipped" in capsys.readouterr().out
+
+
+def test_the_readme_example_starts_its_own_cluster(kernels, tmp_path):
+    """The README's Python example as pasted, as a script: ``render(..., workers=2)`` starts a
+    LocalCluster (whose workers import the script: hence its __main__ guard) and stops it."""
+    pytest.importorskip("distributed")
+    import re
+    import subprocess
+    import sys
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    [block] = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "batch.render(" in b]
+    (tmp_path / "example.py").write_text(block)
+    out = subprocess.run([sys.executable, "example.py"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "12 views on 2 workers: 12 rendered" in out.stdout
+    lines = batch.read_manifest(tmp_path / "renders" / batch.MANIFEST)
+    assert len(lines) == 12 and len({x["pid"] for x in lines}) == 2
+    ids = np.load(tmp_path / "renders" / lines[0]["outputs"]["triangle_id"])
+    depth = np.load(tmp_path / "renders" / lines[0]["outputs"]["depth_linear"])
+    assert ids.dtype == np.int32 and depth.dtype == np.float32 and ids.shape == depth.shape == (128, 128)
+    assert (ids >= 0).sum() > 1000 and np.array_equal(ids >= 0, np.isfinite(depth))
 
 
 @pytest.mark.parametrize("change, message", [
@@ -367,6 +394,40 @@ def test_job_checks_name_the_problem(tmp_path):
     with pytest.raises(batch.BatchError, match=r"jobs 0 and 1 both write .*same_color.png"):
         batch.render(jobs, workers=0, outdir=tmp_path / "out", progress=False)
     assert not (tmp_path / "out").exists()  # refused before anything was written
+
+
+BAD_CELL = """
+import pyraster as pr
+
+
+@pr.vertex
+def vs(a, u):
+    return pr.mul(u.mvp, pr.vec4(a.position, 1.0)), ()
+
+
+@pr.fragment
+def fs_untyped(v, u):
+    return "red"
+
+
+program = pr.Program(vs, fs_untyped)
+"""
+
+
+def test_a_shader_that_does_not_compile_fails_its_jobs_once(tmp_path, monkeypatch):
+    name = "<notebook-cell-batch-bad>"
+    linecache.cache[name] = (len(BAD_CELL), None, BAD_CELL.splitlines(True), name)
+    ns = {"__name__": "__main__"}
+    exec(compile(BAD_CELL, name, "exec"), ns)  # noqa: S102 - the cell
+    jobs = _jobs({"torus": TORUS}, cams=3, shading=ns["program"], outputs=("color",))
+    draws = []
+    real = view.Renderer.render
+    monkeypatch.setattr(view.Renderer, "render", lambda self, *a, **k: draws.append(1) or real(self, *a, **k))
+    got = batch.render(jobs, outdir=tmp_path, workers=0, progress=False)
+    assert (got.rendered, got.failed) == (0, 3)
+    assert len({e["error"] for e in got.entries}) == 1 and "fs_untyped" in got.entries[0]["error"]
+    assert got.entries[0]["error"].startswith("ShaderError: ") and len(draws) == 1  # typed once
+    assert _files(tmp_path) == {}
 
 
 def test_write_atomic_leaves_the_file_whole_or_as_it_was(tmp_path, monkeypatch):

@@ -39,6 +39,7 @@ import os
 import pickle
 import socket
 import sys
+import threading
 import time
 import uuid
 from pathlib import Path
@@ -469,8 +470,10 @@ class _Failed(Exception):
 class _WorkerState:
     def __init__(self) -> None:
         self.meshes: collections.OrderedDict = collections.OrderedDict()  # key -> mesh or _Failed
+        # per thread too: a Renderer keeps its last draw's stats, and a worker may run tasks at once
         self.renderers: collections.OrderedDict = collections.OrderedDict()
         self.programs: dict[str, pr.Program] = {}
+        self.shader_errors: dict[tuple, str] = {}  # a variant that does not compile is tried once
 
     @staticmethod
     def remember(cache: collections.OrderedDict, key: Any, value: Any, keep: int) -> None:
@@ -502,8 +505,11 @@ def _run_chunk(tasks: list[_Task], programs: Mapping[str, Any], mesh: Any,
 def _run_task(task: _Task, programs: Mapping[str, Any], mesh: Any, who: str) -> Optional[dict]:
     t0 = time.perf_counter()
     out: dict[str, Any] = {"worker": who, "pid": os.getpid(), "host": socket.gethostname()}
+    variant = (task.look_key, task.outputs, task.samples, task.supersample)
     try:
         renderer, out["loaded_mesh"] = _renderer(task, programs, mesh)
+        if variant in _STATE.shader_errors:
+            raise _Failed(_STATE.shader_errors[variant])
         cam = task.camera.camera(renderer.radius) if isinstance(task.camera, Orbit) else task.camera
         w, h = WARM_SIZE if task.warm else task.size
         fb = pr.Framebuffer(w, h, attachments={n: f for n, f in task.outputs if n != "color"},
@@ -518,6 +524,8 @@ def _run_task(task: _Task, programs: Mapping[str, Any], mesh: Any, who: str) -> 
         out.update(error=None, stats=_stats(renderer.last_stats), view_matrix=view_m.tolist(),
                    projection_matrix=proj.tolist())
     except Exception as e:  # noqa: BLE001 - a job's failure is recorded; the other jobs go on
+        if isinstance(e, pr.ShaderError):
+            _STATE.shader_errors[variant] = f"ShaderError: {e}"
         if task.warm:
             return None
         for path in task.files.values():  # files of an earlier run would pass for this job's
@@ -530,7 +538,7 @@ def _run_task(task: _Task, programs: Mapping[str, Any], mesh: Any, who: str) -> 
 
 def _renderer(task: _Task, programs: Mapping[str, Any], mesh: Any) -> tuple[view.Renderer, bool]:
     """The worker's Renderer for this job's mesh and shading, and whether the mesh was loaded now."""
-    key = (task.mesh_key, task.look_key)
+    key = (threading.get_ident(), task.look_key)  # the look includes the mesh
     got = _STATE.renderers.get(key)
     if got is not None:
         _STATE.renderers.move_to_end(key)
@@ -962,10 +970,12 @@ def _dask_client(client: Any, workers: Optional[int], numba_threads: Optional[in
         return
     n = workers or _cores()
     try:
-        # NUMBA_NUM_THREADS before the worker imports Numba: it caps the threads of its pool
+        # The Numba threads per draw are set by each task (numba.set_num_threads is per thread).
+        # Not NUMBA_NUM_THREADS in the workers' environment: a worker that imported Numba before
+        # it was set (a script importing pyraster is imported again by each worker) would then
+        # refuse to compile anything, its pool already launched with another size.
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None,
-                                           env={"NUMBA_NUM_THREADS": str(numba_threads or 1)})
+                                           dashboard_address=None)
     except (RuntimeError, OSError) as e:
         raise BatchError(f"could not start a local Dask cluster ({e}); a script that starts one must "
                          "run it under `if __name__ == '__main__':`, as its worker processes import "
@@ -1027,7 +1037,8 @@ def _run_dask(client: Any, workers: Optional[int], numba_threads: Optional[int],
                 f.release()
                 finished([p.task for p in chunk_jobs], results)
         finally:
-            c.cancel(list(futures))  # interrupted: the rest never starts
+            if futures:  # interrupted: the rest never starts
+                c.cancel(list(futures))
         return {"workers": threads, "warm": warm_s}
 
 
