@@ -430,6 +430,26 @@ def test_a_shader_that_does_not_compile_fails_its_jobs_once(tmp_path, monkeypatc
     assert _files(tmp_path) == {}
 
 
+def test_an_interrupted_run_keeps_what_finished_and_the_rerun_does_the_rest(kernels, tmp_path):
+    calls = []
+
+    def ctrl_c_once():  # Ctrl-C while the third job loads its mesh
+        calls.append(1)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return SPHERE
+
+    jobs = _jobs({"a": TORUS}, cams=2) + _jobs({"b": ctrl_c_once}, cams=1) + _jobs({"c": SPHERE}, cams=1)
+    with pytest.raises(KeyboardInterrupt):
+        batch.render(jobs, outdir=tmp_path, workers=0, progress=False)
+    assert [e["index"] for e in batch.read_manifest(tmp_path / batch.MANIFEST)] == [0, 1]
+    assert sorted(_files(tmp_path)) == sorted(f"a/v{k}_{o}{'.png' if o == 'color' else '.npy'}"
+                                              for k in range(2) for o in OUTPUTS)
+    again = batch.render(jobs, outdir=tmp_path, workers=0, progress=False)
+    assert (again.rendered, again.skipped, again.failed) == (2, 2, 0)
+    assert [e["index"] for e in batch.read_manifest(tmp_path / batch.MANIFEST)] == [0, 1, 2, 3]
+
+
 def test_write_atomic_leaves_the_file_whole_or_as_it_was(tmp_path, monkeypatch):
     path = tmp_path / "sub" / "x.npy"
     batch.write_atomic(path, b"old")

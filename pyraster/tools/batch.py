@@ -28,6 +28,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import dataclasses
+import functools
 import glob
 import hashlib
 import inspect
@@ -205,13 +206,18 @@ class Job:
             object.__setattr__(self, "lights", tuple(self.lights))
         if self.material is not None and not isinstance(self.material, lighting.Material):
             raise TypeError(f"Job material must be a lighting.Material, got {type(self.material).__name__}")
-        pr.Framebuffer(1, 1, samples=self.samples, supersample=self.supersample)  # their own checks
+        _check_antialiasing(self.samples, self.supersample)
         if self.name is not None and not isinstance(self.name, str):
             raise TypeError(f"Job name must be a string, got {type(self.name).__name__}")
         try:
             json.dumps(self.meta, allow_nan=False)
         except (TypeError, ValueError) as e:
             raise ValueError(f"Job meta must be JSON data (it is copied into the manifest): {e}") from None
+
+
+@functools.lru_cache(maxsize=64)
+def _check_antialiasing(samples: Any, supersample: Any) -> None:
+    pr.Framebuffer(1, 1, samples=samples, supersample=supersample)  # its checks and messages
 
 
 def _check_size(size: Any) -> tuple[int, int]:
@@ -235,7 +241,17 @@ def _check_outputs(outputs: Any, shading: Any) -> tuple[tuple[str, Optional[str]
                         f"got {outputs!r}") from None
     if not items or len(set(names)) != len(names) or not all(isinstance(n, str) for n in names):
         raise ValueError(f"outputs must be distinct names, at least one, got {outputs!r}")
-    own = shading.outputs if isinstance(shading, pr.Program) else ("color",)
+    items = tuple(items)
+    try:
+        hash(items)
+    except TypeError:
+        raise TypeError(f"output formats must be strings or None, got {outputs!r}") from None
+    _check_output_formats(items, shading.outputs if isinstance(shading, pr.Program) else ("color",))
+    return items
+
+
+@functools.lru_cache(maxsize=256)  # jobs come by the thousand with a few kinds of outputs
+def _check_output_formats(items: tuple, own: tuple) -> None:
     for name, fmt in items:
         if name == "depth":
             raise ValueError("output 'depth' is the depth buffer; write 'depth_linear' (eye-space distance) "
@@ -250,7 +266,6 @@ def _check_outputs(outputs: Any, shading: Any) -> tuple[tuple[str, Optional[str]
             raise ValueError(f"output {name!r} of the Program needs its attachment format, e.g. "
                              f"outputs={{'color': None, {name!r}: 'rgb32f'}}")
     pr.Framebuffer(1, 1, attachments={n: f for n, f in items if n != "color"})  # formats checked there
-    return tuple(items)
 
 
 def _suffixes(outputs: tuple) -> dict[str, str]:
@@ -680,7 +695,7 @@ def _plan(jobs: Sequence[Job], outdir: Path, ship: bool) -> tuple[list[_Planned]
     """Tasks and manifest records of ``jobs``, and the Programs by digest (as bytes when ``ship``)."""
     programs: dict[str, Any] = {}
     meshes: dict[str, bytes] = {}
-    memo: dict[int, Any] = {}  # id -> digest or pickle, for objects many jobs share
+    memo: dict[Any, Any] = {}  # digests and pickles of what many jobs share, by id
     files_seen: dict[str, int] = {}
     plan = []
     for i, job in enumerate(jobs):
@@ -702,9 +717,16 @@ def _plan(jobs: Sequence[Job], outdir: Path, ship: bool) -> tuple[list[_Planned]
             payload = job.mesh
         else:  # pickled here, once per mesh: sent once per worker, and errors come before any work
             payload = meshes[mesh_key] = meshes.get(mesh_key) or _pickled(job.mesh, f"job {i}: its mesh")
-        look = _digest((mesh_key, shading, job.lights, job.material, job.background, job.cull, job.uniforms))
+        ids = (mesh_key, id(job.shading), id(job.lights), id(job.material), job.background, job.cull,
+               id(job.uniforms))
+        if ids not in memo:  # hashed once for the jobs that share them: uniforms may be large
+            memo[ids] = _digest((mesh_key, shading, job.lights, job.material, job.background, job.cull,
+                                 job.uniforms))
+        look = memo[ids]
+        if job.outputs not in memo:
+            memo[job.outputs] = _suffixes(job.outputs)
         prefix = Path(job.output) if Path(job.output).is_absolute() else outdir / job.output
-        files = {n: os.path.abspath(f"{prefix}_{n}{s}") for n, s in _suffixes(job.outputs).items()}
+        files = {n: os.path.abspath(f"{prefix}_{n}{s}") for n, s in memo[job.outputs].items()}
         for path in files.values():
             if path in files_seen:
                 raise BatchError(f"jobs {files_seen[path]} and {i} both write {path}; "
