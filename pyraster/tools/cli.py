@@ -236,7 +236,8 @@ def info() -> str:
     for mod in ("numpy", "numba", "llvmlite", "trimesh", "imageio", "PIL"):
         lines.append(f"{'pillow' if mod == 'PIL' else mod} {version(mod)}")
     optional = {"tqdm": "progress bars", "ipywidgets": "orbit view in Jupyter",
-                "imageio_ffmpeg": ".mp4 output", "moderngl": "llvmpipe comparisons"}
+                "imageio_ffmpeg": ".mp4 output", "moderngl": "llvmpipe comparisons",
+                "distributed": "pyraster batch on Dask workers"}
     for mod, why in optional.items():
         lines.append(f"{mod} {version(mod)} (optional: {why})")
     lines += [
