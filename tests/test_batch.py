@@ -153,6 +153,7 @@ def test_a_broken_mesh_fails_its_line_and_the_others_are_written(client, tmp_pat
     assert len(_files(tmp_path / "out")) == 9
     lines = [json.loads(x) for x in (tmp_path / "out" / batch.MANIFEST).read_text().splitlines()]
     assert [x["error"] is None for x in lines] == [True, True, False, True]
+    assert len({tuple(sorted(x)) for x in lines}) == 1  # one schema: a failed line has nulls
     assert "1 failed" in got.summary() and "broken.ply" in got.summary()
 
 

@@ -517,9 +517,18 @@ def _run_chunk(tasks: list[_Task], programs: Mapping[str, Any], mesh: Any,
     return [_run_task(t, programs, mesh, who) for t in tasks]
 
 
+def _result(**fields: Any) -> dict:
+    """A job's manifest fields from its task: every line has them all, filled or null."""
+    out = {"error": None, "sha256": {}, "stats": None, "view_matrix": None, "projection_matrix": None,
+           "seconds": None, "render_seconds": None, "loaded_mesh": False, "worker": None, "pid": None,
+           "host": None}
+    out.update(fields)
+    return out
+
+
 def _run_task(task: _Task, programs: Mapping[str, Any], mesh: Any, who: str) -> Optional[dict]:
     t0 = time.perf_counter()
-    out: dict[str, Any] = {"worker": who, "pid": os.getpid(), "host": socket.gethostname()}
+    out = _result(worker=who, pid=os.getpid(), host=socket.gethostname())
     variant = (task.look_key, task.outputs, task.samples, task.supersample)
     try:
         renderer, out["loaded_mesh"] = _renderer(task, programs, mesh)
@@ -797,8 +806,9 @@ class Manifest:
     name -> file path relative to the manifest's folder), ``error`` (None when it rendered),
     ``sha256`` of each file, ``stats`` (the draws' ``DrawStats`` counters, summed over a scene's
     parts), ``view_matrix`` and ``projection_matrix``, ``seconds`` (the job, writing included) and
-    ``render_seconds``, ``worker``, ``pid`` and ``host``, ``key`` (the hash of what decides
-    the image) and ``meta``.
+    ``render_seconds`` (the draws), ``worker``, ``pid`` and ``host``, ``loaded_mesh`` (whether this
+    job loaded the mesh on its worker), ``key`` (the hash of what decides the image) and ``meta``.
+    Every line has every field; those a failed job did not reach are null.
     """
     path: Path
     entries: list[dict]
@@ -1068,7 +1078,7 @@ def _lost(p: _Planned, e: BaseException) -> dict:
     for path in p.task.files.values():  # a job recorded as failed has no files
         with contextlib.suppress(OSError):
             os.unlink(path)
-    return {"error": f"{type(e).__name__}: {e}", "sha256": {}, "worker": None}
+    return _result(error=f"{type(e).__name__}: {e}")
 
 
 def _remove_leftovers(todo: list[_Planned]) -> None:
