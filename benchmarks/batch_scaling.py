@@ -7,7 +7,7 @@ of its own, after a warm-up pass of a few views (imports, kernels from the disk 
 so that the rates compare steady states; cluster start-up is timed apart. The files of every
 configuration must be the same bytes.
 
-    python benchmarks/batch_scaling.py [--views-per-mesh 50] [--size 512]
+    python benchmarks/batch_scaling.py [--views-per-mesh 50] [--size 512] [--rounds 1]
 """
 from __future__ import annotations
 
@@ -87,53 +87,69 @@ def noop_overhead(client, n: int) -> float:
     return (time.perf_counter() - t0) * sum(client.nthreads().values()) / n
 
 
+CONFIGS = (("one plain process, 2 Numba threads", None, 2), ("one plain process, 1 Numba thread", None, 1),
+           ("Dask, 1 worker x 1 Numba thread", 1, 1), ("Dask, 2 workers x 1 Numba thread", 2, 1),
+           ("Dask, 1 worker x 2 Numba threads", 1, 2))
+
+
+def measure(all_jobs, warm, rounds: int, root: Path) -> tuple[list, bool]:
+    """Per configuration, its best round (the least disturbed by other work on the machine) and
+    every round's views/s; whether all configurations wrote the same bytes. Configurations take
+    turns within a round, so that a busy spell spreads over them."""
+    runs: dict[str, list] = {name: [] for name, _, _ in CONFIGS}
+    shas = []
+    for k in range(rounds):
+        for i, (name, workers, threads) in enumerate(CONFIGS):
+            out = root / f"{k}-{i}"
+            r = run_here(all_jobs, warm, out, threads) if workers is None else \
+                run_dask(all_jobs, warm, out, workers, threads)
+            m = r["manifest"]
+            assert m.failed == 0, m.failures[:1]
+            r["vps"] = len(all_jobs) / r["wall"]
+            r["per_job"] = sum(e["seconds"] for e in m.entries) / len(all_jobs)
+            shas.append([e["sha256"] for e in m.entries])
+            runs[name].append(r)
+            shutil.rmtree(out, ignore_errors=True)
+    return [(name, max(rs, key=lambda r: r["vps"]), [r["vps"] for r in rs]) for name, rs in runs.items()], \
+        all(x == shas[0] for x in shas)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--views-per-mesh", type=int, default=50)
     ap.add_argument("--size", type=int, default=512)
+    ap.add_argument("--rounds", type=int, default=1, help="runs of each configuration; the best is shown")
     args = ap.parse_args()
     all_jobs = jobs(args.views_per_mesh, args.size)
-    warm = warm_jobs(all_jobs)
     root = Path(tempfile.mkdtemp(prefix="pyraster-batch-bench-"))
     load0 = os.getloadavg()
-    configs = [("one plain process, 2 Numba threads", lambda o: run_here(all_jobs, warm, o, 2)),
-               ("one plain process, 1 Numba thread", lambda o: run_here(all_jobs, warm, o, 1)),
-               ("Dask, 1 worker x 1 Numba thread", lambda o: run_dask(all_jobs, warm, o, 1, 1)),
-               ("Dask, 2 workers x 1 Numba thread", lambda o: run_dask(all_jobs, warm, o, 2, 1)),
-               ("Dask, 1 worker x 2 Numba threads", lambda o: run_dask(all_jobs, warm, o, 1, 2))]
-    rows, shas = [], []
     try:
-        for i, (name, fn) in enumerate(configs):
-            r = fn(root / str(i))
-            m = r["manifest"]
-            assert m.failed == 0, m.failures[:1]
-            busy = sum(e["seconds"] for e in m.entries)
-            shas.append([e["sha256"] for e in m.entries])
-            rows.append((name, r, len(all_jobs) / r["wall"], busy / len(all_jobs)))
+        rows, same = measure(all_jobs, warm_jobs(all_jobs), args.rounds, root)
     finally:
         shutil.rmtree(root, ignore_errors=True)
     load1 = os.getloadavg()
-    same = all(s == shas[0] for s in shas)
-    one_worker = rows[2][2]
-    print(f"# pyraster batch bench: {len(all_jobs)} views ({', '.join(meshes())}), {'+'.join(OUTPUTS)}, "
+    one_worker = rows[2][1]["vps"]
+    n = len(all_jobs)
+    print(f"# pyraster batch bench: {n} views ({', '.join(meshes())}), {'+'.join(OUTPUTS)}, "
           f"{args.size}x{args.size}, phong")
     print(f"# machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, Python "
           f"{platform.python_version()}; load average {load0[0]:.2f} before, {load1[0]:.2f} after")
-    extra = "" if (args.views_per_mesh, args.size) == (50, 512) else \
-        f" --views-per-mesh {args.views_per_mesh} --size {args.size}"
+    extra = "".join(f" --{k.replace('_', '-')} {v}" for k, v in vars(args).items()
+                    if v != ap.get_default(k))
     print(f"# command: python benchmarks/batch_scaling.py{extra}")
-    print(f"# files identical in every configuration: {same}")
+    print(f"# files identical in every configuration and round: {same}")
     print()
-    print("| configuration | views/s | x 1 worker | s per view in the job | overhead per view ms | "
-          "cluster start s | empty task ms |")
-    print("|---|---|---|---|---|---|---|")
-    for name, r, vps, per_job in rows:
+    print("| configuration | views/s (best) | x 1 worker | every round | s per view in the job | "
+          "overhead per view ms | cluster start s | empty task ms |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, r, every in rows:
         # worker-thread time not spent inside jobs, per view: scheduling, transfers, idle tail
-        overhead = (r["wall"] * r["threads"] / len(all_jobs) - per_job) * 1000
+        overhead = (r["wall"] * r["threads"] / n - r["per_job"]) * 1000
         noop = f"{r['noop'] * 1000:.1f}" if "noop" in r else "-"
         start = f"{r['start']:.1f}" if r["start"] else "-"
-        print(f"| {name} | {vps:.2f} | {vps / one_worker:.2f} | {per_job:.3f} | {overhead:.1f} | {start} "
-              f"| {noop} |")
+        rounds = ", ".join(f"{v:.2f}" for v in every)
+        print(f"| {name} | {r['vps']:.2f} | {r['vps'] / one_worker:.2f} | {rounds} | {r['per_job']:.3f} | "
+              f"{overhead:.1f} | {start} | {noop} |")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ Stage: none (a resource helper). Knows numpy arrays only, so every layer can use
 from __future__ import annotations
 
 import io
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -37,10 +37,12 @@ def to_rgba8(data: Any) -> np.ndarray:
     return a
 
 
-def png_bytes(rgba8: np.ndarray) -> bytes:
-    """PNG bytes of an (H, W, 3 or 4) uint8 image (imageio)."""
+def png_bytes(rgba8: np.ndarray, compress_level: Optional[int] = None) -> bytes:
+    """PNG bytes of an (H, W, 3 or 4) uint8 image (imageio); ``compress_level`` 0 to 9 is zlib's
+    (Pillow's default 6 when None: 1 encodes about twice as fast for files about a fifth larger)."""
     import imageio.v3 as iio
 
     buf = io.BytesIO()
-    iio.imwrite(buf, rgba8, extension=".png")
+    kw = {} if compress_level is None else {"compress_level": int(compress_level)}
+    iio.imwrite(buf, rgba8, extension=".png", **kw)
     return buf.getvalue()

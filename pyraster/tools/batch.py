@@ -61,6 +61,9 @@ WORKER_MESHES = 4  # meshes a worker keeps loaded (jobs arrive grouped by mesh: 
 WORKER_RENDERERS = 8
 WARM_SIZE = (16, 16)  # the warm-up draw: the framebuffer's size is not part of a program variant
 TMP_SUFFIX = ".pyraster-tmp"  # outputs being written; leftovers of a killed worker are removed
+# zlib's fastest level: encoding a 512x512 frame at Pillow's default 6 took as long as drawing it
+# (113 ms against 48 at level 1, for files 22% larger); the pixels are the same
+PNG_LEVEL = 1
 
 
 class BatchError(Exception):
@@ -636,7 +639,7 @@ def _write_outputs(fb: pr.Framebuffer, files: Mapping[str, str]) -> dict[str, st
     for name, path in files.items():
         a = fb.color if name == "color" else fb[name]
         if path.endswith(".png"):
-            data = images.png_bytes(a)
+            data = images.png_bytes(a, compress_level=PNG_LEVEL)
         else:
             buf = io.BytesIO()
             np.save(buf, np.ascontiguousarray(a), allow_pickle=False)
