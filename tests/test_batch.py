@@ -451,6 +451,16 @@ def test_an_interrupted_run_keeps_what_finished_and_the_rerun_does_the_rest(kern
     assert [e["index"] for e in batch.read_manifest(tmp_path / batch.MANIFEST)] == [0, 1, 2, 3]
 
 
+def test_without_dask_the_error_says_what_to_install(tmp_path, monkeypatch):
+    import sys
+
+    for name in ("distributed", "cloudpickle"):
+        monkeypatch.setitem(sys.modules, name, None)  # as if not installed
+    with pytest.raises(batch.BatchError, match=r"pip install 'pyraster\[batch\]'; or render in this process"):
+        batch.render(_jobs({"torus": TORUS}, cams=1), outdir=tmp_path, progress=False)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_write_atomic_leaves_the_file_whole_or_as_it_was(tmp_path, monkeypatch):
     path = tmp_path / "sub" / "x.npy"
     batch.write_atomic(path, b"old")

@@ -829,9 +829,11 @@ class Manifest:
 
     @property
     def failures(self) -> list[dict]:
+        """The entries of the jobs that failed, in job order."""
         return [e for e in self.entries if e.get("error") is not None]
 
     def summary(self) -> str:
+        """One line: views rendered, skipped and failed, views per second, the first failure."""
         where = "in this process" if self.workers == 0 else f"on {self.workers} workers"
         text = (f"{len(self.entries)} views {where}: {self.rendered} rendered, {self.skipped} skipped "
                 f"(already done), {self.failed} failed, in {self.seconds:.1f} s "
@@ -943,6 +945,8 @@ def render(jobs: Iterable[Job], client: Any = None, *, outdir: Union[str, os.Pat
     if client is not None and workers is not None:
         raise ValueError("give either a client or a number of local workers, not both")
     here = client is None and workers == 0
+    if not here:
+        _require_dask()
     out = Path(outdir)
     mpath = Path(manifest) if Path(manifest).is_absolute() else out / manifest
     plan, programs = _plan(jobs, out, ship=not here)  # refusals come before anything is written
@@ -994,12 +998,7 @@ def _cores() -> int:
 @contextlib.contextmanager
 def _dask_client(client: Any, workers: Optional[int], numba_threads: Optional[int]):
     """(client, worker threads): the given client, or a LocalCluster's for the duration."""
-    try:
-        import distributed
-    except ImportError:
-        raise BatchError("rendering on Dask workers needs dask and distributed: pip install "
-                         "'pyraster[batch]'; or render in this process with workers=0 "
-                         "(--workers 0)") from None
+    distributed = _require_dask()
     if client is not None:
         yield client, max(1, sum(client.nthreads().values()))
         return
@@ -1019,6 +1018,17 @@ def _dask_client(client: Any, workers: Optional[int], numba_threads: Optional[in
         yield local, n
 
 
+def _require_dask() -> Any:
+    try:
+        import cloudpickle  # noqa: F401 - a dependency of dask, which sends Programs with it
+        import distributed
+    except ImportError:
+        raise BatchError("rendering on Dask workers needs dask and distributed: pip install "
+                         "'pyraster[batch]'; or render in this process with workers=0 "
+                         "(--workers 0)") from None
+    return distributed
+
+
 def _identity(x: Any) -> Any:
     return x
 
@@ -1033,9 +1043,9 @@ def _in_mesh_order(todo: list[_Planned], size: int) -> list[list[_Planned]]:
 
 def _run_dask(client: Any, workers: Optional[int], numba_threads: Optional[int], todo: list[_Planned],
               programs: dict, chunk: Optional[int], finished: Callable) -> dict:
-    from distributed import as_completed
-
     with _dask_client(client, workers, numba_threads) as (c, threads):
+        from distributed import as_completed  # after _dask_client: it says how to install it
+
         nt = numba_threads or (1 if client is None else None)
         run = uuid.uuid4().hex[:8]
         # in-memory meshes as tasks of their own: shipped once, recomputed if their worker dies
