@@ -35,11 +35,11 @@ SPHERE = scene.uv_sphere(16, 8)
 
 
 @pytest.fixture(scope="module")
-def kernels():
+def kernels(tmp_path_factory):
     """The program variant most tests draw with, compiled in this process (once for the session's
     kernel cache), so that worker processes load it from the disk cache."""
     warm = batch.Job(mesh=TORUS, output="warm", outputs=OUTPUTS, size=(8, 8))
-    batch.render([warm], outdir=Path(pr.cache_dir()) / "batch-warm", workers=0, resume=False, progress=False)
+    batch.render([warm], outdir=tmp_path_factory.mktemp("warm"), workers=0, progress=False)
 
 
 @pytest.fixture(scope="module")

@@ -506,18 +506,21 @@ _STATE = _WorkerState()
 def _run_chunk(tasks: list[_Task], programs: Mapping[str, Any], mesh: Any,
                numba_threads: Optional[int]) -> list[Optional[dict]]:
     """Render ``tasks`` (jobs of one mesh) here; one result per task (None for a warm-up)."""
-    if numba_threads:
-        import numba
+    import numba
 
-        # per thread in Numba: each task sets it for the worker thread that runs it
-        numba.set_num_threads(max(1, min(int(numba_threads), numba.config.NUMBA_NUM_THREADS)))
     try:
         from distributed import get_worker
 
         who = get_worker().address
     except (ImportError, ValueError):
         who = "local"
-    return [_run_task(t, programs, mesh, who) for t in tasks]
+    before = numba.get_num_threads()  # per thread in Numba: set for this task, then put back
+    if numba_threads:
+        numba.set_num_threads(max(1, min(int(numba_threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        return [_run_task(t, programs, mesh, who) for t in tasks]
+    finally:
+        numba.set_num_threads(before)
 
 
 def _result(**fields: Any) -> dict:
@@ -924,8 +927,9 @@ def render(jobs: Iterable[Job], client: Any = None, *, outdir: Union[str, os.Pat
         Jobs per Dask task (always of one mesh); default enough for about four tasks per worker
         thread, at most ``MAX_CHUNK``.
     numba_threads : int, optional
-        Numba threads per draw on the workers: default 1 on the local cluster (a process per
-        core is faster than threads, see the README), unchanged on a given client's workers.
+        Numba threads per draw on Dask workers, default 1: Dask runs a task per worker thread,
+        and a process per core measured faster than threads (see the README). In this process
+        (``workers=0``), Numba's own setting unless given.
     progress : bool
         A progress bar on stderr.
 
@@ -996,7 +1000,7 @@ def _cores() -> int:
 
 
 @contextlib.contextmanager
-def _dask_client(client: Any, workers: Optional[int], numba_threads: Optional[int]):
+def _dask_client(client: Any, workers: Optional[int]):
     """(client, worker threads): the given client, or a LocalCluster's for the duration."""
     distributed = _require_dask()
     if client is not None:
@@ -1043,10 +1047,10 @@ def _in_mesh_order(todo: list[_Planned], size: int) -> list[list[_Planned]]:
 
 def _run_dask(client: Any, workers: Optional[int], numba_threads: Optional[int], todo: list[_Planned],
               programs: dict, chunk: Optional[int], finished: Callable) -> dict:
-    with _dask_client(client, workers, numba_threads) as (c, threads):
+    with _dask_client(client, workers) as (c, threads):
         from distributed import as_completed  # after _dask_client: it says how to install it
 
-        nt = numba_threads or (1 if client is None else None)
+        nt = numba_threads or 1
         run = uuid.uuid4().hex[:8]
         # in-memory meshes as tasks of their own: shipped once, recomputed if their worker dies
         meshes = {}
