@@ -174,8 +174,18 @@ def test_a_rerun_renders_nothing_new_and_repairs_what_was_lost(client, tmp_path)
     (out / first.entries[3]["outputs"]["triangle_id"]).unlink()
     with open(out / batch.MANIFEST, "a") as f:
         f.write('{"index": 1, "key": "')
-    third = batch.render(jobs, client, outdir=out, progress=False)
+    log = []
+    real_add = batch._ManifestLog.add
+
+    def add_and_read(self, entry):  # the lines appended while it runs follow the torn one intact
+        real_add(self, entry)
+        log.append(len(batch.read_manifest(out / batch.MANIFEST)))
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(batch._ManifestLog, "add", add_and_read)
+        third = batch.render(jobs, client, outdir=out, progress=False)
     assert (third.rendered, third.skipped, third.failed) == (2, 2, 0)
+    assert log == [5, 6]  # the 4 lines of the last run, then each new one
     assert _files(out) == files
     assert len(batch.read_manifest(out / batch.MANIFEST)) == 4
     changed = dataclasses.replace(jobs[1], size=(32, 32))  # a job that changed is rendered again

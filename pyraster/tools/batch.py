@@ -848,6 +848,12 @@ class Manifest:
         return text + f"; manifest {self.path}"
 
 
+def _last_byte(path: Path) -> bytes:
+    with open(path, "rb") as f:
+        f.seek(-1, os.SEEK_END)
+        return f.read(1)
+
+
 class _Progress:
     """tqdm's bar on stderr when it is installed; else a line at every tenth of the views, which
     suits the logs of cluster jobs as well as a terminal."""
@@ -883,6 +889,8 @@ class _ManifestLog:
         self.path = path
         self.entries: dict[int, dict] = {}
         self._file = open(path, "w" if fresh else "a", encoding="utf-8")  # noqa: SIM115
+        if not fresh and self._file.tell() and _last_byte(path) != b"\n":
+            self._file.write("\n")  # after a line cut short by a crash: the next line starts clean
 
     def keep(self, entry: dict) -> None:
         """An earlier run's entry for a job skipped now (already in the file)."""
