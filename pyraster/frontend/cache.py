@@ -84,7 +84,8 @@ def forget_module(mod: ModuleType) -> None:
 def write_module(path: Path, src: str) -> None:
     """Write a generated module atomically: concurrent processes never import a half-written file."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    # a name of its own: processes of two machines sharing the folder may have one pid
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{os.urandom(4).hex()}.tmp")
     tmp.write_text(src)
     os.replace(tmp, path)
 
