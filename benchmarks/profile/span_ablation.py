@@ -33,6 +33,9 @@ from pathlib import Path
 from common import captured_raster, first_draw, median_time, scene
 
 I24 = " " * 24
+# the pixel loop's first line: signed, as at a0efaba, or over np.uint64 indices (main since 54049ae)
+PIXEL_LOOP = (r"                    for px in range\("
+              r"(?:xl, xr \+ 1|np\.uint64\(xl\), np\.uint64\(xr \+ 1\))\):\n")
 
 
 def _sub(src: str, pattern: str, repl: str, what: str, flags: int = re.M) -> str:
@@ -77,14 +80,13 @@ def steps(src: str) -> list[tuple[str, str]]:
     k = _sub(k, rf"^{I24}zb = .*\n{I24}if not \(.*\):\n{I24}    continue\n(?:{I24}depth\[py, px\] = zb\n)?",
              f"{I24}sinkbuf[(px + 128) & 255] = z\n", "depth test")
     out.append(("- depth test and write", k))
-    body = re.compile(rf"^(                    for px in range\(xl, xr \+ 1\):\n)((?:{I24}.*\n)+)", re.M)
+    body = re.compile(rf"^({PIXEL_LOOP})((?:{I24}.*\n)+)", re.M)
     m = body.search(k)
     if m is None:
         raise ValueError("ablation step 'weights': the pixel loop was not found")
     k = k[:m.start()] + m.group(1) + f"{sink}px\n{I24}nfrag += 1\n" + k[m.end():]
     out.append(("- per-pixel weights and depth", k))
-    k = _sub(k, r"^                    for px in range\(xl, xr \+ 1\):\n(?:" + I24 + r".*\n)+",
-             "                    nfrag += xr - xl + 1\n", "pixel loop")
+    k = _sub(k, rf"^{PIXEL_LOOP}(?:{I24}.*\n)+", "                    nfrag += xr - xl + 1\n", "pixel loop")
     out.append(("- the pixel loop", k))
     rows = (r"^            for py in range\(by0, by1 \+ 1\):\n"
             r"(?:(?:                .*)?\n)*?                c2 \+= d2\n")

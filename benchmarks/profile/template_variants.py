@@ -35,6 +35,8 @@ UNSIGNED_LOOP = f"{I20}for px in range(np.uint64(xl), np.uint64(xr + 1)):\n{I24}
 
 
 def unsigned_index(src: str) -> str:
+    if UNSIGNED_LOOP in src:
+        raise ValueError("unsigned-index: the kernel's pixel loop is unsigned already (main since 54049ae)")
     if PIXEL_LOOP not in src:
         raise ValueError("unsigned-index: the pixel loop was not found in the generated kernel")
     return src.replace(PIXEL_LOOP, UNSIGNED_LOOP)
