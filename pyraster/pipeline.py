@@ -219,7 +219,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     width, height = call.size
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     tris = assembly.assemble(verts.pos_clip, verts.var, call.indices, width, height, call.cull,
-                             call.front_ccw, sample_range=srange)
+                             call.front_ccw, sample_range=srange,
+                             parents=bool(call.builtins & _NEEDS_PARENT) or call.painter is not None)
     stats.count_setup(tris.status)
     if call.painter is not None and tris.tri.shape[0]:
         tris = _painter_stage(call, tris, stats)

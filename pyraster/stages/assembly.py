@@ -369,7 +369,7 @@ class Triangles(NamedTuple):
     var: np.ndarray  # (n', k) float64: the varyings the fragment shader reads
     tri: np.ndarray  # (T, 3) int32: vertex ids, positive signed area
     tbox: np.ndarray  # (T, 4) int32: inclusive pixel box x0, y0, x1, y1
-    parent: np.ndarray  # (T,) int32: the user's triangle (a row of indices) of each
+    parent: np.ndarray  # (T,) int32: the user's triangle (a row of indices) of each; (0,) unless asked
     status: np.ndarray  # (m,) uint8: ST_* of each input triangle
 
 
@@ -379,7 +379,8 @@ def guard_band_factors(width: int, height: int) -> tuple[float, float]:
 
 
 def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
-             cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE) -> Triangles:
+             cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE,
+             parents: bool = False) -> Triangles:
     """Run projection, clipping, culling and setup.
 
     Parameters
@@ -395,6 +396,9 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     sample_range : (lo, hi)
         The sample points' offsets within a pixel in 1/256 px (``CENTRE_RANGE``, or
         ``raster.MSAA4_RANGE``), for the pixel boxes.
+    parents : bool
+        Whether to fill ``Triangles.parent`` (else it is empty): only triangle ids and the
+        painter read it, and on an 80k-triangle mesh it costs 10% of the frame.
 
     Returns
     -------
@@ -428,5 +432,6 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
         parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
                      height, slo, shi, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
                      grain=PARALLEL_GRAIN)
-    parent = np.repeat(np.arange(m, dtype=np.int32), ntri)  # ntri[t] copies of t, in order
+    # ntri[t] copies of t, in order
+    parent = np.repeat(np.arange(m, dtype=np.int32), ntri) if parents else np.zeros(0, np.int32)
     return Triangles(win, fix, var, tri, tbox, parent, status)

@@ -921,7 +921,8 @@ def order(pos_clip: Any, indices: Any, width: int, height: int, *, mode: str = "
         raise ValueError(f"pos_clip must have shape (n, 4), got {pos.shape}")
     tris = as_indices(indices, pos.shape[0])
     var = np.empty((pos.shape[0], 0))
-    t = assembly.assemble(pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw")
+    t = assembly.assemble(pos, var, tris, width, height, CULL_MODES[cull], front_face == "ccw",
+                          parents=True)
     return arrange(t, width, height, mode, key, on_cycle)[1]
 
 
