@@ -1,7 +1,7 @@
 """Coverage, watertightness and interpolation, checked against exact references and llvmpipe.
 
 - ``reference_coverage`` is a brute-force integer implementation of the documented rules (see
-  ``pyraster/raster.py`` and the README): snap to 1/256 px, sample pixel centres, exact edge
+  ``pyraster/stages/raster.py`` and the README): snap to 1/256 px, sample pixel centres, exact edge
   functions, top-left rule in image coordinates. pyraster must match it bit for bit.
 - Watertightness: meshes drawn one triangle per draw; every pixel is covered at most once, and
   exactly once inside the mesh.
