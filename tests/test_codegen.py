@@ -161,3 +161,37 @@ def test_generated_module_matches_its_snapshot(state, request):
         pytest.fail(f"the generated module differs from its snapshot:\n{diff}\n"
                     f"If the change is intended, regenerate with: {regen}", pytrace=False)
 
+
+
+
+@pr.vertex
+def _position_vs(a, u):
+    return pr.mul(u.mvp, pr.vec4(a.position, 1.0))
+
+
+@pr.fragment
+def _red_fs(v, u):
+    return (1.0, 0.0, 0.0, 1.0)
+
+
+@pr.fragment
+def _green_fs(v, u):
+    return (0.0, 1.0, 0.0, 1.0)
+
+
+def test_kernels_take_the_uniforms_as_a_plain_tuple(tmp_path, monkeypatch):
+    """Two programs with the same uniform names get two modules, each with its own ``_PrUniforms``
+    class. Numba's dispatcher fingerprints a namedtuple argument by its fields only, so the second
+    module's class resolved through Python's slow path on every kernel call (measured 260 us
+    instead of 4 us); the kernels therefore take a plain tuple and build the namedtuple inside."""
+    monkeypatch.setenv("PYRASTER_CACHE_DIR", str(tmp_path))
+    v, f = scene.icosphere(1)
+    variants = []
+    for fs, want in ((_red_fs, (255, 0, 0, 255)), (_green_fs, (0, 255, 0, 255))):
+        fb = pr.Framebuffer(32, 32).clear()
+        stats = pr.draw(fb, pr.Program(_position_vs, fs), {"position": v}, f, {"mvp": np.eye(4)})
+        assert stats.fragments > 0 and tuple(fb.color[16, 16]) == want
+        variants.append(compiler._loaded[list(compiler._loaded)[-1]])
+    assert variants[0].module is not variants[1].module
+    for var in variants:
+        assert type(var.uniforms({"mvp": tuple(map(tuple, np.eye(4)))})) is tuple

@@ -66,7 +66,7 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
 MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "row_span", "njit", "_pr_njit",
-                            "_pr_vs", "_pr_fs", "_PrAttributes"})
+                            "_pr_vs", "_pr_fs", "_PrAttributes", "_PrUniforms"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -142,7 +142,8 @@ def vertex_kernel(attr_spec, info: ShaderInfo) -> str:
     body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
     body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
     kernel = code("@_pr_njit(cache=True, nogil=True)",
-                  block(f"def _pr_vertex(part, nparts, n, {aparams}u, pos_out, var_out):",
+                  block(f"def _pr_vertex(part, nparts, n, {aparams}ut, pos_out, var_out):",
+                        "u = _PrUniforms(*ut)",
                         "lo = n * part // nparts",
                         "hi = n * (part + 1) // nparts",
                         block("for i in range(lo, hi):", *body)))

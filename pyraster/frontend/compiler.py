@@ -88,8 +88,13 @@ class Variant:
         """Run the tile kernel; ``tiles`` is the number of tiles with work."""
         parallel.run(self.module._pr_raster, *args, items=tiles)
 
-    def uniforms(self, values: dict):
-        return self.module._PrUniforms(**{k: values[k] for k in self.uniform_names})
+    def uniforms(self, values: dict) -> tuple:
+        """The uniforms as the kernels take them: a plain tuple in ``uniform_names`` order, which
+        each kernel makes its ``_PrUniforms`` from. Not the namedtuple itself: Numba's dispatcher
+        fingerprints a namedtuple by its fields alone, so a second module's class of the same
+        shape (every program after the first with these uniform names) missed the fast path and
+        took 80-260 us per kernel call to resolve in Python."""
+        return tuple(values[k] for k in self.uniform_names)
 
 
 _lock = threading.Lock()

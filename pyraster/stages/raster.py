@@ -42,6 +42,7 @@ that every name a kernel assigns is in this table.
 ==========================  ============================================================  ===============
 name                        meaning (space, units)                                        defined by
 ==========================  ============================================================  ===============
+u                           the uniforms, a ``_PrUniforms`` made from the tuple ``ut``     template
 t, tx, ty                   tile index, its column and row                                template
 tx0, ty0, tx1, ty1          the tile's first and last pixel (window px)                   template
 nfrag                       fragments written in the tile                                 template
@@ -204,8 +205,9 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
-               var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
+               var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
+    u = _PrUniforms(*ut)
     {prologue}
     for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
         ty = t // ntx

@@ -44,7 +44,8 @@ _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp']
 _PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4, 3], 'varyings': 'UniTuple(UniTuple(float64 x 3) x 1)', 'used_groups': [0]}
 
 @_pr_njit(cache=True, nogil=True)
-def _pr_vertex(part, nparts, n, A_position, u, pos_out, var_out):
+def _pr_vertex(part, nparts, n, A_position, ut, pos_out, var_out):
+    u = _PrUniforms(*ut)
     lo = n * part // nparts
     hi = n * (part + 1) // nparts
     for i in range(lo, hi):
@@ -64,8 +65,9 @@ def _pr_vertex(part, nparts, n, A_position, u, pos_out, var_out):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
-               var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
+               var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id):
+    u = _PrUniforms(*ut)
     # built-in outputs: per draw
     ndc_sx = 2.0 / width
     ndc_sy = 2.0 / height
