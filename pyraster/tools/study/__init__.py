@@ -10,6 +10,7 @@ machine and command) into ``DIR`` (default ``docs/study``), plus ``index.md`` li
     hidden         z-buffer vs painter's algorithm (runs where ``draw`` has ``painter=``)
     filtering      nearest, bilinear, mipmapped filters on a receding checkerboard
     versus_gl      pyraster vs Mesa llvmpipe on the benchmark scenes
+    precision      float32 vs float64 interpolation: grazing plane, scene far from the origin
 
 The truth every study scores against is ``pyraster.truth`` (float64 ray casting). ``--quick``
 uses small sizes (a smoke test for CI, about a minute). ``recommend`` picks the cheapest shading
@@ -26,7 +27,7 @@ from .shading import ShadingScene
 __all__ = ["STUDIES", "run", "recommend", "recommend_depth", "z_fighting_risk", "CostModel",
            "Recommendation", "ShadingScene"]
 
-STUDIES = ("shading", "depth", "interpolation", "hidden", "filtering", "versus_gl")
+STUDIES = ("shading", "depth", "interpolation", "hidden", "filtering", "versus_gl", "precision")
 
 
 def run(out_dir: "str | os.PathLike", quick: bool = False,
