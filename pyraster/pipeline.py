@@ -113,7 +113,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          blend: Union[None, str, Blend] = None, painter: Optional[str] = None,
          painter_key: str = "far", on_cycle: str = "split",
          clip_depth: str = "negative_one_to_one", outputs: Optional[Sequence[str]] = None,
-         draw_id: int = 0, projection: Optional[Any] = None) -> DrawStats:
+         draw_id: int = 0, projection: Optional[Any] = None, primitive: str = "triangles",
+         restart_index: Optional[int] = None) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -125,7 +126,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         mesh gives ``position``, ``normal`` and, when it has them, ``uv`` and ``color`` (see
         ``pyraster.meshes.from_trimesh``), and its faces as the default ``indices``.
     indices : (m, 3) or (3m,) int array, optional
-        Triangles as vertex indices; None draws vertices (0, 1, 2), (3, 4, 5), ...
+        Triangles as vertex indices; None draws vertices (0, 1, 2), (3, 4, 5), ... For a strip
+        or fan, the flat sequence of its vertex indices; None takes the vertices in order.
     uniforms : mapping of str to value, optional
         Read by shaders as ``u.NAME``: numbers, tuples, matrices (arrays up to 4x4, passed as tuples
         of rows) or larger arrays.
@@ -199,6 +201,14 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     projection : (4, 4) array, optional
         The projection matrix the vertex shader applies last (clip = projection @ eye), needed by
         ``depth_linear``, ``normal`` and ``knn``; it must be invertible.
+    primitive : {"triangles", "triangle_strip", "triangle_fan"}
+        OpenGL's mode: triangle k of a strip is (v_k, v_k+1, v_k+2), its first two vertices
+        swapped when k is odd so that all wind alike (culling and ``front_face`` work on
+        strips); of a fan (v_0, v_k+1, v_k+2). Fewer than three vertices draw nothing, as in GL.
+        ``triangle_id`` counts the triangles so made, in order.
+    restart_index : int, optional
+        ``glPrimitiveRestartIndex``: wherever this value appears in ``indices`` the primitive in
+        progress ends and a new strip, fan or triangle begins (an incomplete one is dropped).
 
     Returns
     -------
@@ -208,7 +218,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      front_face=front_face, depth_func=depth_func, depth_write=depth_write,
                      color_mask=color_mask, blend=blend, painter=painter, painter_key=painter_key,
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
-                     projection=projection)
+                     projection=projection, primitive=primitive, restart_index=restart_index)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -300,7 +310,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 
 def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
-              draw_id, projection) -> DrawCall:
+              draw_id, projection, primitive="triangles", restart_index=None) -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -324,7 +334,8 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
     blend_state = as_blend(blend)
     _check_painter(framebuffer, painter, painter_key, on_cycle, depth_func)
     attributes, indices, uniforms = _as_mesh(attributes, indices, uniforms)
-    arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms)
+    arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms, primitive,
+                                                    restart_index)
     out_spec, builtins = _output_spec(framebuffer, program, outputs)
     if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
             or not -2**31 <= int(draw_id) < 2**31):
@@ -383,7 +394,8 @@ def _as_mesh(attributes, indices, uniforms) -> tuple[Mapping, Any, Mapping]:
     return attributes, indices, uniforms
 
 
-def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Mapping):
+def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Mapping,
+                   primitive: str = "triangles", restart_index: Optional[int] = None):
     """(arrays, attribute spec, triangles, uniform values): what the shaders read, converted."""
     want_attrs = sorted(attributes) if program.reads_all_attributes else sorted(program.attributes_read)
     missing = [a for a in want_attrs if a not in attributes]
@@ -399,7 +411,7 @@ def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Map
     lengths = {name: a.shape[0] for name, a in arrays.items()}
     if len(set(lengths.values())) > 1:
         raise ValueError(f"attributes have different vertex counts: {lengths}")
-    tris = inputs.as_indices(indices, next(iter(lengths.values())))
+    tris = inputs.as_triangles(primitive, indices, next(iter(lengths.values())), restart_index)
     uvals = {name: inputs.as_uniform(name, uniforms[name]) for name in want_unif}
     spec = tuple((name, 0 if arrays[name].ndim == 1 else arrays[name].shape[1]) for name in want_attrs)
     return arrays, spec, tris, uvals

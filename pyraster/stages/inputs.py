@@ -13,9 +13,12 @@ import numpy as np
 
 from . import assembly
 
-__all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "as_attribute", "as_uniform", "check_name", "as_indices"]
+__all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "as_attribute", "as_uniform", "check_name",
+           "as_indices", "as_triangles"]
 
 MAX_ATTRIBUTE_WIDTH = 16
+# OpenGL's triangle modes; the line and point modes are not drawn yet.
+PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan")
 CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
 
 
@@ -94,3 +97,78 @@ def as_indices(indices: Any, n: int) -> np.ndarray:
             raise ValueError(f"indices must lie in [0, {n}) for {n} vertices; found {bad}")
     return np.ascontiguousarray(arr, dtype=np.int64)
 
+
+
+def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None) -> np.ndarray:
+    """The (m, 3) int64 triangles of a draw in OpenGL's mode ``primitive`` over ``n`` vertices.
+
+    ``indices`` is None (vertices 0, 1, ..., n - 1 in order, as ``glDrawArrays``) or the index
+    sequence (``glDrawElements``): (m, 3) or (3m,) for "triangles", one dimension for strips and
+    fans. ``restart_index`` (``glPrimitiveRestartIndex``) ends the primitive in progress wherever
+    it appears in ``indices`` and starts a new one: an incomplete triangle before it is dropped,
+    a strip's or fan's next vertices begin a new strip or fan.
+
+    Triangle k of a strip is (v_k, v_k+1, v_k+2) for even k and (v_k+1, v_k, v_k+2) for odd k,
+    so every triangle of a strip winds like its first (culling works on strips); triangle k of a
+    fan is (v_0, v_k+1, v_k+2). The last vertex of each is GL's provoking vertex. Fewer than
+    three vertices make no triangle: an empty draw, as in GL.
+    """
+    if primitive not in PRIMITIVES:
+        raise ValueError(f"primitive must be one of {PRIMITIVES}, got {primitive!r}"
+                         + ("; lines and points are not drawn yet" if isinstance(primitive, str)
+                            and primitive in ("lines", "line_strip", "line_loop", "points") else ""))
+    restart = _restart_value(restart_index)
+    if primitive == "triangles" and restart is None:
+        return as_indices(indices, n)
+    if indices is None:
+        seq = np.arange(n, dtype=np.int64)
+    else:
+        seq = np.asarray(indices)
+        if seq.dtype.kind not in "iu":
+            raise TypeError(f"indices must be integers, got dtype {seq.dtype}")
+        if primitive != "triangles" and seq.ndim != 1:
+            raise ValueError(f"{primitive} indices must be a flat sequence (k,), got shape {seq.shape}")
+        seq = seq.reshape(-1).astype(np.int64)
+    cut = seq == restart if restart is not None and indices is not None else np.zeros(len(seq), bool)
+    kept = seq[~cut]
+    if kept.size and (kept.min() < 0 or kept.max() >= n):
+        bad = int(kept.min()) if kept.min() < 0 else int(kept.max())
+        raise ValueError(f"indices must lie in [0, {n}) for {n} vertices"
+                         + (f" (or equal restart_index {restart})" if restart is not None else "")
+                         + f"; found {bad}")
+    return _assemble(primitive, seq, cut)
+
+
+def _restart_value(restart_index: Any) -> "int | None":
+    if restart_index is None:
+        return None
+    if isinstance(restart_index, (bool, np.bool_)) or not isinstance(restart_index, (int, np.integer)):
+        raise TypeError(f"restart_index must be an integer or None, got {restart_index!r}")
+    if not 0 <= int(restart_index) < 2**32:
+        raise ValueError(f"restart_index must lie in [0, 2**32) as GL's unsigned indices, "
+                         f"got {restart_index}")
+    return int(restart_index)
+
+
+def _assemble(primitive: str, seq: np.ndarray, cut: np.ndarray) -> np.ndarray:
+    """Triangles of the segments of ``seq`` between the positions ``cut`` (restarts)."""
+    if len(seq) < 3:
+        return np.zeros((0, 3), np.int64)
+    segment = np.cumsum(cut)  # the segment each position belongs to (a restart opens the next)
+    pos = np.arange(len(seq))
+    starts = np.flatnonzero(np.concatenate([[True], cut[:-1]]))
+    first = np.zeros(len(seq), np.int64)  # the first position of each position's segment
+    first[starts] = starts
+    first = np.maximum.accumulate(first)
+    k = pos - first  # the vertex's place in its primitive
+    p = pos[:-2]
+    whole = (~cut[:-2] & ~cut[1:-1] & ~cut[2:]) & (segment[:-2] == segment[2:])
+    if primitive == "triangles":
+        ok = whole & (k[:-2] % 3 == 0)
+        return np.stack([seq[p[ok]], seq[p[ok] + 1], seq[p[ok] + 2]], axis=1)
+    if primitive == "triangle_strip":
+        odd = (k[:-2] % 2).astype(bool)
+        a = np.where(odd, p + 1, p)[whole]
+        b = np.where(odd, p, p + 1)[whole]
+        return np.stack([seq[a], seq[b], seq[p[whole] + 2]], axis=1)
+    return np.stack([seq[first[:-2][whole]], seq[p[whole] + 1], seq[p[whole] + 2]], axis=1)  # fan

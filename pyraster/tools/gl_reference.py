@@ -546,8 +546,9 @@ class GLRenderer:
         read_depth: bool = False,
         clear: bool = True,
         blend: Any = None,
+        primitive: str = "triangles",
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Clear, draw a prepared vertex array as triangles and read back.
+        """Clear, draw a prepared vertex array (triangles, a strip or a fan) and read back.
 
         Parameters
         ----------
@@ -572,6 +573,9 @@ class GLRenderer:
             Blend state (``glBlendFuncSeparate``, ``glBlendEquationSeparate``); ``None`` is off.
             moderngl cannot set ``glBlendColor``, so a constant colour other than GL's default
             (0, 0, 0, 0) raises ``ValueError``.
+        primitive : {'triangles', 'triangle_strip', 'triangle_fan'}
+            The GL mode. moderngl keeps primitive restart on with the largest index
+            (0xFFFFFFFF for the 4-byte indices of :meth:`prepare`).
 
         Returns
         -------
@@ -627,8 +631,12 @@ class GLRenderer:
         if uniforms:
             uniforms, _ = self.bind_textures(handle.program, uniforms)
             self._write_uniforms(handle.program, uniforms)  # already in this context
+        modes = {"triangles": moderngl.TRIANGLES, "triangle_strip": moderngl.TRIANGLE_STRIP,
+                 "triangle_fan": moderngl.TRIANGLE_FAN}
+        if primitive not in modes:
+            raise ValueError(f"primitive must be one of {sorted(modes)}, got {primitive!r}")
         if handle.vertices > 0:
-            handle.vao.render(moderngl.TRIANGLES, vertices=handle.vertices)
+            handle.vao.render(modes[primitive], vertices=handle.vertices)
         fbo.depth_mask = True
         return self.read(read_depth)
 

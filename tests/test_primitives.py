@@ -1,0 +1,168 @@
+"""OpenGL's triangle modes: ``draw(..., primitive="triangle_strip" | "triangle_fan")`` and
+primitive restart (``restart_index=``), against GL's rules and llvmpipe."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import pyraster as pr
+from pyraster import gl_reference
+from pyraster.stages.inputs import as_triangles
+
+needs_gl = pytest.mark.skipif(
+    not gl_reference.available(),
+    reason="llvmpipe reference unavailable: needs moderngl and headless EGL (Mesa llvmpipe)")
+
+
+@pr.vertex
+def clip_vs(a, u):
+    """Clip-space positions as given; the colour as the one varying."""
+    return (a.position[0], a.position[1], a.position[2], a.position[3]), (a.color,)
+
+
+@pr.fragment
+def color_fs(v, u):
+    return v[0]
+
+
+PROG = pr.Program(clip_vs, color_fs)
+
+
+def test_strip_triangles_alternate_their_first_two_vertices():
+    # GL: triangle k is (k, k+1, k+2) for even k, (k+1, k, k+2) for odd k; last vertex provoking
+    got = as_triangles("triangle_strip", None, 6)
+    np.testing.assert_array_equal(got, [[0, 1, 2], [2, 1, 3], [2, 3, 4], [4, 3, 5]])
+    got = as_triangles("triangle_strip", np.array([7, 3, 5, 1]), 8)
+    np.testing.assert_array_equal(got, [[7, 3, 5], [5, 3, 1]])
+
+
+def test_fan_triangles_share_the_first_vertex():
+    got = as_triangles("triangle_fan", np.array([4, 0, 1, 2, 3]), 5)
+    np.testing.assert_array_equal(got, [[4, 0, 1], [4, 1, 2], [4, 2, 3]])
+
+
+def test_primitive_restart_starts_a_new_strip_fan_or_triangle():
+    R = 99
+    seq = np.array([0, 1, 2, 3, R, 4, 5, 6, R, R, 7, 8])
+    np.testing.assert_array_equal(as_triangles("triangle_strip", seq, 9, restart_index=R),
+                                  [[0, 1, 2], [2, 1, 3], [4, 5, 6]])
+    np.testing.assert_array_equal(as_triangles("triangle_fan", seq, 9, restart_index=R),
+                                  [[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    # triangles: an incomplete triangle before a restart is dropped, counting starts again
+    np.testing.assert_array_equal(as_triangles("triangles", np.array([0, 1, R, 2, 3, 4, 5]), 6,
+                                               restart_index=R), [[2, 3, 4]])
+    # the restart value may be a valid vertex index too: then that vertex is never drawn
+    np.testing.assert_array_equal(as_triangles("triangle_strip", np.array([0, 1, 2, 4, 1, 2, 3]), 5,
+                                               restart_index=4), [[0, 1, 2], [1, 2, 3]])
+
+
+def test_fewer_than_three_vertices_draw_nothing():
+    for primitive in ("triangle_strip", "triangle_fan"):
+        for n in (0, 1, 2):
+            assert as_triangles(primitive, None, n).shape == (0, 3)
+    fb = pr.Framebuffer(8, 8).clear()
+    pos = np.array([[0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 1.0]])
+    stats = pr.draw(fb, PROG, {"position": pos, "color": np.ones((2, 4))}, primitive="triangle_strip")
+    assert stats.triangles == 0 and not fb.color.any()
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    (dict(primitive="quads"), ValueError, "primitive must be one of"),
+    (dict(primitive="lines"), ValueError, "lines and points are not drawn yet"),
+    (dict(primitive="triangle_strip", indices=np.zeros((2, 3), int)), ValueError, "flat sequence"),
+    (dict(primitive="triangle_strip", indices=np.array([0, 1, 7])), ValueError, r"in \[0, 4\)"),
+    (dict(primitive="triangle_strip", indices=np.array([0.0, 1.0, 2.0])), TypeError, "integers"),
+    (dict(primitive="triangle_strip", indices=np.array([0, 1, 2]), restart_index=-1), ValueError,
+     "restart_index must lie"),
+    (dict(primitive="triangle_strip", indices=np.array([0, 1, 2]), restart_index=2**32), ValueError,
+     "restart_index must lie"),
+    (dict(primitive="triangle_fan", indices=np.array([0, 1, 2]), restart_index=1.5), TypeError,
+     "restart_index must be an integer"),
+])
+def test_bad_primitive_input_is_a_clear_error(kwargs, error, match):
+    pos = np.array([[0.0, 0.0, 0.0, 1.0], [1.0, 0.0, 0.0, 1.0], [0.0, 1.0, 0.0, 1.0], [1.0, 1.0, 0.0, 1.0]])
+    fb = pr.Framebuffer(8, 8).clear()
+    indices = kwargs.pop("indices", None)
+    with pytest.raises(error, match=match):
+        pr.draw(fb, PROG, {"position": pos, "color": np.ones((4, 4))}, indices, **kwargs)
+    assert not fb.color.any()
+
+
+def _disc(n: int, radius: float = 0.9, center=(0.03, -0.02)) -> np.ndarray:
+    """A fan's vertices: the centre, then n + 1 points round the circle (the last closes it)."""
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    ring = np.stack([center[0] + radius * np.cos(t), center[1] + radius * np.sin(t)], -1)
+    xy = np.vstack([center, ring])
+    return np.hstack([xy, np.zeros((len(xy), 1)), np.ones((len(xy), 1))])
+
+
+def test_a_closed_fan_covers_every_pixel_once():
+    pos = _disc(37)
+    pos[-1] = pos[1]  # the same vertex closes the fan: a watertight seam
+    fb = pr.Framebuffer(96, 96, color="rgba32f").clear((0.0, 0.0, 0.0, 0.0))
+    ones = np.ones((len(pos), 4))
+    stats = pr.draw(fb, PROG, {"position": pos, "color": ones}, primitive="triangle_fan", blend="additive")
+    assert stats.triangles == 37
+    counts = fb.color[..., 0]
+    assert set(np.unique(counts)) == {0.0, 1.0}  # drawn once or not at all: no double pixel, no gap
+    inside = np.hypot(*np.meshgrid((np.arange(96) + 0.5) / 48 - 1 - 0.03,
+                                   1 - (np.arange(96) + 0.5) / 48 + 0.02)) < 0.85
+    assert (counts[inside] == 1.0).all()
+
+
+def _zigzag(n: int, rng) -> np.ndarray:
+    """A strip's vertices zig-zagging left to right, jittered, its first triangle counter-clockwise;
+    a stretch in the middle runs backwards, so that some triangles there are turned over."""
+    x = np.linspace(-0.95, 0.95, n) + rng.uniform(-0.02, 0.02, n)
+    x[n // 2:n // 2 + 4] = x[n // 2:n // 2 + 4][::-1].copy()
+    y = np.where(np.arange(n) % 2 == 0, 0.6, -0.6) + rng.uniform(-0.3, 0.3, n)
+    pos = np.stack([x, y, np.zeros(n), np.ones(n)], -1)
+    return pos.astype(np.float32).astype(np.float64)
+
+
+@needs_gl
+@pytest.mark.parametrize("primitive", ["triangle_strip", "triangle_fan"])
+@pytest.mark.parametrize("cull", ["none", "back", "front"])
+def test_strips_and_fans_match_llvmpipe(primitive, cull):
+    rng = np.random.default_rng(5)
+    size = 128
+    pos = _zigzag(24, rng) if primitive == "triangle_strip" else _disc(23)
+    if primitive == "triangle_fan":
+        pos[5:9, :2] *= -0.5  # a few triangles turned over: culled by one mode or the other
+    pos = pos.astype(np.float32).astype(np.float64)
+    colors = rng.uniform(0.1, 1.0, (len(pos), 4))
+    colors[:, 3] = 1.0
+    fb = pr.Framebuffer(size, size).clear((0.0, 0.0, 0.0, 0.0))
+    stats = pr.draw(fb, PROG, {"position": pos, "color": colors}, primitive=primitive, cull=cull,
+                    depth_func=None)
+    gl_color, _ = gl_reference.render_clip_space(size, size, pos.astype(np.float32), None, colors,
+                                                 depth_func=None, cull=cull, primitive=primitive)
+    ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+    assert theirs.sum() > 100 and stats.drawn > 0
+    assert (ours != theirs).sum() == 0, np.argwhere(ours != theirs)[:8]
+    diff = np.abs(fb.color.astype(int) - gl_color.astype(int)).max(-1)[ours]
+    assert diff.max() <= 1, diff.max()
+
+
+@needs_gl
+def test_primitive_restart_matches_llvmpipe():
+    # moderngl draws with primitive restart at the largest index, 0xFFFFFFFF for 4-byte indices
+    rng = np.random.default_rng(9)
+    size = 96
+    pos = _zigzag(30, rng)
+    colors = rng.uniform(0.1, 1.0, (30, 4))
+    colors[:, 3] = 1.0
+    R = 0xFFFFFFFF
+    idx = np.array(list(range(9)) + [R] + list(range(11, 20)) + [R, R] + list(range(21, 30)),
+                   dtype=np.int64)
+    fb = pr.Framebuffer(size, size).clear((0.0, 0.0, 0.0, 0.0))
+    stats = pr.draw(fb, PROG, {"position": pos, "color": colors}, idx, primitive="triangle_strip",
+                    restart_index=R, depth_func=None)
+    assert stats.triangles == 7 + 7 + 7
+    gl_color, _ = gl_reference.render_clip_space(size, size, pos.astype(np.float32), idx, colors,
+                                                 depth_func=None, primitive="triangle_strip")
+    ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+    assert theirs.sum() > 300
+    assert (ours != theirs).sum() == 0, np.argwhere(ours != theirs)[:8]
+    diff = np.abs(fb.color.astype(int) - gl_color.astype(int)).max(-1)[ours]
+    assert diff.max() <= 1, diff.max()
