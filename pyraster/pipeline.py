@@ -22,7 +22,7 @@ import numpy as np
 from .frontend import compiler
 from .frontend.compiler import State, Variant
 from .frontend.program import Program
-from .stages import assembly, binning, inputs, raster
+from .stages import assembly, binning, inputs, points, raster
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
 from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
@@ -88,6 +88,7 @@ class DrawCall:
     builtins: frozenset  # the built-in outputs written
     inv_proj: np.ndarray  # (4, 4) inverse projection (zeros unless a built-in needs it)
     draw_id: int
+    point_size: Optional[float] = None  # pixels, for primitive="points" (then indices is (m, 1))
 
     @property
     def vertices(self) -> int:
@@ -114,7 +115,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          painter_key: str = "far", on_cycle: str = "split",
          clip_depth: str = "negative_one_to_one", outputs: Optional[Sequence[str]] = None,
          draw_id: int = 0, projection: Optional[Any] = None, primitive: str = "triangles",
-         restart_index: Optional[int] = None) -> DrawStats:
+         restart_index: Optional[int] = None, point_size: float = 1.0) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -201,14 +202,20 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     projection : (4, 4) array, optional
         The projection matrix the vertex shader applies last (clip = projection @ eye), needed by
         ``depth_linear``, ``normal`` and ``knn``; it must be invertible.
-    primitive : {"triangles", "triangle_strip", "triangle_fan"}
+    primitive : {"triangles", "triangle_strip", "triangle_fan", "points"}
         OpenGL's mode: triangle k of a strip is (v_k, v_k+1, v_k+2), its first two vertices
         swapped when k is odd so that all wind alike (culling and ``front_face`` work on
         strips); of a fan (v_0, v_k+1, v_k+2). Fewer than three vertices draw nothing, as in GL.
-        ``triangle_id`` counts the triangles so made, in order.
+        ``triangle_id`` counts the triangles so made, in order. "points" draws each vertex (or
+        each entry of ``indices``) as a square of ``point_size`` pixels centred on it, clipped
+        by its centre, with the vertex's varyings over the whole square (``pyraster.stages.
+        points``); never culled; ``triangle_id`` is the point's index.
     restart_index : int, optional
         ``glPrimitiveRestartIndex``: wherever this value appears in ``indices`` the primitive in
         progress ends and a new strip, fan or triangle begins (an incomplete one is dropped).
+    point_size : float
+        ``glPointSize``: the side of a point's square in pixels, clamped to [1, 255] as
+        llvmpipe's range; of the final image when the framebuffer is supersampled.
 
     Returns
     -------
@@ -218,7 +225,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      front_face=front_face, depth_func=depth_func, depth_write=depth_write,
                      color_mask=color_mask, blend=blend, painter=painter, painter_key=painter_key,
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
-                     projection=projection, primitive=primitive, restart_index=restart_index)
+                     projection=projection, primitive=primitive, restart_index=restart_index,
+                     point_size=point_size)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -226,12 +234,23 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         return stats
     u = variant.uniforms(call.uniforms)
     verts = _vertex_stage(call, variant, u)
+    point_ids = None
+    if call.point_size is not None:
+        call, verts, point_ids = _point_stage(call, verts)
+        if point_ids.size == 0:
+            stats.clipped = stats.triangles  # every centre outside the clip volume
+            return stats
     width, height = call.size
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     tris = assembly.assemble(verts.pos_clip, verts.var, call.indices, width, height, call.cull,
                              call.front_ccw, sample_range=srange,
                              parents=bool(call.builtins & _NEEDS_PARENT) or call.painter is not None)
-    stats.count_setup(tris.status)
+    if point_ids is not None:
+        stats.clipped = stats.triangles - len(point_ids)  # points whose centres are outside
+        if call.builtins & _NEEDS_PARENT:  # the point's index, not its square's triangle's
+            tris = tris._replace(parent=point_ids[tris.parent // 2].astype(tris.parent.dtype))
+    else:
+        stats.count_setup(tris.status)
     if call.painter is not None and tris.tri.shape[0]:
         tris = _painter_stage(call, tris, stats)
     stats.drawn = int(tris.tri.shape[0])
@@ -245,6 +264,16 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
 
 # ----------------------------------------------------------------------------------------------
 # The stages' calls
+
+
+def _point_stage(call: DrawCall, verts: Vertices) -> tuple[DrawCall, Vertices, np.ndarray]:
+    """Each point's square as two triangles (``stages.points``): the call and vertices that
+    draw them, and the index of the point each square belongs to."""
+    width, height = call.size
+    size = call.point_size * call.framebuffer.supersample
+    pos, var, tris, kept = points.quads(verts.pos_clip, verts.var, call.indices[:, 0], size, width, height)
+    call = dataclasses.replace(call, indices=tris, cull=assembly.CULL_NONE, front_ccw=True)
+    return call, Vertices(pos, var), kept
 
 
 def _vertex_stage(call: DrawCall, variant: Variant, u) -> Vertices:
@@ -310,7 +339,8 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 
 def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
-              draw_id, projection, primitive="triangles", restart_index=None) -> DrawCall:
+              draw_id, projection, primitive="triangles", restart_index=None,
+              point_size=1.0) -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -333,6 +363,7 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
     blend_state = as_blend(blend)
     _check_painter(framebuffer, painter, painter_key, on_cycle, depth_func)
+    size = _check_points(primitive, point_size, painter, outputs)
     attributes, indices, uniforms = _as_mesh(attributes, indices, uniforms)
     arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms, primitive,
                                                     restart_index)
@@ -360,7 +391,21 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   samples=framebuffer.samples, precision=program.precision)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
-                    frozenset(builtins), inv_proj, int(draw_id))
+                    frozenset(builtins), inv_proj, int(draw_id), size)
+
+
+def _check_points(primitive, point_size, painter, outputs) -> Optional[float]:
+    """The point size when drawing points (None otherwise); what points cannot do is an error."""
+    if primitive != "points":
+        return None
+    size = points.check_size(point_size)
+    if painter is not None:
+        raise ValueError("painter= orders triangles; points are drawn in order (use the depth test)")
+    names = (outputs,) if isinstance(outputs, str) else tuple(outputs or ())
+    bad = sorted(set(names) & {"barycentric", "normal"})
+    if bad:
+        raise ValueError(f"the built-in outputs {bad} are defined for triangles, not points")
+    return size
 
 
 def _check_painter(framebuffer: Framebuffer, painter, painter_key, on_cycle, depth_func) -> None:

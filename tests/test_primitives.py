@@ -68,7 +68,7 @@ def test_fewer_than_three_vertices_draw_nothing():
 
 @pytest.mark.parametrize("kwargs, error, match", [
     (dict(primitive="quads"), ValueError, "primitive must be one of"),
-    (dict(primitive="lines"), ValueError, "lines and points are not drawn yet"),
+    (dict(primitive="lines"), ValueError, "lines are not drawn yet"),
     (dict(primitive="triangle_strip", indices=np.zeros((2, 3), int)), ValueError, "flat sequence"),
     (dict(primitive="triangle_strip", indices=np.array([0, 1, 7])), ValueError, r"in \[0, 4\)"),
     (dict(primitive="triangle_strip", indices=np.array([0.0, 1.0, 2.0])), TypeError, "integers"),
@@ -166,3 +166,101 @@ def test_primitive_restart_matches_llvmpipe():
     assert (ours != theirs).sum() == 0, np.argwhere(ours != theirs)[:8]
     diff = np.abs(fb.color.astype(int) - gl_color.astype(int)).max(-1)[ours]
     assert diff.max() <= 1, diff.max()
+
+
+# ----------------------------------------------------------------------------------------------
+# Points
+
+
+def _point_centres(rng, n: int, size: int) -> np.ndarray:
+    """Clip-space points at pixel centres, pixel corners, halfway and random 1/256 positions, a
+    few with their centres just outside the framebuffer (clipped) and near its edges."""
+    kinds = rng.integers(0, 4, n)
+    px = rng.integers(-2, size + 2, (n, 2)).astype(np.float64)
+    frac = np.select([kinds[:, None] == 0, kinds[:, None] == 1, kinds[:, None] == 2],
+                     [np.full((n, 2), 0.5), np.zeros((n, 2)), np.full((n, 2), 0.25)],
+                     rng.integers(0, 256, (n, 2)) / 256.0)
+    win = px + frac
+    ndc = np.stack([win[:, 0] / size * 2 - 1, 1 - win[:, 1] / size * 2], -1)
+    z = rng.uniform(-0.9, 0.9, n)
+    pos = np.hstack([ndc, z[:, None], np.ones((n, 1))])
+    return pos.astype(np.float32).astype(np.float64)
+
+
+@needs_gl
+@pytest.mark.parametrize("point_size", [1.0, 4.0, 7.0, 2.5])
+def test_points_match_llvmpipe(point_size):
+    rng = np.random.default_rng(int(point_size * 10))
+    size, n = 64, 120
+    pos = _point_centres(rng, n, size)
+    colors = rng.uniform(0.1, 1.0, (n, 4))
+    colors[:, 3] = 1.0
+    fb = pr.Framebuffer(size, size).clear((0.0, 0.0, 0.0, 0.0))
+    stats = pr.draw(fb, PROG, {"position": pos, "color": colors}, primitive="points",
+                    point_size=point_size, depth_func="less")
+    gl_color, gl_depth = gl_reference.render_clip_space(
+        size, size, pos.astype(np.float32), None, colors, depth_func="less", primitive="points",
+        point_size=point_size, read_depth=True)
+    ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+    assert theirs.sum() > n // 2 and stats.clipped > 0
+    assert (ours != theirs).sum() == 0, np.argwhere(ours != theirs)[:8]
+    diff = np.abs(fb.color.astype(int) - gl_color.astype(int)).max(-1)[ours]
+    assert diff.max() <= 1, diff.max()
+    # the whole square has its centre's depth (llvmpipe: float32, 24-bit buffer)
+    assert np.abs(fb.depth[ours] - gl_depth[ours]).max() < 1e-6
+
+
+def test_a_point_is_its_vertex_over_a_square_and_its_id_is_its_index():
+    size = 32
+    fb = pr.Framebuffer(size, size, color="rgba32f").clear((0.0, 0.0, 0.0, 0.0))
+    # centres (10.5, 10.5) and (20.0, 20.0) in window pixels, plus one outside (clipped)
+    win = np.array([[10.5, 10.5], [20.0, 20.0], [-5.0, 3.0]])
+    ndc = np.stack([win[:, 0] / size * 2 - 1, 1 - win[:, 1] / size * 2], -1)
+    pos = np.hstack([ndc, np.zeros((3, 1)), np.ones((3, 1))])
+    colors = np.array([[0.25, 0.5, 0.75, 1.0], [1.0, 0.0, 0.5, 1.0], [1.0, 1.0, 1.0, 1.0]])
+    stats = pr.draw(fb, PROG, {"position": pos, "color": colors}, np.array([2, 0, 1]),
+                    primitive="points", point_size=3.0, depth_func=None)
+    assert (stats.triangles, stats.clipped) == (3, 1)
+    drawn = fb.color[..., 3] > 0
+    # size 3 at 10.5: pixel centres 9.5, 10.5, 11.5 both ways. At 20.0 the square's edges pass
+    # through pixel centres: the fill rule of triangles keeps its left edge (column 18) and, in
+    # the numpy image, its lower edge (row 21), as llvmpipe does.
+    assert drawn.sum() == 18
+    c32 = colors.astype(np.float32)
+    np.testing.assert_array_equal(fb.color[9:12, 9:12], np.broadcast_to(c32[0], (3, 3, 4)))
+    np.testing.assert_array_equal(fb.color[19:22, 18:21], np.broadcast_to(c32[1], (3, 3, 4)))
+
+
+def test_point_ids_are_the_points_indices():
+    size = 32
+    fb = pr.Framebuffer(size, size, attachments=["triangle_id"]).clear()
+    win = np.array([[-5.0, 3.0], [10.5, 10.5], [20.0, 20.0]])  # the first is clipped
+    ndc = np.stack([win[:, 0] / size * 2 - 1, 1 - win[:, 1] / size * 2], -1)
+    pos = np.hstack([ndc, np.zeros((3, 1)), np.ones((3, 1))])
+    pr.draw(fb, PROG, {"position": pos, "color": np.ones((3, 4))}, primitive="points", point_size=3.0,
+            depth_func=None, outputs=("color", "triangle_id"))
+    ids = fb.target("triangle_id")
+    assert set(np.unique(ids[fb.color[..., 3] > 0])) == {1, 2}
+    assert ids[10, 10] == 1 and ids[20, 19] == 2
+
+
+@pytest.mark.parametrize("point_size, error", [(0.0, ValueError), (-1.0, ValueError),
+                                               (float("nan"), ValueError), (float("inf"), ValueError),
+                                               ("3", TypeError), (True, TypeError)])
+def test_bad_point_size_is_a_clear_error(point_size, error):
+    fb = pr.Framebuffer(8, 8).clear()
+    pos = np.array([[0.0, 0.0, 0.0, 1.0]])
+    with pytest.raises(error, match="point_size"):
+        pr.draw(fb, PROG, {"position": pos, "color": np.ones((1, 4))}, primitive="points",
+                point_size=point_size)
+
+
+def test_points_reject_what_only_triangles_have():
+    fb = pr.Framebuffer(8, 8, attachments=["barycentric"]).clear()
+    pos = np.array([[0.0, 0.0, 0.0, 1.0]])
+    with pytest.raises(ValueError, match="defined for triangles"):
+        pr.draw(fb, PROG, {"position": pos, "color": np.ones((1, 4))}, primitive="points",
+                outputs=("color", "barycentric"))
+    with pytest.raises(ValueError, match="painter"):
+        pr.draw(fb, PROG, {"position": pos, "color": np.ones((1, 4))}, primitive="points",
+                painter="sort", depth_func=None)

@@ -17,8 +17,8 @@ __all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "as_attribute", "a
            "as_indices", "as_triangles"]
 
 MAX_ATTRIBUTE_WIDTH = 16
-# OpenGL's triangle modes; the line and point modes are not drawn yet.
-PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan")
+# OpenGL's modes drawn so far (the line modes are not yet).
+PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan", "points")
 CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
 
 
@@ -100,7 +100,8 @@ def as_indices(indices: Any, n: int) -> np.ndarray:
 
 
 def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None) -> np.ndarray:
-    """The (m, 3) int64 triangles of a draw in OpenGL's mode ``primitive`` over ``n`` vertices.
+    """The (m, 3) int64 triangles of a draw in OpenGL's mode ``primitive`` over ``n`` vertices;
+    for "points", the (m, 1) vertices drawn as points.
 
     ``indices`` is None (vertices 0, 1, ..., n - 1 in order, as ``glDrawArrays``) or the index
     sequence (``glDrawElements``): (m, 3) or (3m,) for "triangles", one dimension for strips and
@@ -115,8 +116,8 @@ def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None
     """
     if primitive not in PRIMITIVES:
         raise ValueError(f"primitive must be one of {PRIMITIVES}, got {primitive!r}"
-                         + ("; lines and points are not drawn yet" if isinstance(primitive, str)
-                            and primitive in ("lines", "line_strip", "line_loop", "points") else ""))
+                         + ("; lines are not drawn yet" if isinstance(primitive, str)
+                            and primitive in ("lines", "line_strip", "line_loop") else ""))
     restart = _restart_value(restart_index)
     if primitive == "triangles" and restart is None:
         return as_indices(indices, n)
@@ -126,7 +127,7 @@ def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None
         seq = np.asarray(indices)
         if seq.dtype.kind not in "iu":
             raise TypeError(f"indices must be integers, got dtype {seq.dtype}")
-        if primitive != "triangles" and seq.ndim != 1:
+        if primitive not in ("triangles", "points") and seq.ndim != 1:
             raise ValueError(f"{primitive} indices must be a flat sequence (k,), got shape {seq.shape}")
         seq = seq.reshape(-1).astype(np.int64)
     cut = seq == restart if restart is not None and indices is not None else np.zeros(len(seq), bool)
@@ -136,6 +137,8 @@ def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None
         raise ValueError(f"indices must lie in [0, {n}) for {n} vertices"
                          + (f" (or equal restart_index {restart})" if restart is not None else "")
                          + f"; found {bad}")
+    if primitive == "points":
+        return np.ascontiguousarray(kept.reshape(-1, 1))
     return _assemble(primitive, seq, cut)
 
 

@@ -547,8 +547,9 @@ class GLRenderer:
         clear: bool = True,
         blend: Any = None,
         primitive: str = "triangles",
+        point_size: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Clear, draw a prepared vertex array (triangles, a strip or a fan) and read back.
+        """Clear, draw a prepared vertex array (triangles, a strip, a fan or points) and read back.
 
         Parameters
         ----------
@@ -573,9 +574,11 @@ class GLRenderer:
             Blend state (``glBlendFuncSeparate``, ``glBlendEquationSeparate``); ``None`` is off.
             moderngl cannot set ``glBlendColor``, so a constant colour other than GL's default
             (0, 0, 0, 0) raises ``ValueError``.
-        primitive : {'triangles', 'triangle_strip', 'triangle_fan'}
+        primitive : {'triangles', 'triangle_strip', 'triangle_fan', 'points'}
             The GL mode. moderngl keeps primitive restart on with the largest index
             (0xFFFFFFFF for the 4-byte indices of :meth:`prepare`).
+        point_size : float
+            ``glPointSize`` for "points" (the shader does not write gl_PointSize).
 
         Returns
         -------
@@ -632,9 +635,11 @@ class GLRenderer:
             uniforms, _ = self.bind_textures(handle.program, uniforms)
             self._write_uniforms(handle.program, uniforms)  # already in this context
         modes = {"triangles": moderngl.TRIANGLES, "triangle_strip": moderngl.TRIANGLE_STRIP,
-                 "triangle_fan": moderngl.TRIANGLE_FAN}
+                 "triangle_fan": moderngl.TRIANGLE_FAN, "points": moderngl.POINTS}
         if primitive not in modes:
             raise ValueError(f"primitive must be one of {sorted(modes)}, got {primitive!r}")
+        ctx.disable(moderngl.PROGRAM_POINT_SIZE)  # the size is glPointSize's
+        ctx.point_size = float(point_size)
         if handle.vertices > 0:
             handle.vao.render(modes[primitive], vertices=handle.vertices)
         fbo.depth_mask = True
