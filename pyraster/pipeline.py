@@ -22,7 +22,7 @@ import numpy as np
 from .frontend import compiler
 from .frontend.compiler import State, Variant
 from .frontend.program import Program
-from .stages import assembly, binning, inputs, points, raster
+from .stages import assembly, binning, inputs, lines, points, raster
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
 from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
@@ -89,6 +89,7 @@ class DrawCall:
     inv_proj: np.ndarray  # (4, 4) inverse projection (zeros unless a built-in needs it)
     draw_id: int
     point_size: Optional[float] = None  # pixels, for primitive="points" (then indices is (m, 1))
+    line_width: Optional[float] = None  # pixels, for the line modes (then indices is (m, 2))
 
     @property
     def vertices(self) -> int:
@@ -115,7 +116,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          painter_key: str = "far", on_cycle: str = "split",
          clip_depth: str = "negative_one_to_one", outputs: Optional[Sequence[str]] = None,
          draw_id: int = 0, projection: Optional[Any] = None, primitive: str = "triangles",
-         restart_index: Optional[int] = None, point_size: float = 1.0) -> DrawStats:
+         restart_index: Optional[int] = None, point_size: float = 1.0,
+         line_width: float = 1.0) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -202,20 +204,27 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     projection : (4, 4) array, optional
         The projection matrix the vertex shader applies last (clip = projection @ eye), needed by
         ``depth_linear``, ``normal`` and ``knn``; it must be invertible.
-    primitive : {"triangles", "triangle_strip", "triangle_fan", "points"}
+    primitive : {"triangles", "triangle_strip", "triangle_fan", "points", "lines", "line_strip", "line_loop"}
         OpenGL's mode: triangle k of a strip is (v_k, v_k+1, v_k+2), its first two vertices
         swapped when k is odd so that all wind alike (culling and ``front_face`` work on
         strips); of a fan (v_0, v_k+1, v_k+2). Fewer than three vertices draw nothing, as in GL.
         ``triangle_id`` counts the triangles so made, in order. "points" draws each vertex (or
         each entry of ``indices``) as a square of ``point_size`` pixels centred on it, clipped
         by its centre, with the vertex's varyings over the whole square (``pyraster.stages.
-        points``); never culled; ``triangle_id`` is the point's index.
+        points``); never culled; ``triangle_id`` is the point's index. The line modes draw
+        segment k (v_2k, v_2k+1) of "lines", (v_k, v_k+1) of a strip, and a loop's closing
+        (v_last, v_0), by the diamond-exit rule as llvmpipe (``pyraster.stages.lines``), clipped
+        against the near and far planes, their varyings perspective-correct along the line;
+        never culled; ``triangle_id`` is the segment's index.
     restart_index : int, optional
         ``glPrimitiveRestartIndex``: wherever this value appears in ``indices`` the primitive in
         progress ends and a new strip, fan or triangle begins (an incomplete one is dropped).
     point_size : float
         ``glPointSize``: the side of a point's square in pixels, clamped to [1, 255] as
         llvmpipe's range; of the final image when the framebuffer is supersampled.
+    line_width : float
+        ``glLineWidth``, clamped to [1, 255]; rounded to whole pixels on single-sampled
+        framebuffers (GL's non-antialiased wide lines), exact on multisampled ones (rectangles).
 
     Returns
     -------
@@ -226,7 +235,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      color_mask=color_mask, blend=blend, painter=painter, painter_key=painter_key,
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
                      projection=projection, primitive=primitive, restart_index=restart_index,
-                     point_size=point_size)
+                     point_size=point_size, line_width=line_width)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -235,10 +244,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     u = variant.uniforms(call.uniforms)
     verts = _vertex_stage(call, variant, u)
     point_ids = None
-    if call.point_size is not None:
-        call, verts, point_ids = _point_stage(call, verts)
+    if call.point_size is not None or call.line_width is not None:
+        call, verts, point_ids = _expand_stage(call, verts)
         if point_ids.size == 0:
-            stats.clipped = stats.triangles  # every centre outside the clip volume
+            stats.clipped = stats.triangles  # every point or segment clipped away
             return stats
     width, height = call.size
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
@@ -246,8 +255,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                              call.front_ccw, sample_range=srange,
                              parents=bool(call.builtins & _NEEDS_PARENT) or call.painter is not None)
     if point_ids is not None:
-        stats.clipped = stats.triangles - len(point_ids)  # points whose centres are outside
-        if call.builtins & _NEEDS_PARENT:  # the point's index, not its square's triangle's
+        stats.clipped = stats.triangles - len(point_ids)  # points or segments clipped away
+        if call.builtins & _NEEDS_PARENT:  # the point's or segment's index, not its triangle's
             tris = tris._replace(parent=point_ids[tris.parent // 2].astype(tris.parent.dtype))
     else:
         stats.count_setup(tris.status)
@@ -266,12 +275,21 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
 # The stages' calls
 
 
-def _point_stage(call: DrawCall, verts: Vertices) -> tuple[DrawCall, Vertices, np.ndarray]:
-    """Each point's square as two triangles (``stages.points``): the call and vertices that
-    draw them, and the index of the point each square belongs to."""
+def _expand_stage(call: DrawCall, verts: Vertices) -> tuple[DrawCall, Vertices, np.ndarray]:
+    """Each point's square or each segment's parallelogram as two triangles (``stages.points``,
+    ``stages.lines``): the call and vertices that draw them, and the index of the point or
+    segment each pair of triangles belongs to."""
     width, height = call.size
-    size = call.point_size * call.framebuffer.supersample
-    pos, var, tris, kept = points.quads(verts.pos_clip, verts.var, call.indices[:, 0], size, width, height)
+    f = call.framebuffer.supersample
+    if call.point_size is not None:
+        pos, var, tris, kept = points.quads(verts.pos_clip, verts.var, call.indices[:, 0],
+                                            call.point_size * f, width, height)
+    else:
+        p0, p1, v0, v1, clipped = lines.clip(verts.pos_clip, verts.var, call.indices, width, height)
+        pos, var, tris, drawn = lines.quads(p0, p1, v0, v1, call.line_width * f, width, height,
+                                            rectangular=call.framebuffer.samples > 1,
+                                            perspective=call.state.interpolation == "perspective")
+        kept = clipped[drawn]
     call = dataclasses.replace(call, indices=tris, cull=assembly.CULL_NONE, front_ccw=True)
     return call, Vertices(pos, var), kept
 
@@ -340,7 +358,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
               draw_id, projection, primitive="triangles", restart_index=None,
-              point_size=1.0) -> DrawCall:
+              point_size=1.0, line_width=1.0) -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -363,7 +381,7 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
         raise ValueError(f"color_mask must have 4 entries, got {len(mask)}")
     blend_state = as_blend(blend)
     _check_painter(framebuffer, painter, painter_key, on_cycle, depth_func)
-    size = _check_points(primitive, point_size, painter, outputs)
+    size, lwidth = _check_points_and_lines(primitive, point_size, line_width, painter, outputs)
     attributes, indices, uniforms = _as_mesh(attributes, indices, uniforms)
     arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms, primitive,
                                                     restart_index)
@@ -391,21 +409,24 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   samples=framebuffer.samples, precision=program.precision)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
-                    frozenset(builtins), inv_proj, int(draw_id), size)
+                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth)
 
 
-def _check_points(primitive, point_size, painter, outputs) -> Optional[float]:
-    """The point size when drawing points (None otherwise); what points cannot do is an error."""
-    if primitive != "points":
-        return None
-    size = points.check_size(point_size)
+def _check_points_and_lines(primitive, point_size, line_width, painter,
+                            outputs) -> tuple[Optional[float], Optional[float]]:
+    """(point size, line width), each None unless drawing points or lines; what points and lines
+    cannot do is an error."""
+    if primitive not in ("points",) + inputs.LINE_MODES:
+        return None, None
+    size = points.check_size(point_size) if primitive == "points" else None
+    width = lines.check_width(line_width) if primitive != "points" else None
     if painter is not None:
-        raise ValueError("painter= orders triangles; points are drawn in order (use the depth test)")
+        raise ValueError(f"painter= orders triangles; {primitive} are drawn in order (use the depth test)")
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs or ())
     bad = sorted(set(names) & {"barycentric", "normal"})
     if bad:
-        raise ValueError(f"the built-in outputs {bad} are defined for triangles, not points")
-    return size
+        raise ValueError(f"the built-in outputs {bad} are defined for triangles, not {primitive}")
+    return size, width
 
 
 def _check_painter(framebuffer: Framebuffer, painter, painter_key, on_cycle, depth_func) -> None:

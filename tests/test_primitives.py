@@ -68,7 +68,7 @@ def test_fewer_than_three_vertices_draw_nothing():
 
 @pytest.mark.parametrize("kwargs, error, match", [
     (dict(primitive="quads"), ValueError, "primitive must be one of"),
-    (dict(primitive="lines"), ValueError, "lines are not drawn yet"),
+    (dict(primitive="polygon"), ValueError, "primitive must be one of"),
     (dict(primitive="triangle_strip", indices=np.zeros((2, 3), int)), ValueError, "flat sequence"),
     (dict(primitive="triangle_strip", indices=np.array([0, 1, 7])), ValueError, r"in \[0, 4\)"),
     (dict(primitive="triangle_strip", indices=np.array([0.0, 1.0, 2.0])), TypeError, "integers"),
@@ -264,3 +264,153 @@ def test_points_reject_what_only_triangles_have():
     with pytest.raises(ValueError, match="painter"):
         pr.draw(fb, PROG, {"position": pos, "color": np.ones((1, 4))}, primitive="points",
                 painter="sort", depth_func=None)
+
+
+# ----------------------------------------------------------------------------------------------
+# Lines
+
+
+def _segments_clip(win: np.ndarray, size: int, z=None, w=None) -> np.ndarray:
+    """Clip-space positions of window-space end points ((2k, 2) pixels, y down), float32-exact."""
+    ndc = np.stack([win[:, 0] / size * 2 - 1, 1 - win[:, 1] / size * 2], -1)
+    z = np.zeros(len(win)) if z is None else z
+    w = np.ones(len(win)) if w is None else w
+    pos = np.hstack([ndc * w[:, None], (z * w)[:, None], w[:, None]])
+    return pos.astype(np.float32).astype(np.float64)
+
+
+def _against_llvmpipe(pos, width, primitive="lines", depth_func=None, size=64, indices=None):
+    colors = np.random.default_rng(len(pos)).uniform(0.1, 1.0, (len(pos), 4))
+    colors[:, 3] = 1.0
+    fb = pr.Framebuffer(size, size).clear((0.0, 0.0, 0.0, 0.0))
+    stats = pr.draw(fb, PROG, {"position": pos, "color": colors}, indices, primitive=primitive,
+                    line_width=width, depth_func=depth_func)
+    gl_color, gl_depth = gl_reference.render_clip_space(
+        size, size, pos.astype(np.float32), indices, colors, depth_func=depth_func, primitive=primitive,
+        line_width=width, read_depth=True)
+    return fb, stats, gl_color, gl_depth
+
+
+@needs_gl
+@pytest.mark.parametrize("width", [1.0, 2.0, 3.0])
+@pytest.mark.parametrize("primitive", ["lines", "line_strip", "line_loop"])
+def test_random_lines_match_llvmpipe(primitive, width):
+    # end points on a 1/16 grid plus 0, 1/2 or 1/256, some outside the framebuffer (clipped)
+    rng = np.random.default_rng(int(width) * 7 + len(primitive))
+    size, n = 64, 120
+    win = np.round(rng.uniform(-4, size + 4, (n, 2)) * 16) / 16 + rng.choice([0, 0.5, 1 / 256], (n, 2))
+    fb, stats, gl_color, _ = _against_llvmpipe(_segments_clip(win, size), width, primitive)
+    ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+    assert theirs.sum() > 1000 and stats.drawn > 0
+    # Segments leaving the framebuffer are cut at its edge, in float64 here and in float32 by
+    # llvmpipe; a cut end lands within ~1e-6 px of the other's, which can move the diamond
+    # rule's decision for the last pixel on the border. Nowhere else may a pixel differ.
+    differ = np.argwhere(ours != theirs)
+    on_border = (differ == 0) | (differ == size - 1)
+    assert on_border.any(axis=1).all() and len(differ) <= 1e-3 * theirs.sum(), differ[:8]
+    diff = np.abs(fb.color.astype(int) - gl_color.astype(int)).max(-1)[ours & theirs]
+    assert np.mean(diff <= 1) >= 0.999, diff.max()
+
+
+@needs_gl
+@pytest.mark.parametrize("width", [1.0, 3.0])
+@pytest.mark.parametrize("start", [0.5, 0.0, 0.25])
+def test_lines_in_every_octant_and_along_the_axes_match_llvmpipe(start, width):
+    # 16 directions from a pixel centre, corner or quarter; lengths on a 1/4 grid
+    size = 64
+    a = 2 * np.pi * np.arange(16) / 16
+    ends = np.round(np.stack([np.cos(a), np.sin(a)], -1) * 20 * 4) / 4
+    for e in ends:  # one draw per line: each is compared on its own
+        win = np.array([[32 + start, 32 + start], [32 + start + e[0], 32 + start + e[1]]])
+        fb, _, gl_color, _ = _against_llvmpipe(_segments_clip(win, size), width)
+        ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+        assert theirs.sum() >= 10 * width
+        assert (ours != theirs).sum() == 0, (e, np.argwhere(ours != theirs)[:8])
+
+
+@needs_gl
+def test_lines_through_the_near_plane_match_llvmpipe():
+    # one segment per 16x16 cell (no overlaps), perspective, depth tested, some crossing near
+    rng = np.random.default_rng(11)
+    size, cell = 128, 16
+    k = (size // cell) ** 2
+    corner = np.array([(i % (size // cell), i // (size // cell)) for i in range(k)], float) * cell
+    win = np.stack([corner + rng.uniform(3, 13, (k, 2)), corner + rng.uniform(3, 13, (k, 2))], 1)
+    win = win.reshape(-1, 2)
+    w = rng.uniform(0.5, 3.0, 2 * k)
+    z = rng.uniform(-1.6, 0.95, 2 * k)
+    fb, stats, gl_color, gl_depth = _against_llvmpipe(_segments_clip(win, size, z, w), 1.0,
+                                                      depth_func="less", size=size)
+    ours, theirs = fb.color[..., 3] > 0, gl_color[..., 3] > 0
+    cut = int(((z[0::2] < -1) != (z[1::2] < -1)).sum())  # segments crossing the near plane
+    assert stats.clipped > 0 and cut > 10 and theirs.sum() > 200
+    # The cut end is computed in float64 here, in float32 by llvmpipe: the diamond rule may
+    # decide its last pixel differently, at most one pixel per cut segment.
+    assert (ours != theirs).sum() <= cut, np.argwhere(ours != theirs)[:8]
+    both = ours & theirs
+    diff = np.abs(fb.color.astype(int) - gl_color.astype(int)).max(-1)[both]
+    assert np.mean(diff <= 1) >= 0.999, diff.max()
+    assert np.abs(fb.depth[both] - gl_depth[both]).max() < 1e-5
+
+
+@pytest.mark.parametrize("joins", ["random", "corners"])
+def test_a_strip_has_no_gap_and_no_double_pixel_at_its_joins(joins):
+    """The diamond-exit rule's point. Joins exactly at pixel centres are left out: there
+    llvmpipe's float tests of the rule (its own FIXME in lp_setup_line.c) can leave a one-pixel
+    gap, and this pipeline draws what llvmpipe draws (test_random_lines_match_llvmpipe)."""
+    size = 96
+    t = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+    r = 30 + 10 * np.sin(3 * t)
+    win = np.stack([48 + r * np.cos(t), 48 + r * np.sin(t)], -1)
+    if joins == "corners":
+        win = np.round(win)
+    pos = _segments_clip(win, size)
+    fb = pr.Framebuffer(size, size, color="rgba32f").clear((0.0, 0.0, 0.0, 0.0))
+    stats = pr.draw(fb, PROG, {"position": pos, "color": np.ones((len(pos), 4))}, primitive="line_loop",
+                    blend="additive", depth_func=None)
+    assert stats.triangles == 40
+    counts = fb.color[..., 0]
+    assert set(np.unique(counts)) <= {0.0, 1.0}  # no pixel drawn twice
+    from scipy import ndimage
+
+    labels, n = ndimage.label(counts > 0, structure=np.ones((3, 3)))
+    assert n == 1, n  # one 8-connected loop: no gap
+
+
+def test_segment_ids_are_the_segments_indices():
+    size = 32
+    win = np.array([[2.5, 4.5], [29.5, 4.5], [40.0, 40.0], [50.0, 50.0], [2.5, 20.5], [29.5, 20.5]])
+    pos = _segments_clip(win, size)
+    fb = pr.Framebuffer(size, size, attachments=["triangle_id"]).clear()
+    stats = pr.draw(fb, PROG, {"position": pos, "color": np.ones((6, 4))}, primitive="lines",
+                    depth_func=None, outputs=("color", "triangle_id"))
+    assert (stats.triangles, stats.clipped) == (3, 1)
+    ids = fb.target("triangle_id")
+    assert (ids[4, 3:29] == 0).all() and (ids[20, 3:29] == 2).all()
+    assert set(np.unique(ids)) == {-1, 0, 2}
+
+
+@pytest.mark.parametrize("line_width, error", [(0.0, ValueError), (-2.0, ValueError),
+                                               (float("nan"), ValueError), (float("inf"), ValueError),
+                                               ("1", TypeError), (None, TypeError)])
+def test_bad_line_width_is_a_clear_error(line_width, error):
+    fb = pr.Framebuffer(8, 8).clear()
+    pos = np.array([[0.0, 0.0, 0.0, 1.0], [0.5, 0.5, 0.0, 1.0]])
+    with pytest.raises(error, match="line_width"):
+        pr.draw(fb, PROG, {"position": pos, "color": np.ones((2, 4))}, primitive="lines",
+                line_width=line_width)
+    assert not fb.color.any()
+
+
+def test_line_modes_pair_their_vertices_as_gl():
+    np.testing.assert_array_equal(as_triangles("lines", None, 5), [[0, 1], [2, 3]])
+    np.testing.assert_array_equal(as_triangles("line_strip", None, 4), [[0, 1], [1, 2], [2, 3]])
+    np.testing.assert_array_equal(as_triangles("line_loop", None, 4), [[0, 1], [1, 2], [2, 3], [3, 0]])
+    R = 9
+    seq = np.array([0, 1, 2, R, 3, 4, R, 5])
+    np.testing.assert_array_equal(as_triangles("line_loop", seq, 6, restart_index=R),
+                                  [[0, 1], [1, 2], [2, 0], [3, 4], [4, 3]])
+    np.testing.assert_array_equal(as_triangles("line_strip", seq, 6, restart_index=R),
+                                  [[0, 1], [1, 2], [3, 4]])
+    for mode in ("lines", "line_strip", "line_loop"):
+        assert as_triangles(mode, None, 1).shape == (0, 2)

@@ -17,8 +17,9 @@ __all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "as_attribute", "a
            "as_indices", "as_triangles"]
 
 MAX_ATTRIBUTE_WIDTH = 16
-# OpenGL's modes drawn so far (the line modes are not yet).
-PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan", "points")
+# OpenGL's modes, as ``draw(primitive=...)`` names them.
+PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan", "points", "lines", "line_strip", "line_loop")
+LINE_MODES = ("lines", "line_strip", "line_loop")
 CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
 
 
@@ -101,7 +102,7 @@ def as_indices(indices: Any, n: int) -> np.ndarray:
 
 def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None) -> np.ndarray:
     """The (m, 3) int64 triangles of a draw in OpenGL's mode ``primitive`` over ``n`` vertices;
-    for "points", the (m, 1) vertices drawn as points.
+    for "points", the (m, 1) vertices drawn as points; for the line modes, the (m, 2) segments.
 
     ``indices`` is None (vertices 0, 1, ..., n - 1 in order, as ``glDrawArrays``) or the index
     sequence (``glDrawElements``): (m, 3) or (3m,) for "triangles", one dimension for strips and
@@ -112,12 +113,11 @@ def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None
     Triangle k of a strip is (v_k, v_k+1, v_k+2) for even k and (v_k+1, v_k, v_k+2) for odd k,
     so every triangle of a strip winds like its first (culling works on strips); triangle k of a
     fan is (v_0, v_k+1, v_k+2). The last vertex of each is GL's provoking vertex. Fewer than
-    three vertices make no triangle: an empty draw, as in GL.
+    three vertices make no triangle: an empty draw, as in GL. Segment k of "lines" is
+    (v_2k, v_2k+1), of a strip (v_k, v_k+1); a loop adds (v_last, v_0); one vertex makes none.
     """
     if primitive not in PRIMITIVES:
-        raise ValueError(f"primitive must be one of {PRIMITIVES}, got {primitive!r}"
-                         + ("; lines are not drawn yet" if isinstance(primitive, str)
-                            and primitive in ("lines", "line_strip", "line_loop") else ""))
+        raise ValueError(f"primitive must be one of {PRIMITIVES}, got {primitive!r}")
     restart = _restart_value(restart_index)
     if primitive == "triangles" and restart is None:
         return as_indices(indices, n)
@@ -127,7 +127,7 @@ def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None
         seq = np.asarray(indices)
         if seq.dtype.kind not in "iu":
             raise TypeError(f"indices must be integers, got dtype {seq.dtype}")
-        if primitive not in ("triangles", "points") and seq.ndim != 1:
+        if primitive not in ("triangles", "points", "lines") and seq.ndim != 1:
             raise ValueError(f"{primitive} indices must be a flat sequence (k,), got shape {seq.shape}")
         seq = seq.reshape(-1).astype(np.int64)
     cut = seq == restart if restart is not None and indices is not None else np.zeros(len(seq), bool)
@@ -139,6 +139,8 @@ def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None
                          + f"; found {bad}")
     if primitive == "points":
         return np.ascontiguousarray(kept.reshape(-1, 1))
+    if primitive in LINE_MODES:
+        return _segments(primitive, seq, cut)
     return _assemble(primitive, seq, cut)
 
 
@@ -151,6 +153,37 @@ def _restart_value(restart_index: Any) -> "int | None":
         raise ValueError(f"restart_index must lie in [0, 2**32) as GL's unsigned indices, "
                          f"got {restart_index}")
     return int(restart_index)
+
+
+def _segments(primitive: str, seq: np.ndarray, cut: np.ndarray) -> np.ndarray:
+    """The (m, 2) segments of the line mode ``primitive`` over the restart-separated ``seq``."""
+    if len(seq) < 2:
+        return np.zeros((0, 2), np.int64)
+    segment = np.cumsum(cut)
+    pos = np.arange(len(seq))
+    starts = np.flatnonzero(np.concatenate([[True], cut[:-1]]))
+    first = np.zeros(len(seq), np.int64)
+    first[starts] = starts
+    first = np.maximum.accumulate(first)
+    p = pos[:-1]
+    whole = ~cut[:-1] & ~cut[1:] & (segment[:-1] == segment[1:])
+    if primitive == "lines":
+        whole &= (p - first[:-1]) % 2 == 0
+    pairs = np.stack([seq[p[whole]], seq[p[whole] + 1]], axis=1)
+    if primitive != "line_loop":
+        return pairs
+    # each run of two or more vertices closes: its last vertex back to its first
+    run_first = first[~cut]
+    run_last = np.flatnonzero(~cut)
+    ends = np.flatnonzero(np.concatenate([run_first[1:] != run_first[:-1], [True]]))
+    closing = [(seq[run_last[e]], seq[run_first[e]]) for e in ends if run_last[e] > run_first[e]]
+    if not closing:
+        return pairs
+    # in drawing order: each loop's closing segment right after its own segments
+    order = np.concatenate([first[p[whole]], [run_first[e] for e in ends if run_last[e] > run_first[e]]])
+    rank = np.concatenate([p[whole], [run_last[e] for e in ends if run_last[e] > run_first[e]]])
+    allp = np.vstack([pairs, np.array(closing, np.int64)])
+    return allp[np.lexsort((rank, order))]
 
 
 def _assemble(primitive: str, seq: np.ndarray, cut: np.ndarray) -> np.ndarray:

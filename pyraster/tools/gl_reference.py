@@ -548,8 +548,10 @@ class GLRenderer:
         blend: Any = None,
         primitive: str = "triangles",
         point_size: float = 1.0,
+        line_width: float = 1.0,
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Clear, draw a prepared vertex array (triangles, a strip, a fan or points) and read back.
+        """Clear, draw a prepared vertex array (any of GL's modes but the adjacency ones) and read
+        back.
 
         Parameters
         ----------
@@ -574,11 +576,14 @@ class GLRenderer:
             Blend state (``glBlendFuncSeparate``, ``glBlendEquationSeparate``); ``None`` is off.
             moderngl cannot set ``glBlendColor``, so a constant colour other than GL's default
             (0, 0, 0, 0) raises ``ValueError``.
-        primitive : {'triangles', 'triangle_strip', 'triangle_fan', 'points'}
-            The GL mode. moderngl keeps primitive restart on with the largest index
+        primitive : str
+            The GL mode: 'triangles', 'triangle_strip', 'triangle_fan', 'points', 'lines',
+            'line_strip' or 'line_loop'. moderngl keeps primitive restart on with the largest index
             (0xFFFFFFFF for the 4-byte indices of :meth:`prepare`).
         point_size : float
             ``glPointSize`` for "points" (the shader does not write gl_PointSize).
+        line_width : float
+            ``glLineWidth`` for the line modes.
 
         Returns
         -------
@@ -635,11 +640,14 @@ class GLRenderer:
             uniforms, _ = self.bind_textures(handle.program, uniforms)
             self._write_uniforms(handle.program, uniforms)  # already in this context
         modes = {"triangles": moderngl.TRIANGLES, "triangle_strip": moderngl.TRIANGLE_STRIP,
-                 "triangle_fan": moderngl.TRIANGLE_FAN, "points": moderngl.POINTS}
+                 "triangle_fan": moderngl.TRIANGLE_FAN, "points": moderngl.POINTS,
+                 "lines": moderngl.LINES, "line_strip": moderngl.LINE_STRIP,
+                 "line_loop": moderngl.LINE_LOOP}
         if primitive not in modes:
             raise ValueError(f"primitive must be one of {sorted(modes)}, got {primitive!r}")
         ctx.disable(moderngl.PROGRAM_POINT_SIZE)  # the size is glPointSize's
         ctx.point_size = float(point_size)
+        ctx.line_width = float(line_width)
         if handle.vertices > 0:
             handle.vao.render(modes[primitive], vertices=handle.vertices)
         fbo.depth_mask = True
