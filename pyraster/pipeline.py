@@ -90,6 +90,8 @@ class DrawCall:
     draw_id: int
     point_size: Optional[float] = None  # pixels, for primitive="points" (then indices is (m, 1))
     line_width: Optional[float] = None  # pixels, for the line modes (then indices is (m, 2))
+    viewport: Optional[tuple] = None  # (x, y, w, h) rendered pixels, y from the top; None: all
+    scissor: Optional[tuple] = None  # (x0, y0, x1, y1) inclusive rendered pixels; None: all
 
     @property
     def vertices(self) -> int:
@@ -117,7 +119,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          clip_depth: str = "negative_one_to_one", outputs: Optional[Sequence[str]] = None,
          draw_id: int = 0, projection: Optional[Any] = None, primitive: str = "triangles",
          restart_index: Optional[int] = None, point_size: float = 1.0,
-         line_width: float = 1.0) -> DrawStats:
+         line_width: float = 1.0, viewport: Optional[Sequence[int]] = None,
+         scissor: Optional[Sequence[int]] = None) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -225,6 +228,16 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     line_width : float
         ``glLineWidth``, clamped to [1, 255]; rounded to whole pixels on single-sampled
         framebuffers (GL's non-antialiased wide lines), exact on multisampled ones (rectangles).
+    viewport : (x, y, width, height) ints, optional
+        ``glViewport``: normalized device coordinates map to this rectangle of the framebuffer
+        (it may reach beyond it) instead of the whole, and nothing is drawn outside it. Unlike
+        GL's, ``y`` counts rows from the top, as the framebuffer's arrays do:
+        ``fb.color[y:y + height, x:x + width]`` is the viewport. Pixels of the final image when
+        the framebuffer is supersampled.
+    scissor : (x, y, width, height) ints, optional
+        ``glScissor`` (with GL_SCISSOR_TEST enabled): only pixels inside this rectangle are
+        written, ``y`` from the top as ``viewport``'s. An empty or off-screen rectangle draws
+        nothing.
 
     Returns
     -------
@@ -235,7 +248,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      color_mask=color_mask, blend=blend, painter=painter, painter_key=painter_key,
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
                      projection=projection, primitive=primitive, restart_index=restart_index,
-                     point_size=point_size, line_width=line_width)
+                     point_size=point_size, line_width=line_width, viewport=viewport,
+                     scissor=scissor)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -244,6 +258,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     u = variant.uniforms(call.uniforms)
     verts = _vertex_stage(call, variant, u)
     point_ids = None
+    if call.viewport is not None and call.point_size is None and call.line_width is None:
+        verts = Vertices(verts.pos_clip @ _viewport_map(call.size, call.viewport).T, verts.var)
     if call.point_size is not None or call.line_width is not None:
         call, verts, point_ids = _expand_stage(call, verts)
         if point_ids.size == 0:
@@ -262,6 +278,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         stats.count_setup(tris.status)
     if call.painter is not None and tris.tri.shape[0]:
         tris = _painter_stage(call, tris, stats)
+    if call.scissor is not None:
+        tris = _scissor(tris, call.scissor)
     stats.drawn = int(tris.tri.shape[0])
     if stats.drawn == 0:
         return stats
@@ -275,17 +293,45 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
 # The stages' calls
 
 
+def _viewport_map(size: tuple[int, int], viewport: tuple) -> np.ndarray:
+    """The clip-space map that puts the whole framebuffer's NDC square onto the viewport
+    (x, y, w, h; y from the top): x and y scaled and shifted in proportion to w, so it commutes
+    with the perspective divide and interpolation, and leaves z and w alone."""
+    W, H = size
+    x, y, w, h = viewport
+    m = np.eye(4)
+    m[0, 0], m[0, 3] = w / W, (2.0 * x + w) / W - 1.0
+    m[1, 1], m[1, 3] = h / H, 1.0 - (2.0 * y + h) / H
+    return m
+
+
+def _scissor(tris: assembly.Triangles, box: tuple) -> assembly.Triangles:
+    """Triangles whose pixel boxes are cut to the scissor box (inclusive x0, y0, x1, y1), those
+    left with none dropped: the tile kernel visits only pixels in a triangle's box, so this is
+    the scissor test, at no cost per pixel."""
+    tb = tris.tbox.copy()
+    np.maximum(tb[:, :2], np.array(box[:2], tb.dtype), out=tb[:, :2])
+    np.minimum(tb[:, 2:], np.array(box[2:], tb.dtype), out=tb[:, 2:])
+    keep = (tb[:, 0] <= tb[:, 2]) & (tb[:, 1] <= tb[:, 3])
+    parent = tris.parent[keep] if tris.parent.shape[0] else tris.parent
+    return tris._replace(tri=np.ascontiguousarray(tris.tri[keep]), tbox=np.ascontiguousarray(tb[keep]),
+                         parent=np.ascontiguousarray(parent))
+
+
 def _expand_stage(call: DrawCall, verts: Vertices) -> tuple[DrawCall, Vertices, np.ndarray]:
     """Each point's square or each segment's parallelogram as two triangles (``stages.points``,
     ``stages.lines``): the call and vertices that draw them, and the index of the point or
     segment each pair of triangles belongs to."""
     width, height = call.size
     f = call.framebuffer.supersample
+    vp = None if call.viewport is None else _viewport_map(call.size, call.viewport)
     if call.point_size is not None:
         pos, var, tris, kept = points.quads(verts.pos_clip, verts.var, call.indices[:, 0],
-                                            call.point_size * f, width, height)
+                                            call.point_size * f, width, height, viewport=vp)
     else:
         p0, p1, v0, v1, clipped = lines.clip(verts.pos_clip, verts.var, call.indices, width, height)
+        if vp is not None:  # clipped to the view volume first, as GL: then onto the viewport
+            p0, p1 = p0 @ vp.T, p1 @ vp.T
         pos, var, tris, drawn = lines.quads(p0, p1, v0, v1, call.line_width * f, width, height,
                                             rectangular=call.framebuffer.samples > 1,
                                             perspective=call.state.interpolation == "perspective")
@@ -358,7 +404,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
               draw_id, projection, primitive="triangles", restart_index=None,
-              point_size=1.0, line_width=1.0) -> DrawCall:
+              point_size=1.0, line_width=1.0, viewport=None, scissor=None) -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -389,12 +435,17 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
     if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
             or not -2**31 <= int(draw_id) < 2**31):
         raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
+    vp, box = _check_rectangles(framebuffer, viewport, scissor, primitive)
     inv_proj = np.zeros((4, 4))
     if builtins & _NEEDS_PROJECTION:
         inv_proj = _inverse_projection(projection, builtins & _NEEDS_PROJECTION)
         if clip_depth == "zero_to_one":
             # the kernel sees z' = 2z - w (see _vertex_stage); z = (z' + w) / 2 undoes it first
             inv_proj = np.ascontiguousarray(inv_proj @ _GL_TO_ZERO_TO_ONE)
+        if vp is not None:  # the kernel sees the viewport's clip coordinates: undo that map first
+            f = framebuffer.supersample
+            m = _viewport_map((framebuffer.width * f, framebuffer.height * f), vp)
+            inv_proj = np.ascontiguousarray(inv_proj @ np.linalg.inv(m))
     if "uv" in builtins:
         if "uv" not in arrays:
             raise KeyError(f"the built-in output 'uv' reads the attribute 'uv', which was not given; "
@@ -409,7 +460,44 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   samples=framebuffer.samples, precision=program.precision)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
-                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth)
+                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box)
+
+
+def _rectangle(name: str, rect) -> tuple[int, int, int, int]:
+    try:
+        vals = tuple(rect)
+    except TypeError:
+        raise TypeError(f"{name} must be (x, y, width, height), got {rect!r}") from None
+    if len(vals) != 4 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+                                 for v in vals):
+        raise TypeError(f"{name} must be four ints (x, y, width, height), got {rect!r}")
+    x, y, w, h = (int(v) for v in vals)
+    if w < 0 or h < 0 or (name == "viewport" and (w == 0 or h == 0)):
+        raise ValueError(f"{name} width and height must be {'positive' if name == 'viewport' else '>= 0'}, "
+                         f"got {rect!r}")
+    return x, y, w, h
+
+
+def _check_rectangles(fb: Framebuffer, viewport, scissor,
+                      primitive: str) -> tuple[Optional[tuple], Optional[tuple]]:
+    """(viewport, scissor box) in rendered pixels: the viewport as (x, y, w, h) or None for the
+    whole framebuffer, and the inclusive box (x0, y0, x1, y1) pixels may be written in (the
+    framebuffer, the scissor rectangle and, for triangles, the viewport intersected) or None
+    for all. As llvmpipe's, a wide point or line near the viewport's edge draws beyond it."""
+    f = fb.supersample
+    W, H = fb.width * f, fb.height * f
+    box = [0, 0, W - 1, H - 1]
+    vp = None
+    for name, rect in (("viewport", viewport), ("scissor", scissor)):
+        if rect is None:
+            continue
+        x, y, w, h = (v * f for v in _rectangle(name, rect))
+        if name == "viewport" and (x, y, w, h) != (0, 0, W, H):
+            vp = (x, y, w, h)
+        if name == "viewport" and primitive in ("points",) + inputs.LINE_MODES:
+            continue
+        box = [max(box[0], x), max(box[1], y), min(box[2], x + w - 1), min(box[3], y + h - 1)]
+    return vp, (None if box == [0, 0, W - 1, H - 1] else tuple(box))
 
 
 def _check_points_and_lines(primitive, point_size, line_width, painter,

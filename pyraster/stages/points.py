@@ -35,8 +35,11 @@ def check_size(point_size) -> float:
 
 
 def quads(pos_clip: np.ndarray, var: np.ndarray, points: np.ndarray, size: float, width: int,
-          height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The squares of the points ``points`` (vertex indices) as triangles in clip space.
+          height: int, viewport: "np.ndarray | None" = None
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The squares of the points ``points`` (vertex indices) as triangles in clip space;
+    ``viewport`` (a 4x4 clip-space map) moves the centres that pass the clip test onto the
+    viewport.
 
     Returns (positions (4k, 4), varyings (4k, c), triangles (2k, 3), drawn point indices (k,)):
     the points whose centres are inside the clip volume (and finite), in their order; square j
@@ -49,6 +52,8 @@ def quads(pos_clip: np.ndarray, var: np.ndarray, points: np.ndarray, size: float
         inside &= np.isfinite(var[points]).all(axis=1) if var.shape[1] else True
     keep = np.flatnonzero(inside)
     p, drawn = p[keep], points[keep]
+    if viewport is not None:
+        p = p @ viewport.T
     x, y, z, w = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
     # The centre in window coordinates as assembly projects vertices, snapped as it snaps them.
     iw = 1.0 / w

@@ -549,6 +549,8 @@ class GLRenderer:
         primitive: str = "triangles",
         point_size: float = 1.0,
         line_width: float = 1.0,
+        viewport: tuple[int, int, int, int] | None = None,
+        scissor: tuple[int, int, int, int] | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Clear, draw a prepared vertex array (any of GL's modes but the adjacency ones) and read
         back.
@@ -584,6 +586,9 @@ class GLRenderer:
             ``glPointSize`` for "points" (the shader does not write gl_PointSize).
         line_width : float
             ``glLineWidth`` for the line modes.
+        viewport, scissor : (x, y, width, height), optional
+            ``glViewport`` and ``glScissor`` (enabling the scissor test), with ``y`` counted from
+            the top row as ``pyraster.draw``'s (converted here to GL's bottom-left origin).
 
         Returns
         -------
@@ -596,7 +601,11 @@ class GLRenderer:
         ctx = self.ctx
         fbo = self.fbo
         fbo.use()
-        fbo.viewport = (0, 0, self.width, self.height)
+        def gl_rect(r):
+            x, y, w, h = r
+            return (x, self.height - y - h, w, h)
+
+        fbo.viewport = (0, 0, self.width, self.height) if viewport is None else gl_rect(viewport)
         ctx.disable(moderngl.BLEND)
         ctx.scissor = None
         if blend is not None:
@@ -625,6 +634,8 @@ class GLRenderer:
             fbo.color_mask = (True, True, True, True)
             r, g, b, a = clear_color
             fbo.clear(r, g, b, a, depth=clear_depth)
+        if scissor is not None:
+            fbo.scissor = gl_rect(scissor)
 
         if depth_func is None or not self.has_depth:
             ctx.disable(moderngl.DEPTH_TEST)
@@ -650,6 +661,7 @@ class GLRenderer:
         ctx.line_width = float(line_width)
         if handle.vertices > 0:
             handle.vao.render(modes[primitive], vertices=handle.vertices)
+        fbo.scissor = None
         fbo.depth_mask = True
         return self.read(read_depth)
 
