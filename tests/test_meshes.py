@@ -178,3 +178,19 @@ def test_near_far_from_projection_matrices():
     assert depth.near_far(scene.orthographic(-1, 1, -1, 1, 2, 9)) == pytest.approx((2, 9))
     with pytest.raises(ValueError):
         depth.near_far(np.eye(4) * 2)
+
+
+def test_edges_are_each_shared_edge_once():
+    from pyraster import meshes, scene
+
+    v, f = scene.icosphere(2)
+    e = meshes.edges(f)
+    # a closed triangle mesh: 3 edges per face, each shared by two faces; Euler: V - E + F = 2
+    assert len(e) == 3 * len(f) // 2 and len(v) - len(e) + len(f) == 2
+    assert (e[:, 0] < e[:, 1]).all() and len(np.unique(e, axis=0)) == len(e)
+    assert meshes.edges(f, boundary=True).shape == (0, 2)
+    quad = np.array([[0, 1, 2], [0, 2, 3]])
+    np.testing.assert_array_equal(meshes.edges(quad), [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]])
+    np.testing.assert_array_equal(meshes.edges(quad, boundary=True), [[0, 1], [0, 3], [1, 2], [2, 3]])
+    with pytest.raises(ValueError, match="faces must be"):
+        meshes.edges(np.zeros((3, 2), int))

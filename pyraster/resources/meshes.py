@@ -26,8 +26,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["face_normals", "vertex_normals", "unindex", "flat_attributes", "MeshData", "from_trimesh",
-           "load"]
+__all__ = ["face_normals", "vertex_normals", "unindex", "edges", "flat_attributes", "MeshData",
+           "from_trimesh", "load"]
 
 WEIGHTINGS = ("uniform", "area", "angle")
 
@@ -100,6 +100,26 @@ def unindex(faces, **attributes) -> dict[str, np.ndarray]:
     so that the mesh draws with ``indices=None`` and every triangle owns its three vertices."""
     f = np.asarray(faces).reshape(-1, 3).astype(np.int64)
     return {name: np.asarray(a)[f.reshape(-1)] for name, a in attributes.items()}
+
+
+def edges(faces, boundary: bool = False) -> np.ndarray:
+    """The mesh's unique edges as (k, 2) int64 vertex indices, each once whichever triangles share
+    it, smaller index first, sorted: ``draw(..., edges(faces), primitive="lines")`` draws its
+    wireframe.
+
+    Parameters
+    ----------
+    faces : (m, 3) int array
+    boundary : bool
+        Only the edges used by a single triangle (the borders of an open mesh).
+    """
+    f = np.asarray(faces)
+    if f.dtype.kind not in "iu" or f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(f"faces must be an (m, 3) integer array, got {f.dtype} {f.shape}")
+    e = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2).astype(np.int64), axis=1)
+    e = e[e[:, 0] != e[:, 1]]  # a degenerate triangle's zero-length edge
+    uniq, counts = np.unique(e, axis=0, return_counts=True)
+    return uniq[counts == 1] if boundary else uniq
 
 
 def flat_attributes(positions, faces, colors=None) -> dict[str, np.ndarray]:

@@ -286,6 +286,8 @@ class SceneSpec:
     height: Optional[int] = None  # None: the width
     samples: int = 1  # 4: MSAA 4x on both sides
     notes: list[str] = field(default_factory=list)  # shown beside the row
+    primitive: str = "triangles"  # GL's mode, the same on both sides
+    line_width: float = 1.0  # for the line modes
 
     def size(self, default: int) -> tuple[int, int]:
         """(width, height) of this scene's framebuffers."""
@@ -631,7 +633,8 @@ def pyraster_frame(spec: SceneSpec, fb: Any, program: Any = None) -> Callable[[]
     def frame() -> np.ndarray:
         fb.clear(CLEAR, 1.0)
         frame.stats = [pr.draw(fb, prog, d.attributes, d.indices, d.uniforms, cull=spec.cull,
-                               depth_func=spec.depth_func) for d in spec.draws]
+                               depth_func=spec.depth_func, primitive=spec.primitive,
+                               line_width=spec.line_width) for d in spec.draws]
         return fb.color
 
     frame.stats = []
@@ -699,8 +702,10 @@ class GLBench:
                 else:
                     ctx.enable(moderngl.DEPTH_TEST)
                     ctx.depth_func = {"less": "<", "lequal": "<="}[spec.depth_func]
+                ctx.line_width = spec.line_width
+                mode = {"triangles": moderngl.TRIANGLES, "lines": moderngl.LINES}[spec.primitive]
                 for hd in seq:
-                    hd.vao.render(moderngl.TRIANGLES, vertices=hd.vertices)
+                    hd.vao.render(mode, vertices=hd.vertices)
                 if r.resolve_fbo is not fbo:
                     ctx.copy_framebuffer(r.resolve_fbo, fbo)  # the MSAA resolve
                 r.resolve_fbo.read_into(out, viewport=(0, 0, w, h), components=4, alignment=1)
@@ -1089,12 +1094,31 @@ def _pct(x: Optional[float]) -> str:
     return "-" if x is None else f"{100 * x:.3f}%"
 
 
+def random_lines(size: int, count: int, seed: int = 3) -> SceneSpec:
+    """``count`` random segments 5-100 px long across the frame, width 1, random depth and
+    per-vertex colour, depth tested (issue 16's lines row)."""
+    from pyraster.shaders import unlit
+
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-1.0, 1.0, (count, 2))
+    ang = rng.uniform(0.0, 2 * np.pi, count)
+    length = rng.uniform(5.0, 100.0, count) * 2.0 / size  # px -> NDC
+    b = a + length[:, None] * np.stack([np.cos(ang), np.sin(ang)], -1)
+    xy = np.stack([a, b], 1).reshape(-1, 2)
+    z = rng.uniform(-0.9, 0.9, (2 * count, 1))
+    col = rng.uniform(0.05, 1.0, (2 * count, 3))
+    spec = SceneSpec("lines", count, unlit.program, (UNLIT_VS, UNLIT_FS),
+                     [_unlit_draw(np.hstack([xy, z]), col)], "none", "less", primitive="lines")
+    spec.notes.append(f"{count} segments, width 1")
+    return spec
+
+
 def _div(a: Optional[float], b: Optional[float]) -> Optional[float]:
     return a / b if a is not None and b else None
 
 
 ROW_NAMES = ("small-tris", "mesh", "small-scene", "fill-8x", "overdraw-8x", "large-tris", "plane-bilinear",
-             "plane-trilinear", "textured-mesh", "mesh-msaa4x")
+             "plane-trilinear", "textured-mesh", "mesh-msaa4x", "lines")
 SCALING_GOALS = (0.8, 1.8, 5.0)  # issue 13: ratio pr/gl at most 0.8; speed-up 1 -> 2 threads >= 1.8 over 5 ms
 
 
@@ -1113,6 +1137,7 @@ def scene_factories(args: argparse.Namespace, size: int) -> dict[str, Callable[[
         "plane-trilinear": lambda: ground_plane(size, mipmap=True),
         "textured-mesh": lambda: textured_mesh(args.meshes),
         "mesh-msaa4x": lambda: mesh_scene(size, subdiv, args.mesh, samples=4),
+        "lines": lambda: random_lines(size, 10_000 if args.quick else 100_000),
     }
 
 
