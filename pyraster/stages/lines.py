@@ -59,16 +59,19 @@ def clip(pos: np.ndarray, var: np.ndarray, pairs: np.ndarray, width: int, height
     ok = np.isfinite(p0).all(1) & np.isfinite(p1).all(1) & np.isfinite(v0).all(1) & np.isfinite(v1).all(1)
     t0, t1 = np.zeros(len(pairs)), np.ones(len(pairs))
     with np.errstate(invalid="ignore", divide="ignore"):
-        for a in ((0, 0, 1, 1), (0, 0, -1, 1), (1, 0, 0, gx), (-1, 0, 0, gx), (0, 1, 0, gy),
-                  (0, -1, 0, gy), (0, 0, 0, 1)):
-            coef = np.array(a, np.float64)
-            d0, d1 = p0 @ coef, p1 @ coef
-            if a == (0, 0, 0, 1):  # w > epsilon
-                d0, d1 = d0 - W_EPSILON, d1 - W_EPSILON
-            ok &= ~((d0 < 0) & (d1 < 0))
+        for c, sign, g in ((2, 1, 1.0), (2, -1, 1.0), (0, 1, gx), (0, -1, gx), (1, 1, gy), (1, -1, gy),
+                           (None, 0, 0.0)):
+            if c is None:  # w > epsilon
+                d0, d1 = p0[:, 3] - W_EPSILON, p1[:, 3] - W_EPSILON
+            else:  # g w +- coordinate >= 0
+                d0, d1 = g * p0[:, 3] + sign * p0[:, c], g * p1[:, 3] + sign * p1[:, c]
+            out0, out1 = d0 < 0, d1 < 0
+            if not (out0.any() or out1.any()):
+                continue  # the common case: no segment crosses this plane
+            ok &= ~(out0 & out1)
             t = d0 / (d0 - d1)
-            t0 = np.where(d0 < 0, np.maximum(t0, t), t0)
-            t1 = np.where(d1 < 0, np.minimum(t1, t), t1)
+            t0 = np.where(out0, np.maximum(t0, t), t0)
+            t1 = np.where(out1, np.minimum(t1, t), t1)
     ok &= t0 <= t1
     kept = np.flatnonzero(ok)
     t0, t1 = t0[kept, None], t1[kept, None]
