@@ -27,8 +27,9 @@ PUBLIC = {
     "textures": "pyraster.resources.textures",
     "lighting": "pyraster.resources.lighting",
     "images": "pyraster.resources.images",
-    # frontend: the shading language
+    # frontend: the shading language, and the compiled-kernel cache (``pyraster cache``)
     "glsl": "pyraster.frontend.glsl",
+    "cache": "pyraster.frontend.cache",
     # a stage with public entry points of its own (``painter.order``, ``painter.CycleError``)
     "painter": "pyraster.stages.painter",
     # tools, built on the public API

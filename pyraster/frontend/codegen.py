@@ -46,6 +46,7 @@ from .analysis import Item, items_code
 from .shader_types import ShaderInfo, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
+           "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
            "interpolation", "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
@@ -107,23 +108,51 @@ _PR_PRESET = globals().get("_PR_PRESET", {{}})
 '''
 
 
-def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...], state,
-                  vs_where: str, fs_where: str) -> str:
-    """The variant's module: the header, the shaders' copies (``items``, each with a comment
-    naming the user's function, file and line), the input classes, ``_PR_META`` (what the draw
-    needs to know) and the two kernels."""
-    meta = {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
-            "varyings": info.varyings_type, "used_groups": sorted(info.used_groups)}
-    parts = [
+def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], meta: dict, vs_where: str,
+                 fs_where: str) -> list[str]:
+    return [
         HEADER.format(vs=vs_where, fs=fs_where),
         items_code(items, origins=True),
         f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
         f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
         f"_PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', {list(uniform_names)!r})",
         f"_PR_META = {meta!r}",
-        vertex_kernel(attr_spec, info),
-        tile_kernel(info, state),
     ]
+
+
+def _meta(info: ShaderInfo) -> dict:
+    return {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
+            "varyings": info.varyings_type, "used_groups": sorted(info.used_groups)}
+
+
+def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...], state,
+                  vs_where: str, fs_where: str) -> str:
+    """The variant's code in one module, for reading: the header, the shaders' copies (``items``,
+    each with a comment naming the user's function, file and line), the input classes,
+    ``_PR_META`` (what the draw needs to know) and the two kernels. A draw compiles the same code
+    as two modules, ``tile_module_source`` and ``vertex_module_source``."""
+    parts = _module_head(items, attr_spec, uniform_names, _meta(info), vs_where, fs_where)
+    parts += [vertex_kernel(attr_spec, info), tile_kernel(info, state)]
+    return "\n\n".join(parts) + "\n"
+
+
+def tile_module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...],
+                       state, vs_where: str, fs_where: str) -> str:
+    """The module of the variant's tile kernel: ``module_source`` without the vertex kernel."""
+    parts = _module_head(items, attr_spec, uniform_names, _meta(info), vs_where, fs_where)
+    parts.append(tile_kernel(info, state))
+    return "\n\n".join(parts) + "\n"
+
+
+def vertex_module_source(info: ShaderInfo, vs_items: list[Item], attr_spec, uniform_names: tuple[str, ...],
+                         vs_where: str) -> str:
+    """The module of a vertex kernel (the vertex shader's copies ``vs_items`` and ``_pr_vertex``):
+    it depends on the vertex shader, the input types and which varyings are stored, so every
+    fragment shader reading the same varyings shares it (``compiler.py`` keys it so)."""
+    meta = {"nvar": info.nvar, "varyings": info.varyings_type, "used_groups": sorted(info.used_groups)}
+    parts = _module_head(vs_items, attr_spec, uniform_names, meta, vs_where,
+                         "(any: this module holds the vertex kernel alone)")
+    parts.append(vertex_kernel(attr_spec, info))
     return "\n\n".join(parts) + "\n"
 
 

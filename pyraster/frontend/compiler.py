@@ -29,6 +29,7 @@ from __future__ import annotations
 import collections
 import dataclasses
 import threading
+import warnings
 from pathlib import Path
 from typing import Any, Optional
 
@@ -37,7 +38,17 @@ import numba
 from ..stages import assembly, parallel
 from ..targets.blend import Blend
 from . import cache, codegen, shader_types
-from .analysis import ShaderError, attribute_uses, function_ast, merge, params, pyfunc, source_for, where
+from .analysis import (
+    ShaderError,
+    attribute_uses,
+    function_ast,
+    merge,
+    params,
+    pyfunc,
+    source_for,
+    subscript_uses,
+    where,
+)
 from .cache import cache_dir
 from .codegen import BUILTIN_NEEDS, BUILTINS, DEPTH_FUNCS
 
@@ -71,8 +82,9 @@ def packed_color(st: State) -> bool:
 
 @dataclasses.dataclass
 class Variant:
-    """A compiled program variant: the generated module's kernels and what drives them."""
-    module: Any
+    """A compiled program variant: the generated modules' kernels and what drives them."""
+    module: Any  # the tile kernel's module (and the uniforms' class)
+    vertex_module: Any  # the vertex kernel's, shared by the fragment shaders reading the same varyings
     key: str
     path: Path  # the generated module, for the curious
     uniform_names: tuple[str, ...]
@@ -81,8 +93,12 @@ class Variant:
     compiled_now: bool
 
     def vertex(self, n: int, *args) -> None:
-        """Run the vertex stage on ``n`` vertices."""
-        parallel.run(self.module._pr_vertex, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
+        """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
+        *attrs, u, pos_out, var_out = args
+        # The vertex module has a uniforms class of its own (its cached kernel is typed on it).
+        u = self.vertex_module._PrUniforms(*u)
+        parallel.run(self.vertex_module._pr_vertex, n, *attrs, u, pos_out, var_out, items=n,
+                     grain=assembly.PARALLEL_GRAIN)
 
     def raster(self, *args, tiles: int) -> None:
         """Run the tile kernel; ``tiles`` is the number of tiles with work."""
@@ -116,46 +132,125 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     """
     uniform_names = tuple(sorted(uniform_values))
     utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
-    fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
-    key = cache.variant_key([source_for(vs, "vs").text, source_for(fs, "fs").text, repr(attr_spec),
-                             repr(uniform_names), str(utype), repr(state), repr(fs_outputs)])
+    key, vkey = variant_keys(vs, fs, attr_spec, uniform_names, str(utype), state)
     with _lock:
         if key in _loaded:
             return dataclasses.replace(_loaded[key], compiled_now=False)
-        mod, path = cache.open_module(key)
-        compiled_now = False
-        preset: dict = {}
-        if not path.exists():
-            try:
-                src, preset = _generate(vs, fs, attr_spec, uniform_values, state, mod.__name__,
-                                        mod.__dict__)
-            except BaseException:
-                cache.forget_module(mod)
-                raise
-            cache.write_module(path, src)
-            compiled_now = True
-        cache.run_module(mod, preset)
-        meta = mod._PR_META
-        var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now)
+        var = _build(vs, fs, attr_spec, uniform_values, state, key, vkey)
         _loaded[key] = var
         return var
 
 
+def variant_keys(vs, fs, attr_spec, uniform_names: tuple[str, ...], utype: str,
+                 state: State) -> tuple[str, str]:
+    """(the key of the variant's tile-kernel module, the key of its vertex-kernel module).
+
+    The vertex kernel depends on the vertex shader, the input types and which varyings it stores:
+    of the fragment shader, only the groups ``v[i]`` it reads (``subscript_uses``, from its syntax,
+    before anything is typed). A fragment shader edit that reads the same varyings therefore finds
+    the vertex kernel compiled already.
+    """
+    fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
+    vs_text = source_for(vs, "vs").text
+    key = cache.variant_key([vs_text, source_for(fs, "fs").text, repr(attr_spec), repr(uniform_names),
+                             utype, repr(state), repr(fs_outputs)])
+    fparams = params(function_ast(fs))
+    reads = subscript_uses(function_ast(fs), fparams[0]) if fparams else None
+    vkey = cache.variant_key(["vertex kernel", vs_text, repr(attr_spec), repr(uniform_names), utype,
+                              repr(None if reads is None else sorted(reads))])
+    return key, vkey
+
+
+def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey: str) -> Variant:
+    """Load (or generate, write and load) the two modules of a variant not in memory yet."""
+    mod, path = cache.open_module(key)
+    src = cache.read_module(path, key)
+    generated = None
+    if src is None or not _run(mod, {}, src, path):
+        generated = _generate(vs, fs, attr_spec, uniform_values, state, mod, path, key)
+        _run(mod, generated[1], generated[0], None)
+    vmod, vnew = _vertex_module(vs, fs, attr_spec, uniform_values, state, vkey,
+                                generated[2] if generated else None)
+    meta = mod._PR_META
+    return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
+                   generated is not None or vnew)
+
+
+def _run(mod, preset: dict, src: str, path: Optional[Path]) -> bool:
+    """Execute a module; a cached one (``path``) that fails is removed with a warning (False)."""
+    try:
+        cache.run_module(mod, preset, src)
+        return True
+    except Exception as e:
+        if path is None:
+            cache.forget_module(mod)
+            raise
+        warnings.warn(f"pyraster: the cached module {path} failed to run ({type(e).__name__}: {e}); "
+                      "compiling it again", cache.CacheWarning, stacklevel=5)
+        path.unlink(missing_ok=True)
+        keep = {k: mod.__dict__[k] for k in ("__name__", "__spec__", "__loader__", "__file__")}
+        mod.__dict__.clear()  # what ran of it goes: the module is made again in this object
+        mod.__dict__.update(keep)
+        return False
+
+
+_vertex_modules: dict[str, Any] = {}
+
+
+def _vertex_module(vs, fs, attr_spec, uniform_values: dict, state: State, vkey: str,
+                   info: Optional[shader_types.ShaderInfo]) -> tuple[Any, bool]:
+    """The vertex kernel's module of ``vkey`` (shared by fragment shaders reading the same
+    varyings) and whether it was generated now. ``info``: the shaders' typing, when the tile
+    kernel's module was just generated (else they are typed again, in a namespace of their own,
+    only if the vertex module is not on disk)."""
+    vmod = _vertex_modules.get(vkey)
+    if vmod is not None:
+        return vmod, False
+    vmod, vpath = cache.open_module(vkey, prefix="pyraster_v")
+    src = cache.read_module(vpath, vkey)
+    # No preset: the vertex shader's copy is typed in this module's own namespace, so that its
+    # classes belong to it (its cached kernel is shared by variants of other modules).
+    new = src is None or not _run(vmod, {}, src, vpath)
+    if new:
+        if info is None:
+            info, _ = _type(vs, fs, attr_spec, uniform_values, state, "pyraster_module_source", {})
+        src = codegen.vertex_module_source(info, source_for(vs, "vs").items, attr_spec,
+                                           tuple(sorted(uniform_values)), where(vs))
+        cache.write_module(vpath, src, vkey)
+        _run(vmod, {}, src, None)
+    _vertex_modules[vkey] = vmod
+    return vmod, new
+
+
 def module_source(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_values: dict,
                   state: State) -> str:
-    """The source of the module ``compile_variant`` generates for these inputs, made anew: the
-    shaders are typed (in a namespace of their own), nothing is written, no kernel is compiled.
-    For reading the generated code, and for tests/test_codegen.py."""
-    src, _ = _generate(vs, fs, attr_spec, uniform_values, state, "pyraster_module_source", {})
-    return src
-
-
-def _generate(vs, fs, attr_spec, uniform_values, state: State, modname: str, ns: dict) -> tuple[str, dict]:
-    """Type the shaders in ``ns`` (module ``modname``'s namespace) and write the variant's module
-    source; returns (source, preset)."""
+    """The code ``compile_variant`` generates for these inputs, made anew, in one module (a draw
+    compiles it as two: the tile kernel's and the vertex kernel's): the shaders are typed (in a
+    namespace of their own), nothing is written, no kernel is compiled. For reading the
+    generated code, and for tests/test_codegen.py."""
+    info, _ = _type(vs, fs, attr_spec, uniform_values, state, "pyraster_module_source", {})
     items = merge(source_for(vs, "vs"), source_for(fs, "fs"))
-    info, preset = shader_types.type_program(vs, fs, items, attr_spec, uniform_values, state.outputs,
-                                             modname, ns)
-    src = codegen.module_source(info, items, attr_spec, tuple(sorted(uniform_values)), state, where(vs),
-                                where(fs))
-    return src, preset
+    return codegen.module_source(info, items, attr_spec, tuple(sorted(uniform_values)), state, where(vs),
+                                 where(fs))
+
+
+def _generate(vs, fs, attr_spec, uniform_values, state: State, mod, path: Path,
+              key: str) -> tuple[str, dict, shader_types.ShaderInfo]:
+    """Type the shaders in the namespace of ``mod`` and write its (tile kernel's) module to
+    ``path``; returns (source, preset, ShaderInfo). Undoes ``open_module`` if that fails."""
+    try:
+        info, preset = _type(vs, fs, attr_spec, uniform_values, state, mod.__name__, mod.__dict__)
+        items = merge(source_for(vs, "vs"), source_for(fs, "fs"))
+        src = codegen.tile_module_source(info, items, attr_spec, tuple(sorted(uniform_values)), state,
+                                         where(vs), where(fs))
+    except BaseException:
+        cache.forget_module(mod)
+        raise
+    cache.write_module(path, src, key)
+    return src, preset, info
+
+
+def _type(vs, fs, attr_spec, uniform_values, state: State, modname: str, ns: dict):
+    """Type both shaders in ``ns`` (module ``modname``'s namespace): (ShaderInfo, preset)."""
+    items = merge(source_for(vs, "vs"), source_for(fs, "fs"))
+    return shader_types.type_program(vs, fs, items, attr_spec, uniform_values, state.outputs, modname, ns)

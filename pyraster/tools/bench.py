@@ -1141,6 +1141,10 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--main-only", action="store_true", help="only the scene and per-pixel tables")
     ap.add_argument("--json", default=None, metavar="PATH", help="also write the scene rows as JSON")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
+    ap.add_argument("--compile", action="store_true",
+                    help="only the compile-latency table (pyraster/tools/latency.py): a shader edit in a "
+                         "warm process, a new process on the disk cache, import, a cold first image; "
+                         "--repeat runs per row (default 3), --json writes the raw times")
     return ap
 
 
@@ -1363,6 +1367,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     ap = _parser()
     args = ap.parse_args(argv)
     names = _selected(ap, args)
+    if args.compile:
+        from pyraster.tools import latency
+
+        return latency.main(args.repeat, args.threads, args.markdown, args.json)
     if args.scaling is not None:
         try:
             counts = [int(x) for x in args.scaling.split(",")]

@@ -1,5 +1,6 @@
 """Command line: ``pyraster render [MESH] -o out.png``, ``pyraster batch SPEC -o OUTDIR`` (many views,
-on Dask workers: ``pyraster.batch``) and ``pyraster info`` (also ``python -m pyraster``).
+on Dask workers: ``pyraster.batch``), ``pyraster info`` and ``pyraster cache [info|clear|prune]``
+(also ``python -m pyraster``).
 
 Exit codes, for scripts: 0 success; 1 an unexpected error (a bug: the traceback is printed);
 2 a bad command line (argparse's convention); 3 the mesh file is missing, unreadable, or cannot
@@ -225,9 +226,6 @@ def info() -> str:
         except Exception as e:  # noqa: BLE001 - a broken optional package is reported, not fatal
             return f"broken ({type(e).__name__})"
 
-    cache = pyraster.cache_dir()
-    kernels = sorted(cache.glob("pyraster_k*.py")) if cache.is_dir() else []
-    size = sum(f.stat().st_size for f in cache.rglob("*") if f.is_file()) if cache.is_dir() else 0
     lines = [
         f"pyraster {pyraster.__version__} ({Path(pyraster.__file__).parent})",
         f"python {platform.python_version()} ({sys.executable})",
@@ -244,10 +242,29 @@ def info() -> str:
         f"threads {numba.get_num_threads()} (NUMBA_NUM_THREADS={numba.config.NUMBA_NUM_THREADS}, "
         f"{os.cpu_count()} CPUs)",
         f"cpu target {numba.config.CPU_NAME or 'host'}",
-        f"cache {cache} ({len(kernels)} program variants, {size / 2**20:.1f} MiB; "
-        "set PYRASTER_CACHE_DIR to move it)",
+        cache_info() + "; set PYRASTER_CACHE_DIR to move it",
     ]
     return "\n".join(lines)
+
+
+def cache_info() -> str:
+    """One line: the cache folder, its compiled modules (stale ones apart) and their size."""
+    from pyraster import cache
+
+    st = cache.stats()
+    stale = f", {st.stale} stale (pyraster cache prune)" if st.stale else ""
+    return f"cache {st.folder}: {st.modules} compiled modules{stale}, {st.bytes / 2**20:.1f} MiB"
+
+
+def cache_command(action: str) -> str:
+    """``pyraster cache [info|clear|prune]``: what it did, one line."""
+    from pyraster import cache
+
+    if action == "clear":
+        return f"removed {cache.clear() / 2**20:.1f} MiB of compiled variants from {cache.cache_dir()}"
+    if action == "prune":
+        return f"removed {cache.prune() / 2**20:.1f} MiB of stale variants from {cache.cache_dir()}"
+    return cache_info()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -285,7 +302,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="render N frames around the model into a .gif (or .mp4)")
     r.add_argument("--fps", type=float, default=25.0, help="turntable frames per second (default 25)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
-    sub.add_parser("info", help="versions, threads, CPU target and cache location")
+    sub.add_parser("info", help="versions, threads, CPU target, cache location and size")
+    c = sub.add_parser("cache", help="the compiled-kernel cache: its size, clear it, prune stale variants",
+                       description="The folder of compiled program variants ($PYRASTER_CACHE_DIR, default "
+                                   "~/.cache/pyraster). Without an action: its size.")
+    c.add_argument("action", nargs="?", choices=("info", "clear", "prune"), default="info",
+                   help="info (default): size and variants; clear: remove every compiled variant; prune: "
+                        "remove the variants of other pyraster/Numba/NumPy/Python versions (never loaded "
+                        "again) and temporary files left by killed processes")
     _batch_parser(sub)
     return parser
 
@@ -315,6 +339,9 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     args = parser.parse_args(None if argv is None else list(argv))
     if args.command == "info":
         print(info())
+        return EXIT_OK
+    if args.command == "cache":
+        print(cache_command(args.action))
         return EXIT_OK
     if args.command == "batch":
         from pyraster import batch
