@@ -11,8 +11,12 @@ nothing the benchmark itself loaded is counted:
   ``view.Renderer``, Phong, 800x600) and the wall time of ``python -m pyraster render -o x.png``;
 - ``import pyraster`` (and, to tell ours from the floor, ``import numpy`` and ``import numba``);
 - the README's first command on a fresh install: ``python -m pyraster render -o x.png`` with an
-  empty ``PYRASTER_CACHE_DIR`` and an empty ``NUMBA_CACHE_DIR`` (the fixed stages' kernels,
-  which Numba caches itself, compiled too).
+  empty ``PYRASTER_CACHE_DIR``, an empty ``NUMBA_CACHE_DIR`` (the fixed stages' kernels, which
+  Numba caches itself, compiled too) and an empty ``PYTHONPYCACHEPREFIX`` (pyraster's bytecode).
+
+Every child writes Python bytecode as a user's Python does (``PYTHONDONTWRITEBYTECODE`` is
+dropped from its environment; the bytecode goes to a folder of its own): this machine's
+environment sets it, and then an editable install compiles pyraster's sources at every import.
 
 Scene of the edits: icosphere(4) at 512x512, a striped Lambert shader (the README's example with
 a light). Medians over ``repeat`` runs; the machine's noise applies (2 cores shared here).
@@ -132,8 +136,13 @@ def _child(args: list[str], env: dict, timeout: float = 900) -> tuple[float, str
     return wall, p.stdout, _children_cpu() - c
 
 
-def _env(cache: str, numba_cache: str, threads: Optional[int]) -> dict:
-    env = dict(os.environ, PYRASTER_CACHE_DIR=cache, NUMBA_CACHE_DIR=numba_cache)
+def _env(folder: str, threads: Optional[int]) -> dict:
+    """A child's environment with caches of its own under ``folder``: pyraster's, Numba's, and
+    Python's bytecode (written as a user's Python writes it: without it, an editable install
+    compiles pyraster's sources again at every import, ~0.2 s here)."""
+    env = dict(os.environ, PYRASTER_CACHE_DIR=os.path.join(folder, "pyraster"),
+               NUMBA_CACHE_DIR=os.path.join(folder, "numba"), PYTHONPYCACHEPREFIX=os.path.join(folder, "pyc"))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if threads:
         env["NUMBA_NUM_THREADS"] = str(threads)
     return env
@@ -169,10 +178,11 @@ def measure(repeat: int = 3, threads: Optional[int] = None) -> dict:
     runs), each step in child interpreters."""
     with tempfile.TemporaryDirectory(prefix="pyraster-latency-") as tmp:
         def env_of(name: str) -> dict:
-            return _env(os.path.join(tmp, name, "pyraster"), os.path.join(tmp, name, "numba"), threads)
+            return _env(os.path.join(tmp, name), threads)
 
         res: dict = {}
         for mod in ("numpy", "numba", "pyraster"):
+            _child(["-c", _IMPORT_SCRIPT.format(mod=mod)], env_of("imp"))  # writes the bytecode
             runs = [_child(["-c", _IMPORT_SCRIPT.format(mod=mod)], env_of("imp"))[1].split()
                     for _ in range(max(repeat, 5))]
             res[f"import_{mod}"] = [float(w) for w, _ in runs]

@@ -182,8 +182,6 @@ def _default_scene() -> list[Part]:
 def _parts(source) -> tuple[list[Part], Any]:
     """Parts of anything ``Renderer`` takes, and the scene's camera as (camera -> world (4, 4),
     vertical field of view in degrees), for a trimesh.Scene that has one, else None."""
-    import trimesh
-
     if source is None:
         return _default_scene(), None
     if isinstance(source, (str, os.PathLike)):
@@ -194,6 +192,8 @@ def _parts(source) -> tuple[list[Part], Any]:
         data = meshes.MeshData({"position": source.positions, "normal": source.normals, "uv": source.uvs},
                                source.faces, None, (0.8, 0.8, 0.8, 1.0))
         return [Part(data, np.eye(4))], None
+    import trimesh  # only here: ~1 s of import that the built-in scene and pyraster's meshes do without
+
     if isinstance(source, trimesh.Trimesh):
         return [Part(meshes.from_trimesh(source), np.eye(4))], None
     if isinstance(source, trimesh.Scene):
