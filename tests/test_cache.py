@@ -117,6 +117,16 @@ def test_a_damaged_module_is_ignored_with_a_warning_and_removed(fresh_cache, dam
     assert not path.exists(), "a damaged module must be removed so that it is rebuilt"
 
 
+def test_a_folder_others_may_write_is_warned_about(tmp_path, monkeypatch):
+    folder = tmp_path / "shared"
+    folder.mkdir()
+    folder.chmod(0o777)
+    monkeypatch.setenv("PYRASTER_CACHE_DIR", str(folder))
+    with pytest.warns(cache.CacheWarning, match="not private"):
+        cache.write_module(folder / "pyraster_kabc.py", "X = 1\n", "abc")
+    assert cache.read_module(folder / "pyraster_kabc.py", "abc") == "X = 1\n"
+
+
 def test_missing_module_is_none_without_warning(fresh_cache):
     with warnings.catch_warnings():
         warnings.simplefilter("error")

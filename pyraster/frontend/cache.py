@@ -25,6 +25,7 @@ import hashlib
 import importlib.util
 import os
 import re
+import stat
 import sys
 import time
 import warnings
@@ -159,14 +160,27 @@ def _sha(src: str) -> str:
     return hashlib.sha256(src.encode()).hexdigest()
 
 
+_checked_folders: set[str] = set()
+
+
 def _private_dir(folder: Path) -> None:
-    """Create the cache folder private to the user (a folder that exists keeps its mode)."""
+    """Create the cache folder private to the user; a folder that exists keeps its mode, with a
+    warning (once per process) when others may write to it: they could replace its modules."""
     if not folder.is_dir():
         folder.parent.mkdir(parents=True, exist_ok=True)
         try:
             folder.mkdir(mode=0o700)
         except FileExistsError:
             pass  # another process made it first
+    if str(folder) in _checked_folders:
+        return
+    _checked_folders.add(str(folder))
+    st = folder.stat()
+    if st.st_mode & 0o022 or (hasattr(os, "getuid") and st.st_uid != os.getuid()):
+        warnings.warn(f"pyraster: the kernel cache folder {folder} is not private to you (mode "
+                      f"{stat.filemode(st.st_mode)}, owner uid {st.st_uid}): others could replace "
+                      "the modules it runs; point PYRASTER_CACHE_DIR at a folder of your own",
+                      CacheWarning, stacklevel=4)
 
 
 def write_module(path: Path, src: str, key: str) -> None:

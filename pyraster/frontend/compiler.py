@@ -14,10 +14,15 @@ memory, from the disk cache, or made now in four steps, one module each:
    Errors here name the user's function and line (``ShaderError``).
 3. ``codegen.py``: the variant's module source, with the vertex kernel and the tile kernel
    assembled from one generator per fixed-function sub-stage (into ``raster.py``'s template).
-4. ``cache.py``: the module written to the cache folder under a key hashing everything it
-   depends on, and imported. Its kernels use ``cache=True``, so a new process loads the machine
-   code from disk instead of compiling. The shader copies are typed in that module's namespace
-   and the kernels call those same dispatchers, so each shader is compiled once.
+4. ``cache.py``: two modules written to the cache folder, each under a key hashing everything
+   it depends on, checked and imported: the tile kernel's (``pyraster_k{key}``: all of the
+   above), and the vertex kernel's (``pyraster_v{vkey}``: the vertex shader, the input types and
+   which varyings the fragment shader reads, ``variant_keys``), so that a fragment shader edit
+   reuses the compiled vertex kernel. Their kernels use ``cache=True``, so a new process loads
+   the machine code from disk instead of compiling. The shader copies are typed in the tile
+   module's namespace and its kernel calls those same dispatchers; the vertex module types its
+   own copy of the vertex shader (its classes must be its own for Numba's cache to load it in a
+   process that never made the other module), so a vertex shader edit types it twice.
 
 The kernels are plain ``nogil`` functions over a share of the work; ``parallel.py`` runs them.
 The names other modules use are importable from here (``State``, ``Variant``, ``compile_variant``,

@@ -231,9 +231,12 @@ def compile_table(res: dict, markdown: bool = True) -> str:
 def main(repeat: Optional[int], threads: Optional[int], markdown: bool, json_path: Optional[str]) -> int:
     """Measure, print the table (and write the raw times as JSON); 1 when a check failed."""
     repeat = repeat or 3
+    load = os.getloadavg()[0]
     res = measure(repeat, threads)
     print(f"# compile latency: python -m pyraster.bench --compile (repeat {repeat}, "
-          f"{os.cpu_count()} CPUs, threads {threads or 'default'}); medians of child processes")
+          f"{os.cpu_count()} CPUs, threads {threads or 'default'}); medians of child processes; load "
+          f"average {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end (wall seconds grow with "
+          "it, CPU seconds less so)")
     print(compile_table(res, markdown))
     ok = res["edits_compiled"] and not res["cached_compiled"]
     print(f"# every edit compiled a new variant: {res['edits_compiled']}; the cached runs loaded "
