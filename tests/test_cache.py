@@ -154,6 +154,15 @@ def test_truncated_cached_module_costs_a_recompile(tmp_path):
     assert _child(tmp_path) == dict(first, compiled=False)  # rebuilt whole: loads silently
 
 
+def test_a_deleted_vertex_module_is_made_again(tmp_path):
+    first = _child(tmp_path)
+    (vmod,) = _modules(tmp_path / "kcache", "pyraster_v")
+    vmod.unlink()  # the tile kernel's module stays: the shaders are typed again for the vertex one
+    again = _child(tmp_path)
+    assert again["sha"] == first["sha"] and again["compiled"] and not again["warnings"]
+    assert vmod.is_file()
+
+
 def test_corrupted_numba_cache_files_cost_a_recompile(tmp_path):
     first = _child(tmp_path)
     files = [p for p in (tmp_path / "numba").rglob("*") if p.suffix in (".nbi", ".nbc")]

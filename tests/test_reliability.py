@@ -144,7 +144,7 @@ def test_kernels_release_the_gil_and_use_no_fastmath():
         render_coverage_scene(8, 8, 4)
         variant = next(iter(compiler._loaded.values()))
     kernels = {**_dispatchers(assembly), **_dispatchers(binning), **_dispatchers(raster)}
-    generated = _dispatchers(variant.module)
+    generated = {**_dispatchers(variant.module), **_dispatchers(variant.vertex_module)}
     assert {"_pr_vertex", "_pr_raster"} <= set(generated)
     for name, d in {**kernels, **generated}.items():
         assert not d.targetoptions.get("fastmath"), f"{name} is compiled with fastmath"
@@ -153,6 +153,7 @@ def test_kernels_release_the_gil_and_use_no_fastmath():
     for name in ("_pr_vertex", "_pr_raster"):
         assert generated[name].targetoptions.get("nogil"), f"{name} holds the GIL"
     assert "fastmath" not in variant.path.read_text()
+    assert "fastmath" not in Path(variant.vertex_module.__spec__.origin).read_text()
 
 
 # ----------------------------------------------------------------------------------------------
