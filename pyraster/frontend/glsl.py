@@ -27,7 +27,9 @@ from typing import Optional
 
 from numba import types
 from numba.core.errors import TypingError
-from numba.extending import overload
+from numba.extending import NativeValue, intrinsic, models, overload, register_model, typeof_impl, unbox
+
+from ..resources.textures import TextureSpec
 
 __all__ = [
     "add", "sub", "mul", "div", "neg", "dot", "cross", "length", "distance", "normalize",
@@ -522,6 +524,11 @@ def _py_tex(tex):
     return t
 
 
+def _py_filter(t) -> int:
+    """The filter code of a uniform tuple: its ``TextureSpec``'s, or a plain int (a hand-made tuple)."""
+    return t[4].filter if isinstance(t[4], TextureSpec) else t[4]
+
+
 def _py_coord(coord, dims: int) -> tuple:
     c = (coord,) if not _is_vec(coord) else tuple(coord)
     if len(c) != dims:
@@ -546,7 +553,8 @@ def _py_wrap(i: int, n: int, mode: int) -> int:
 
 def _py_level(t, lev: int, c: tuple) -> tuple:
     """RGBA of level ``lev`` at normalized coordinates ``c``, with the texture's filter."""
-    data, levels, _, wrap, filt = t
+    data, levels, _, wrap, _ = t
+    filt = _py_filter(t)
     off, *dims = (int(x) for x in levels[lev])  # w, h, d
     dims = dims[:len(c)]
     strides = [1, dims[0], dims[0] * (dims[1] if len(dims) > 1 else 1)]
@@ -574,7 +582,7 @@ def _py_sample(t, c: tuple, lam: float) -> tuple:
     q = len(t[1]) - 1
     if not lam > 0.0 or q == 0:  # magnification (or NaN): the base level
         return _py_level(t, 0, c)
-    if t[4] == _TEX_NEAREST:
+    if _py_filter(t) == _TEX_NEAREST:
         d = q if lam > q + 0.5 else (0 if lam <= 0.5 else math.ceil(lam + 0.5) - 1)
         return _py_level(t, d, c)
     if lam >= q:
@@ -756,25 +764,173 @@ def _tex_setup(refs: list[str]) -> str:
     return "".join(f"    c{i} = float({r})\n" for i, r in enumerate(refs))
 
 
-@overload(texture, inline="never")
+class TextureSpecType(types.Type):
+    """Numba's type of a ``TextureSpec``: its values are in the type, so each combination of
+    filter, wrap modes, mip count and power-of-two sizes compiles a sampler of its own (and the
+    uniforms' type, part of a kernel variant's key, tells them apart). It has no run-time data."""
+
+    def __init__(self, key: tuple) -> None:
+        self.spec = key  # (filter, wrap codes, mipmapped, pow2), as TextureSpec.key()
+        filt, wrap, mips, pow2 = key
+        super().__init__(name=f"TextureSpec(filter={filt}, wrap={wrap}, mipmapped={mips}, pow2={pow2})")
+
+
+@typeof_impl.register(TextureSpec)
+def _typeof_spec(val, c):
+    return TextureSpecType(val.key())
+
+
+register_model(TextureSpecType)(models.OpaqueModel)
+
+
+@unbox(TextureSpecType)
+def _unbox_spec(typ, obj, c):
+    return NativeValue(c.context.get_constant_null(typ))
+
+
+@intrinsic
+def _tex_pointer(typingctx, arr):
+    """The data pointer of a C-contiguous array: indexing it counts no references (an array
+    held across the sampler's branches costs an NRT_incref/decref pair per sample, which Numba's
+    pruning does not remove once the sampler is inlined); the sampler clamps every index."""
+    if not (isinstance(arr, types.Array) and arr.layout == "C"):
+        return None
+
+    def codegen(context, builder, sig, args):
+        return context.make_array(sig.args[0])(context, builder, args[0]).data
+
+    return types.CPointer(arr.dtype)(arr), codegen
+
+
+def _spec_compile(src: str):
+    ns = {"math": math, "_tex_pointer": _tex_pointer}
+    exec(src, ns)  # noqa: S102 - our own generated source
+    return ns["impl"]
+
+
+def _spec_wrap_src(a: int, mode: int, pow2: bool, linear: bool) -> list[str]:
+    """Lines wrapping the integer texel ``i{a}`` (and ``k{a} = i{a} + 1`` when ``linear``), |i| <=
+    2**40 + 1, into [0, s{a}) for this axis's mode, known at compile time. Every result is in range
+    whatever s{a} is (s{a} >= 1), so a level table that lies cannot index outside it."""
+    i, k, w = f"i{a}", f"k{a}", f"s{a}"
+    if mode == _TEX_CLAMP:  # branchless: min/max
+        out = [f"{k} = min(max({i} + 1, 0), {w} - 1)"] if linear else []
+        return out + [f"{i} = min(max({i}, 0), {w} - 1)"]
+    if mode == _TEX_REPEAT and pow2:  # two's complement: i & (w - 1) == i mod w, negative i too
+        out = [f"{k} = ({i} + 1) & ({w} - 1)"] if linear else []
+        return out + [f"{i} = {i} & ({w} - 1)"]
+    # repeat on other sizes, mirror: the generic lines, their mode tests constant (folded away)
+    return [f"{w}f = float({w})"] + _tex_axis_src(f"fl{a}", w, str(mode), i, k if linear else None, "").split("\n")
+
+
+def _spec_level_src(n: int, spec: tuple, lev: str, weight: Optional[str], ind: str) -> list[str]:
+    """Lines adding level ``lev``'s filtered texel at c0..c{n-1}, times ``weight`` (None: 1), to
+    r0..r3 (float64, the reference's arithmetic in its order)."""
+    filt, wrap, mips, pow2 = spec
+    out = ["off = 0" if lev == "0" else f"off = _lv[{lev} * _lw]"]
+    for a in range(n):
+        if lev == "0":
+            out.append(f"s{a} = max(_b{a}, 1)")
+        elif pow2:
+            out.append(f"s{a} = max(_b{a} >> {lev}, 1)")
+        else:
+            out.append(f"s{a} = max(_lv[{lev} * _lw + {a + 1}], 1)")
+        out.append(f"u{a} = min(max(x{a} * s{a}, -{_TEX_LIMIT!r}), {_TEX_LIMIT!r})")
+        if filt == _TEX_NEAREST:
+            out += [f"fl{a} = math.floor(u{a})", f"i{a} = int(fl{a})"]
+        else:
+            out += [f"u{a} -= 0.5", f"fl{a} = math.floor(u{a})", f"a{a} = u{a} - fl{a}", f"i{a} = int(fl{a})"]
+        out += _spec_wrap_src(a, wrap[a], pow2, filt != _TEX_NEAREST)
+
+    def flat(idx: list[str]) -> str:
+        e = idx[-1]
+        for a in reversed(range(n - 1)):
+            e = f"({e}) * s{a} + {idx[a]}"
+        return f"off + {e}"
+
+    corners = [[0] * n] if filt == _TEX_NEAREST else [
+        [(c >> (n - 1 - a)) & 1 for a in range(n)] for c in range(2 ** n)]  # first axis slowest
+    for bits in corners:
+        idx = [f"k{a}" if b else f"i{a}" for a, b in enumerate(bits)]
+        terms = ([weight] if weight else []) + ([] if filt == _TEX_NEAREST else [
+            f"a{a}" if b else f"(1.0 - a{a})" for a, b in enumerate(bits)])
+        out += [f"_j = min(max({flat(idx)}, 0), _last) * 4"]
+        if terms:
+            out += [f"_g = {' * '.join(terms)}",
+                    "r0 += _g * _p[_j]", "r1 += _g * _p[_j + 1]",
+                    "r2 += _g * _p[_j + 2]", "r3 += _g * _p[_j + 3]"]
+        else:
+            out += ["r0 += _p[_j]", "r1 += _p[_j + 1]", "r2 += _p[_j + 2]", "r3 += _p[_j + 3]"]
+    return [ind + x for x in out]
+
+
+def _spec_sampler_src(params: str, setup: str, n: int, spec: tuple, lam: Optional[str]) -> str:
+    """Source of ``impl(params)`` for a texture whose ``TextureSpec`` is ``spec``: the rules of the
+    generic sampler (``_tex_sampler_src``) with every branch on the filter, the wrap modes and the
+    mip count decided here, so results are the same to the bit. ``lam``: the level-of-detail
+    expression (None: the base level)."""
+    filt, _, mips, _ = spec
+    # Everything the sampler reads of the tuple is taken in its first block, and the arrays as
+    # pointers (see _tex_pointer): ``tex`` dies there, so its reference count is not held across
+    # the branches below. Indices into the table are as unchecked as ``levels[lev, k]`` would be;
+    # texel indices are clamped into the array.
+    out = [f"def impl({params}):", "    _p = _tex_pointer(tex[0])", "    _last = tex[0].shape[0] // 4 - 1",
+           "    _lv = _tex_pointer(tex[1])", "    _lw = tex[1].shape[1]", "    _q = tex[1].shape[0] - 1"]
+    out += [f"    _b{a} = tex[2][{a}]" for a in range(n)]
+    out += [setup, "    r0 = 0.0", "    r1 = 0.0", "    r2 = 0.0", "    r3 = 0.0"]
+    out += [f"    x{a} = c{a} if math.isfinite(c{a}) else 0.0" for a in range(n)]
+    if not mips or lam is None:
+        out += _spec_level_src(n, spec, "0", None, "    ")
+    elif filt == _TEX_NEAREST:
+        out += [f"    lam = {lam}", "    d0 = 0",
+                "    if lam > 0.0 and _q > 0:",  # lambda <= 0 (or NaN): the base level
+                "        if lam > _q + 0.5:", "            d0 = _q",
+                "        elif lam > 0.5:", "            d0 = int(math.ceil(lam + 0.5)) - 1",
+                "    d0 = min(max(d0, 0), _q)"]
+        out += _spec_level_src(n, spec, "d0", None, "    ")
+    else:
+        out += [f"    lam = {lam}", "    d0 = 0", "    d1 = 0", "    f = 0.0",
+                "    if lam > 0.0 and _q > 0:",
+                "        if lam >= _q:", "            d0 = _q",
+                "        else:", "            fl = math.floor(lam)", "            d0 = int(fl)",
+                "            d1 = d0 + 1", "            f = lam - fl",
+                "    d0 = min(max(d0, 0), _q)", "    d1 = min(max(d1, 0), _q)", "    lw = 1.0 - f"]
+        out += _spec_level_src(n, spec, "d0", "lw", "    ")
+        out += ["    if f > 0.0:"] + _spec_level_src(n, spec, "d1", "f", "        ")
+    out.append("    return (r0, r1, r2, r3)")
+    return "\n".join(out) + "\n"
+
+
+def _sampler(tex, params: str, setup: str, n: int, lam: Optional[str], grad_setup: str = ""):
+    """The overload's implementation: specialised when the tuple carries a ``TextureSpec``, the
+    generic sampler (run-time filter, wrap and mip count) for a hand-made tuple with an int."""
+    if isinstance(tex[4], TextureSpecType) and tex[0].layout == "C" and tex[1].layout == "C":
+        mips = tex[4].spec[2]
+        setup = setup + (grad_setup if (mips and lam is not None) else "")
+        return _spec_compile(_spec_sampler_src(params, setup, n, tex[4].spec, lam))
+    return _compile(_tex_sampler_src(params, setup + grad_setup, n, "0.0" if lam is None else lam))
+
+
+@overload(texture, inline="always")
 def _ol_texture(tex, coord):
     n = _tex_dims(tex, "texture")
     setup = _tex_setup(_coord_refs(coord, n, "texture", "coord"))
-    return _compile(_tex_sampler_src("tex, coord", setup, n, "0.0"))
+    return _sampler(tex, "tex, coord", setup, n, None)
 
 
-@overload(texture_lod, inline="never")
+@overload(texture_lod, inline="always")
 def _ol_texture_lod(tex, coord, lod):
     n = _tex_dims(tex, "texture_lod")
     if _kind(lod)[0] != "s":
         raise TypingError(f"texture_lod: lod must be a number, got {lod}")
     setup = _tex_setup(_coord_refs(coord, n, "texture_lod", "coord"))
-    return _compile(_tex_sampler_src("tex, coord, lod", setup, n, "float(lod)"))
+    return _sampler(tex, "tex, coord, lod", setup, n, "float(lod)")
 
 
-@overload(texture_grad, inline="never")
+@overload(texture_grad, inline="always")
 def _ol_texture_grad(tex, coord, d_dx, d_dy):
     n = _tex_dims(tex, "texture_grad")
-    setup = _tex_setup(_coord_refs(coord, n, "texture_grad", "coord")) + _tex_lambda_src(
-        _coord_refs(d_dx, n, "texture_grad", "d_dx"), _coord_refs(d_dy, n, "texture_grad", "d_dy"))
-    return _compile(_tex_sampler_src("tex, coord, d_dx, d_dy", setup, n, "lam_grad"))
+    setup = _tex_setup(_coord_refs(coord, n, "texture_grad", "coord"))
+    grad = _tex_lambda_src(_coord_refs(d_dx, n, "texture_grad", "d_dx"),
+                           _coord_refs(d_dy, n, "texture_grad", "d_dy"))
+    return _sampler(tex, "tex, coord, d_dx, d_dy", setup, n, "lam_grad", grad)

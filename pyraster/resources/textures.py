@@ -29,7 +29,7 @@ import numpy as np
 
 from .images import png_bytes, to_rgba8
 
-__all__ = ["Texture", "REPEAT", "CLAMP", "MIRROR", "NEAREST", "LINEAR", "MAX_SIZE"]
+__all__ = ["Texture", "TextureSpec", "REPEAT", "CLAMP", "MIRROR", "NEAREST", "LINEAR", "MAX_SIZE"]
 
 # Codes as compiled shaders see them (the uniform tuple).
 REPEAT, CLAMP, MIRROR = 0, 1, 2
@@ -40,6 +40,52 @@ _WRAPS = {"repeat": REPEAT, "clamp": CLAMP, "clamp_to_edge": CLAMP, "mirror": MI
           "mirrored_repeat": MIRROR}
 _FILTERS = {"nearest": NEAREST, "linear": LINEAR}
 _AXES = "str"
+
+
+class TextureSpec:
+    """What compiled code may assume about a texture, fixed when the texture is made: the last
+    element of ``Texture.uniform``.
+
+    ``pyraster.glsl`` gives it a Numba type of its own that carries these values, so a shader is
+    compiled for them (a kernel variant per combination): its sampler has no branch on the
+    filter, the wrap modes or the mip count, and wraps power-of-two axes with a bit mask.
+
+    Parameters
+    ----------
+    filter : int
+        ``NEAREST`` or ``LINEAR``.
+    wrap : tuple of int
+        ``REPEAT``, ``CLAMP`` or ``MIRROR`` per axis.
+    mipmapped : bool
+        More than one level.
+    pow2 : bool
+        Every axis of the base level is a power of two (so every level's is).
+
+    >>> TextureSpec(LINEAR, (REPEAT, CLAMP), False, True)
+    TextureSpec(filter=1, wrap=(0, 1), mipmapped=False, pow2=True)
+    """
+
+    __slots__ = ("filter", "wrap", "mipmapped", "pow2")
+
+    def __init__(self, filter: int, wrap: tuple[int, ...], mipmapped: bool, pow2: bool) -> None:
+        self.filter = int(filter)
+        self.wrap = tuple(int(w) for w in wrap)
+        self.mipmapped = bool(mipmapped)
+        self.pow2 = bool(pow2)
+
+    def key(self) -> tuple:
+        """The values as a tuple (what the compiled type is keyed on)."""
+        return (self.filter, self.wrap, self.mipmapped, self.pow2)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, TextureSpec) and self.key() == other.key()
+
+    def __hash__(self) -> int:
+        return hash(self.key())
+
+    def __repr__(self) -> str:
+        return (f"TextureSpec(filter={self.filter}, wrap={self.wrap}, mipmapped={self.mipmapped}, "
+                f"pow2={self.pow2})")
 
 
 def _load(data: Any) -> np.ndarray:
@@ -210,7 +256,8 @@ class Texture:
         The texture's dimension; by default 1 for a 1-axis array, 2 for 2 or 3 axes, 3 for 4.
 
     Attributes: ``dims``, ``size`` (w[, h[, d]]), ``channels``, ``filter``, ``wrap``, ``mipmap``,
-    ``levels`` (the size of each mip level), ``level(i)`` (a level's RGBA texels as float32,
+    ``levels`` (the size of each mip level), ``spec`` (a ``TextureSpec``: what shaders are
+    compiled for), ``level(i)`` (a level's RGBA texels as float32,
     oriented as the input), ``uniform`` (what compiled shaders receive). ``Texture.from_levels``
     takes every mip level from the caller instead of computing them.
 
@@ -283,10 +330,13 @@ class Texture:
         self.levels = [tuple(int(n) for n in row[1:1 + dims]) for row in table]
         self.data = flat
         self.table = table
-        #: What compiled shaders receive (``pipeline._as_uniform``): (texels float32 (n * 4,),
+        pow2 = all(n & (n - 1) == 0 for n in self.size)
+        self.spec = TextureSpec(_FILTERS[self.filter], wrap_codes, len(chain) > 1, pow2)
+        #: What compiled shaders receive (``inputs.as_uniform``): (texels float32 (n * 4,),
         #: levels int64 (L, 4) = (offset, w, h, d), base size (dims ints), wrap codes (dims ints),
-        #: filter code). The length of the size tuple is the dimension, known at compile time.
-        self.uniform = (flat, table, self.size, wrap_codes, _FILTERS[self.filter])
+        #: ``TextureSpec``). The length of the size tuple is the dimension, and the spec's values
+        #: are part of the compiled type, both known at compile time.
+        self.uniform = (flat, table, self.size, wrap_codes, self.spec)
 
     def level(self, i: int) -> np.ndarray:
         """Mip level ``i`` as RGBA float32, oriented as the input: (w, 4), (h, w, 4) with row 0 on
