@@ -217,6 +217,28 @@ def test_compiled_matches_reference_on_random_inputs():
                     assert lo - 1e-6 <= min(ref[0][:3]) and max(ref[0][:3]) <= hi + 1e-6
 
 
+def test_specialised_sampler_equals_generic_and_reference_on_power_of_two_sizes():
+    """Texture.uniform ends in a TextureSpec, so the sampler is compiled for the texture's filter,
+    wrap modes and mip count, and wraps power-of-two repeat axes with a bit mask; a tuple with the
+    plain filter code gets the generic sampler. Both equal the reference, and each other to the
+    bit, also for coordinates far outside [0, 1] and negative ones (the mask's two's complement)."""
+    rng = np.random.default_rng(RNG_SEED)
+    data = rng.random((8, 16, 4)).astype(np.float32)
+    for filt, wrap in (("linear", ("repeat", "clamp")), ("nearest", ("repeat", "repeat"))):
+        tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True)
+        assert tex.spec.pow2 and tex.spec.mipmapped and "pow2=True" in str(numba.typeof(tex.uniform))
+        generic = tex.uniform[:4] + (tex.spec.filter,)
+        for _ in range(60):
+            c = tuple(rng.uniform(-40.0, 40.0, 2))
+            lod = float(rng.uniform(-1.0, 6.0))
+            dx = tuple(rng.uniform(-1, 1, 2) * 10 ** rng.uniform(-3, 0.5))
+            dy = tuple(rng.uniform(-1, 1, 2) * 10 ** rng.uniform(-3, 0.5))
+            got = _compiled(tex, c, lod, dx, dy)
+            assert got == _nb_sample2(generic, c, lod, dx, dy)
+            np.testing.assert_allclose(np.array(got), np.array(_reference(tex, c, lod, dx, dy)), rtol=0,
+                                       atol=1e-12)
+
+
 # ----------------------------------------------------------------------------------------------
 # Mipmaps
 

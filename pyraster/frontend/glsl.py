@@ -491,10 +491,13 @@ def _ol_transpose(m):
 # ----------------------------------------------------------------------------------------------
 # Texture sampling (GLSL's texture, textureLod, textureGrad) on a pyraster.Texture uniform.
 #
-# A Texture reaches compiled code as the tuple ``(texels, levels, size, wrap, filter)`` (see
+# A Texture reaches compiled code as the tuple ``(texels, levels, size, wrap, spec)`` (see
 # ``pyraster.textures``): RGBA float32 texels of every mip level in one flat array, a table of
 # (offset, w, h, d) per level, the base size (one int per axis: its length is the dimension),
-# the wrap mode per axis and the filter. The rules are OpenGL 4.6's (section 8.14):
+# the wrap mode per axis and a ``TextureSpec`` (filter, wrap modes, mipmapped, power-of-two
+# sizes), whose values are part of its Numba type: the sampler is compiled for them. A hand-made
+# tuple with the plain filter code in place of the spec gets the generic sampler, which reads
+# filter, wrap and levels at run time (same results). The rules are OpenGL 4.6's (section 8.14):
 #
 #   u = s * w (texel space; texel i covers [i, i + 1), its centre at i + 0.5)
 #   nearest: i = wrap(floor(u));  linear: i0 = wrap(floor(u - 0.5)), i1 = wrap(floor(u - 0.5) + 1),
@@ -634,9 +637,12 @@ def texture_grad(tex, coord, d_dx, d_dy):
 __all__ += ["texture", "texture_lod", "texture_grad"]
 
 
-# Numba side: one generated function per overload and dimension, straight-line code (no calls:
-# calls between separately compiled functions are not inlined, and each would pass the texel
-# array with its reference counting), the same rules as the reference above.
+# Numba side: one generated function per overload, dimension and TextureSpec, straight-line
+# code IR-inlined into the shader (no calls: LLVM did not inline the out-of-line sampler, and each
+# call counted the texel array's references), the same rules as the reference above. The
+# specialised sampler (``_spec_sampler_src``) decides filter, wrap and mip count at compile time
+# and wraps power-of-two repeat axes with a mask: 65 -> 36 ns per bilinear sample in a plain
+# loop, 127 -> 87 for texture_grad (docs/performance.md, section 2).
 
 def _tex_axis_src(fl: str, w: str, mode: str, i: str, k: Optional[str], ind: str) -> str:
     """Lines wrapping texel ``fl`` (an integral float, |fl| <= 2**40 + 1) on an axis of ``w``
@@ -820,21 +826,22 @@ def _spec_wrap_src(a: int, mode: int, pow2: bool, linear: bool) -> list[str]:
         out = [f"{k} = ({i} + 1) & ({w} - 1)"] if linear else []
         return out + [f"{i} = {i} & ({w} - 1)"]
     # repeat on other sizes, mirror: the generic lines, their mode tests constant (folded away)
-    return [f"{w}f = float({w})"] + _tex_axis_src(f"fl{a}", w, str(mode), i, k if linear else None, "").split("\n")
+    generic = _tex_axis_src(f"fl{a}", w, str(mode), i, k if linear else None, "")
+    return [f"{w}f = float({w})"] + generic.split("\n")
 
 
 def _spec_level_src(n: int, spec: tuple, lev: str, weight: Optional[str], ind: str) -> list[str]:
     """Lines adding level ``lev``'s filtered texel at c0..c{n-1}, times ``weight`` (None: 1), to
     r0..r3 (float64, the reference's arithmetic in its order)."""
     filt, wrap, mips, pow2 = spec
-    out = ["off = 0" if lev == "0" else f"off = _lv[{lev} * _lw]"]
+    out = ["off = 0" if lev == "0" else f"off = _lv[min({lev} * _lw, _ln)]"]
     for a in range(n):
         if lev == "0":
             out.append(f"s{a} = max(_b{a}, 1)")
         elif pow2:
-            out.append(f"s{a} = max(_b{a} >> {lev}, 1)")
+            out.append(f"s{a} = max(_b{a} >> min({lev}, 62), 1)")  # a shift past 63 is undefined
         else:
-            out.append(f"s{a} = max(_lv[{lev} * _lw + {a + 1}], 1)")
+            out.append(f"s{a} = max(_lv[min({lev} * _lw + {a + 1}, _ln)], 1)")
         out.append(f"u{a} = min(max(x{a} * s{a}, -{_TEX_LIMIT!r}), {_TEX_LIMIT!r})")
         if filt == _TEX_NEAREST:
             out += [f"fl{a} = math.floor(u{a})", f"i{a} = int(fl{a})"]
@@ -872,10 +879,11 @@ def _spec_sampler_src(params: str, setup: str, n: int, spec: tuple, lam: Optiona
     filt, _, mips, _ = spec
     # Everything the sampler reads of the tuple is taken in its first block, and the arrays as
     # pointers (see _tex_pointer): ``tex`` dies there, so its reference count is not held across
-    # the branches below. Indices into the table are as unchecked as ``levels[lev, k]`` would be;
-    # texel indices are clamped into the array.
+    # the branches below. Every index is clamped into its array (levels into the table's rows,
+    # table and texel indices into the arrays), whatever a hand-made tuple's table says.
     out = [f"def impl({params}):", "    _p = _tex_pointer(tex[0])", "    _last = tex[0].shape[0] // 4 - 1",
-           "    _lv = _tex_pointer(tex[1])", "    _lw = tex[1].shape[1]", "    _q = tex[1].shape[0] - 1"]
+           "    _lv = _tex_pointer(tex[1])", "    _lw = tex[1].shape[1]", "    _ln = tex[1].size - 1",
+           "    _q = tex[1].shape[0] - 1"]
     out += [f"    _b{a} = tex[2][{a}]" for a in range(n)]
     out += [setup, "    r0 = 0.0", "    r1 = 0.0", "    r2 = 0.0", "    r3 = 0.0"]
     out += [f"    x{a} = c{a} if math.isfinite(c{a}) else 0.0" for a in range(n)]
