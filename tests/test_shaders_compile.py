@@ -192,6 +192,47 @@ def test_second_program_with_the_same_shaders_compiles_nothing():
     assert np.all(fb1.color == [51, 102, 153, 255])
 
 
+@pr.vertex
+def vs_k(a, u):
+    return (a.position[0], a.position[1], a.position[2], a.position[3]), (a.color,)
+
+
+@pr.fragment
+def fs_k(v, u):
+    return (u.k[0] * 1.0, v[0][1], v[0][2], 1.0)
+
+
+def test_variant_memo_follows_the_uniforms_types_and_shapes():
+    """The lookup memoises the variant on the uniforms' structure (no numba.typeof per draw): a
+    uniform that changes type or shape must reach its own variant, the same one the full lookup
+    (typeof and the hashed key) finds."""
+    from pyraster.frontend import compiler
+
+    state = compiler.State(depth_func=None, depth_write=False, depth_format=None, color_format="rgba8",
+                           color_mask=(True, True, True, True), interpolation="perspective")
+    spec = (("color", 3), ("position", 4))
+    values = [(0.25, 0.5), (0.25, 0.5, 0.75), np.full(5, 0.25), np.arange(5, dtype=np.int64)]
+    keys = []
+    for k in values + values[::-1]:
+        memoised = compiler.compile_variant(vs_k, fs_k, spec, {"k": k}, state)
+        compiler._memo.clear()
+        full = compiler.compile_variant(vs_k, fs_k, spec, {"k": k}, state)
+        assert memoised.key == full.key and full.compiled_now is False
+        keys.append(full.key)
+    assert len(set(keys)) == 4 and keys[:4] == keys[4:][::-1]
+    ro = np.full(5, 0.25)
+    ro.flags.writeable = False  # Numba types a read-only array apart
+    key = compiler._memo_key(vs_k, fs_k, spec, ("k",), {"k": ro}, state, ("color",))
+    assert key != compiler._memo_key(vs_k, fs_k, spec, ("k",), {"k": np.full(5, 0.25)}, state, ("color",))
+    assert compiler._memo_key(vs_k, fs_k, spec, ("k",), {"k": 2**63}, state, ("color",)) != \
+        compiler._memo_key(vs_k, fs_k, spec, ("k",), {"k": 1}, state, ("color",))  # uint64 vs int64
+    fb = pr.Framebuffer(W, H)
+    for k in values:
+        pr.draw(fb, pr.Program(vs_k, fs_k), {"position": FULL, "color": np.tile((0.2, 0.4, 0.6), (3, 1))},
+                uniforms={"k": k}, depth_func=None)
+        assert np.all(fb.color[..., 0] == round(float(k[0]) * 255))
+
+
 _MODULE = '''
 import pyraster as pr
 

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numba
+import numpy as np
 
 from ..stages import assembly, parallel
 from ..targets.blend import Blend
@@ -107,6 +108,42 @@ def _uniform_class(names: tuple[str, ...]) -> type:
     return cls
 
 
+# The variant lookup's memo: numba.typeof of the uniforms cost 150-300 us per draw (most of a
+# small draw's lookup, docs/performance.md section 3). A uniform's structure below decides its
+# Numba type, so (shaders, inputs' structure, state) -> variant skips typeof and the key's hash.
+_memo: dict[tuple, Variant] = {}
+_INT64 = (-2**63, 2**63)  # numba.typeof(int): int64 inside, uint64 (or an error) outside
+
+
+class _Unkeyed(Exception):
+    """A uniform whose Numba type its structure does not pin down here: no memo for that draw."""
+
+
+def _structure(v) -> Any:
+    """What numba.typeof reads of a converted uniform (``inputs.as_uniform``'s kinds), hashable."""
+    t = type(v)
+    if t is float or t is bool:
+        return t
+    if t is int:
+        return t, _INT64[0] <= v < _INT64[1]
+    if t is np.ndarray:
+        fl = v.flags
+        return t, v.dtype.str, v.ndim, fl.c_contiguous, fl.f_contiguous, fl.writeable, fl.aligned
+    if isinstance(v, np.generic):
+        return t
+    if isinstance(v, tuple):  # the class too: a namedtuple types differently from a tuple
+        return (t,) + tuple(_structure(x) for x in v)
+    raise _Unkeyed
+
+
+def _memo_key(vs, fs, attr_spec, uniform_names, uniform_values, state, fs_outputs) -> Optional[tuple]:
+    try:
+        return (vs, fs, attr_spec, uniform_names, state, fs_outputs,
+                tuple(_structure(uniform_values[k]) for k in uniform_names))
+    except (_Unkeyed, TypeError):  # TypeError: something unhashable
+        return None
+
+
 def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_values: dict,
                     state: State) -> Variant:
     """The compiled variant for these shaders, inputs and state: from memory, disk, or compiled now.
@@ -115,8 +152,12 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     holds the converted uniforms (the ones the shaders read).
     """
     uniform_names = tuple(sorted(uniform_values))
-    utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
     fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
+    memo = _memo_key(vs, fs, attr_spec, uniform_names, uniform_values, state, fs_outputs)
+    hit = _memo.get(memo) if memo is not None else None
+    if hit is not None:
+        return hit
+    utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
     key = cache.variant_key([source_for(vs, "vs").text, source_for(fs, "fs").text, repr(attr_spec),
                              repr(uniform_names), str(utype), repr(state), repr(fs_outputs)])
     with _lock:
@@ -138,6 +179,8 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
         meta = mod._PR_META
         var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now)
         _loaded[key] = var
+        if memo is not None:
+            _memo[memo] = dataclasses.replace(var, compiled_now=False)
         return var
 
 
