@@ -200,6 +200,39 @@ def test_edge_cases_match_reference(name):
     np.testing.assert_array_equal(draw_coverage(8, 8, pos), reference_coverage(pos, 8, 8))
 
 
+@settings(max_examples=300, deadline=None)
+@given(st.integers(-2**25, 2**25), st.integers(-2**25, 2**25), st.integers(-2**25, 2**25),
+       st.integers(-2**25, 2**25), st.integers(-40, 40), st.integers(-300, 300))
+def test_edge_walk_steps_the_exact_row_spans(AX, AY, BX, BY, py0, lo):
+    """The tile kernel's incremental spans (``raster.edge_walk`` stepped per row, as
+    ``codegen.span_step`` does) give, row after row, the bounds ``row_span`` solves exactly, for
+    edges across the whole guard band, horizontal and vertical ones included."""
+    from pyraster.stages.raster import edge_setup, edge_walk, row_span
+
+    for ax, ay, bx, by in ((AX, AY, BX, BY), (AX, AY, BX, AY), (AX, AY, AX, BY), (AX, AY, AX + 1, AY + 3)):
+        if (ax, ay) == (bx, by):
+            continue
+        a, d, c = edge_setup(ax, ay, bx, by, py0)
+        q, r, g, h, den = edge_walk(a, c, d)
+        hi = lo + 500
+        for _ in range(40):
+            want = row_span(lo, hi, a, c, 0, 0, 0, 0)  # the other two edges admit every pixel
+            xl, xr = lo, hi
+            if a > 0:
+                xl = max(xl, q + 1)
+            elif a < 0:
+                xr = min(xr, q)
+            elif c < 0:
+                xr = lo - 1
+            assert (xl <= xr) == (want[0] <= want[1])
+            if xl <= xr:
+                assert (xl, xr) == want
+            q, r = q + g, r + h
+            if r >= den:
+                q, r = q + 1, r - den
+            c += d
+
+
 def test_winding_and_culling():
     pos = win_to_clip(EDGE_CASES["square-upper-right"], 8, 8)
     want = reference_coverage(pos, 8, 8)

@@ -65,7 +65,7 @@ BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set()
 BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
-MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "row_span", "njit", "_pr_njit",
+MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "njit", "_pr_njit",
                             "_pr_vs", "_pr_fs", "_PrAttributes"})
 
 
@@ -89,7 +89,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
-from pyraster.stages.raster import SUBPIXEL, edge_setup, row_span
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk
 
 
 def _pr_njit(fn=None, **options):
@@ -264,6 +264,27 @@ class Coverage(NamedTuple):
     pixel: Code
 
 
+def edge_walks(offset: str) -> list[str]:
+    """Per triangle: each edge's x bound on the first row and its exact step (``raster.edge_walk``);
+    ``offset`` ("" or " + em{e}") widens the edge to its most permissive sample."""
+    return [f"wq{e}, wr{e}, wg{e}, wh{e}, wd{e} = edge_walk(a{e}, c{e}{offset.format(e=e)}, d{e})"
+            for e in range(3)]
+
+
+def span_step(offset: str) -> Code:
+    """Per row: the covered span [xl, xr] from the three edge walks (the exact spans
+    ``raster.row_span`` solves with divisions), then each walk stepped to the next row."""
+    lines = ["xl = bx0", "xr = bx1"]
+    for e in range(3):
+        lines += [block(f"if a{e} > 0:", f"xl = max(xl, wq{e} + 1)"),
+                  block(f"elif a{e} < 0:", f"xr = min(xr, wq{e})"),
+                  block(f"elif c{e}{offset.format(e=e)} < 0:", "xr = bx0 - 1")]
+    for e in range(3):
+        lines += [f"wq{e} += wg{e}", f"wr{e} += wh{e}", block(f"if wr{e} >= wd{e}:", f"wr{e} -= wd{e}",
+                                                                 f"wq{e} += 1")]
+    return code(*lines, title="coverage: the row's span")
+
+
 def coverage(samples: int) -> Coverage:
     """Which pixels (one sample at the centre) or samples (MSAA 4x) a triangle covers.
 
@@ -273,7 +294,7 @@ def coverage(samples: int) -> Coverage:
     functions offset per sample; ``zo{s}`` is the depth offset of each sample from the centre.
     """
     if samples == 1:
-        return Coverage(Code(), code("xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)"), Code())
+        return Coverage(code(*edge_walks(""), title="coverage: edge walks"), span_step(""), Code())
     half = SUBPIXEL // 2
     pos = MSAA4_POSITIONS
     tri = [f"e{e}_{s} = (d{e} * {oy - half} + a{e} * {ox - half}) // SUBPIXEL"
@@ -282,7 +303,8 @@ def coverage(samples: int) -> Coverage:
     tri += [f"zo{s} = dzx * {(ox - half) / SUBPIXEL!r} + dzy * {(oy - half) / SUBPIXEL!r}"
             for s, (ox, oy) in enumerate(pos)]
     tri += [f"em{e} = max(max(e{e}_0, e{e}_1), max(e{e}_2, e{e}_3))" for e in range(3)]
-    span = code("xl, xr = row_span(bx0, bx1, a0, c0 + em0, a1, c1 + em1, a2, c2 + em2)")
+    tri += edge_walks(" + em{e}")
+    span = span_step(" + em{e}")
     pix = [f"E{e} = a{e} * np.int64(px) + c{e}" for e in range(3)]  # px is unsigned: int64 math
     pix.append("cv = (" + "\n      | ".join(
         f"(np.int64((E0 + e0_{s} >= 0) & (E1 + e1_{s} >= 0) & (E2 + e2_{s} >= 0)) << {s})"

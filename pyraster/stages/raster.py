@@ -56,6 +56,8 @@ fa{k}, fb{k}                d l_k / dx, d l_k / dy (per px)                     
 z{k}, q{k}                  vertex depth (window, [0, 1]); 1 / w_clip                     template
 py, px                      pixel row and column (window px; px unsigned)                 template
 xl, xr                      the row's covered pixels (window px)                          coverage
+wq{e}, wr{e}, wg{e}, wh{e}  edge e's x bound on this row, remainder; their steps per row     coverage
+wd{e}                       edge e's divisor, abs(a{e}) (1/256^2 px per px)               coverage
 fy, fx                      centre of row py; of pixel xl (window px)                     template
 l0s, l1s, l2s, o            screen barycentrics at (fx, fy); px - xl                      template
 sa{k}, sq{k}, sdz           float32 precision: fa{k}, q{k}, d z / dx, in float32          screen_weights
@@ -111,7 +113,7 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE",
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "RASTER_TEMPLATE",
            "MSAA4_POSITIONS", "MSAA4_RANGE"]
 
 # The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
@@ -174,6 +176,43 @@ def _edge_range(a, c, lo, hi):
     elif c < 0:
         hi = lo - 1
     return lo, hi
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _floor_div(n, d):
+    """(floor(n / d), n - d * floor(n / d)) for int64 n and d > 0, exactly: a float estimate (off
+    by at most one for |n| < 2^53, which the guard band keeps) corrected with integer tests."""
+    q = np.int64(math.floor(n / d))
+    r = n - q * d
+    while r < 0:
+        q -= 1
+        r += d
+    while r >= d:
+        q += 1
+        r -= d
+    return q, r
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def edge_walk(a, c, d):
+    """An edge's x bound on the first row and how it moves per row, exactly, for incremental spans.
+
+    ``a``, ``c``, ``d`` as ``edge_setup``'s (``c`` on the first row). A left edge (``a > 0``)
+    admits px >= floor((-1 - c) / a) + 1, a right edge (``a < 0``) px <= floor(c / -a); the
+    numerator moves by -d or d per row. Returns (q, r, g, h, den): the floor and remainder of
+    the numerator over den = |a| on the first row, and of its step per row, so that the next row's
+    bound is q + g (+ 1 when r + h reaches den): two adds and a compare per row where ``row_span``
+    divides. A horizontal edge (``a == 0``) is tested on ``c`` per row instead: (0, 0, 0, 0, 1).
+    """
+    if a > 0:
+        q, r = _floor_div(-1 - c, a)
+        g, h = _floor_div(-d, a)
+        return q, r, g, h, a
+    if a < 0:
+        q, r = _floor_div(c, -a)
+        g, h = _floor_div(d, -a)
+        return q, r, g, h, -a
+    return np.int64(0), np.int64(0), np.int64(0), np.int64(0), np.int64(1)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")

@@ -9,7 +9,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
-from pyraster.stages.raster import SUBPIXEL, edge_setup, row_span
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk
 
 
 def _pr_njit(fn=None, **options):
@@ -136,8 +136,47 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             t2_0 = var[i0, 2]
             t2_1 = var[i1, 2]
             t2_2 = var[i2, 2]
+            # coverage: edge walks
+            wq0, wr0, wg0, wh0, wd0 = edge_walk(a0, c0, d0)
+            wq1, wr1, wg1, wh1, wd1 = edge_walk(a1, c1, d1)
+            wq2, wr2, wg2, wh2, wd2 = edge_walk(a2, c2, d2)
             for py in range(by0, by1 + 1):
-                xl, xr = row_span(bx0, bx1, a0, c0, a1, c1, a2, c2)
+                # coverage: the row's span
+                xl = bx0
+                xr = bx1
+                if a0 > 0:
+                    xl = max(xl, wq0 + 1)
+                elif a0 < 0:
+                    xr = min(xr, wq0)
+                elif c0 < 0:
+                    xr = bx0 - 1
+                if a1 > 0:
+                    xl = max(xl, wq1 + 1)
+                elif a1 < 0:
+                    xr = min(xr, wq1)
+                elif c1 < 0:
+                    xr = bx0 - 1
+                if a2 > 0:
+                    xl = max(xl, wq2 + 1)
+                elif a2 < 0:
+                    xr = min(xr, wq2)
+                elif c2 < 0:
+                    xr = bx0 - 1
+                wq0 += wg0
+                wr0 += wh0
+                if wr0 >= wd0:
+                    wr0 -= wd0
+                    wq0 += 1
+                wq1 += wg1
+                wr1 += wh1
+                if wr1 >= wd1:
+                    wr1 -= wd1
+                    wq1 += 1
+                wq2 += wg2
+                wr2 += wh2
+                if wr2 >= wd2:
+                    wr2 -= wd2
+                    wq2 += 1
                 if xl <= xr:
                     fy = py + 0.5
                     fx = xl + 0.5
