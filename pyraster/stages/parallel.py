@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
 import numba
+from numba.np.ufunc import parallel as _numba_parallel
 
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
@@ -23,6 +24,13 @@ _lock = threading.Lock()
 
 def num_threads() -> int:
     """Threads used per draw: Numba's setting (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``)."""
+    # numba.get_num_threads takes a multiprocessing lock before reading its (thread-local) setting:
+    # 6-10 us, at every launch (7 per draw). Once Numba's threads are up, read the setting alone
+    # (0.1 us); if a Numba release renames either name, the public call still answers.
+    if getattr(_numba_parallel, "_is_initialized", False):
+        get = getattr(_numba_parallel, "_get_num_threads", None)
+        if get is not None:
+            return int(get())
     return numba.get_num_threads()
 
 
