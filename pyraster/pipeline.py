@@ -59,9 +59,9 @@ class DrawStats:
     painter_pairs: int = 0
     painter_edges: int = 0
 
-    def count_setup(self, status: np.ndarray) -> None:
-        """Count what assembly did with each input triangle (``assembly.ST_*``)."""
-        counts = np.bincount(status, minlength=8)
+    def count_setup(self, counts: np.ndarray) -> None:
+        """Count what assembly did with the input triangles: ``counts[s]`` had status
+        ``assembly.ST_s`` (``Triangles.status_counts``)."""
         self.clipped = int(counts[assembly.ST_CLIPPED])
         self.culled = int(counts[assembly.ST_CULLED])
         self.degenerate = int(counts[assembly.ST_DEGENERATE])
@@ -221,7 +221,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     tris = assembly.assemble(verts.pos_clip, verts.var, call.indices, width, height, call.cull,
                              call.front_ccw, sample_range=srange,
                              parents=bool(call.builtins & _NEEDS_PARENT) or call.painter is not None)
-    stats.count_setup(tris.status)
+    stats.count_setup(tris.status_counts)
     if call.painter is not None and tris.tri.shape[0]:
         tris = _painter_stage(call, tris, stats)
     stats.drawn = int(tris.tri.shape[0])
@@ -290,7 +290,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
     variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
                    tris.tbox, tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets),
                    tris.parent, verts.pos_clip, call.indices, call.inv_proj, uv, call.draw_id,
-                   tiles=bins.busy)
+                   bins.work, tiles=bins.busy)
     return int(frags.sum())
 
 

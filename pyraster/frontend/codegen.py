@@ -65,8 +65,8 @@ BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set()
 BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
-MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "njit", "_pr_njit",
-                            "_pr_vs", "_pr_fs", "_PrAttributes"})
+MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "tile_share", "njit",
+                            "_pr_njit", "_pr_vs", "_pr_fs", "_PrAttributes"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -89,7 +89,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
-from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, tile_share
 
 
 def _pr_njit(fn=None, **options):

@@ -48,6 +48,7 @@ ST_OK, ST_CULLED, ST_DEGENERATE, ST_NONFINITE, ST_OUTSIDE, ST_CLIPPED = 0, 1, 2,
 CULL_NONE, CULL_BACK, CULL_FRONT = 0, 1, 2
 CENTRE_RANGE = (SUBPIXEL // 2, SUBPIXEL // 2)  # single-sampled: the pixel centre, in 1/256 px
 PARALLEL_GRAIN = 8192  # vertices or triangles below which a second thread costs more than it saves
+BLOCK = 4096  # input triangles per block of setup's sums: parts take whole blocks, in order
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -301,64 +302,88 @@ def _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, mask, cull, front_ccw, width
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _blocks(m, part, nparts):
+    """The contiguous range of BLOCKs of m triangles that part ``part`` of ``nparts`` handles."""
+    return _part((m + BLOCK - 1) // BLOCK, part, nparts)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                slo, shi, ntri, nvert, status):
-    """Pass 1: for each input triangle, how many triangles and new vertices it will produce."""
+                slo, shi, ntri, nvert, status, blk):
+    """Pass 1: for each input triangle, how many triangles and new vertices it will produce, and
+    per BLOCK of input triangles their sums and the count of each status (``blk``, (nblocks,
+    2 + 8)): the prefix sums over blocks are then a few dozen numbers, not one per triangle."""
     dummy_f = np.empty((0, 4))
     dummy_i = np.empty((0, 2), np.int64)
     dummy_v = np.empty((0, var.shape[1]))
     dummy_t = np.empty((0, 3), np.int32)
     dummy_b = np.empty((0, 4), np.int32)
-    lo, hi = _part(indices.shape[0], part, nparts)
-    for t in range(lo, hi):
-        i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
-        ntri[t] = 0
-        nvert[t] = 0
-        c0, c1, c2 = code[i0], code[i1], code[i2]
-        if (c0 | c1 | c2) & NONFINITE:
-            status[t] = ST_NONFINITE
-            continue
-        if c0 & c1 & c2:
-            status[t] = ST_OUTSIDE
-            continue
-        if (c0 | c1 | c2) == 0:
-            s = _classify(fix, i0, i1, i2, cull, front_ccw, width, height, slo, shi)
+    m = indices.shape[0]
+    b0, b1 = _blocks(m, part, nparts)
+    for b in range(b0, b1):
+        for j in range(blk.shape[1]):
+            blk[b, j] = 0
+        for t in range(b * BLOCK, min(b * BLOCK + BLOCK, m)):
+            i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
+            nt = 0
+            nv = 0
+            c0, c1, c2 = code[i0], code[i1], code[i2]
+            if (c0 | c1 | c2) & NONFINITE:
+                s = ST_NONFINITE
+            elif c0 & c1 & c2:
+                s = ST_OUTSIDE
+            elif (c0 | c1 | c2) == 0:
+                s = _classify(fix, i0, i1, i2, cull, front_ccw, width, height, slo, shi)
+                nt = 1 if s == ST_OK else 0
+            else:
+                nv, nt = _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c0 | c1 | c2, cull, front_ccw,
+                                      width, height, slo, shi, dummy_f, dummy_i, dummy_v, dummy_t,
+                                      dummy_b, 0, 0, False)
+                s = ST_CLIPPED
             status[t] = s
-            if s == ST_OK:
-                ntri[t] = 1
-            continue
-        nv, nt = _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c0 | c1 | c2, cull, front_ccw,
-                              width, height, slo, shi, dummy_f, dummy_i, dummy_v, dummy_t, dummy_b, 0, 0,
-                              False)
-        status[t] = ST_CLIPPED
-        ntri[t] = nt
-        nvert[t] = nv
+            ntri[t] = nt
+            nvert[t] = nv
+            blk[b, 0] += nt
+            blk[b, 1] += nv
+            blk[b, 2 + s] += 1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                slo, shi, ntri, nvert, tri_off, vert_off, nbase, win_all, fix_all, var_all, tri, tbox):
-    """Pass 2: write triangle records (and clipped vertices after the first ``nbase``)."""
-    lo, hi = _part(indices.shape[0], part, nparts)
-    for t in range(lo, hi):
-        if ntri[t] == 0:
-            continue
-        i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
-        o = tri_off[t]
-        if nvert[t] == 0:
-            X0, Y0 = fix[i0, 0], fix[i0, 1]
-            X1, Y1 = fix[i1, 0], fix[i1, 1]
-            X2, Y2 = fix[i2, 0], fix[i2, 1]
-            if _area2(X0, Y0, X1, Y1, X2, Y2) > 0:
-                tri[o, 0], tri[o, 1], tri[o, 2] = i0, i1, i2
+                slo, shi, ntri, nvert, blk_off, nbase, win_all, fix_all, var_all, tri, tbox, parent):
+    """Pass 2: write triangle records (and clipped vertices after the first ``nbase``); each
+    block starts at its offsets ``blk_off[b]`` (triangles, new vertices). ``parent`` (T,) or (0,):
+    the input triangle of each record, when asked for."""
+    m = indices.shape[0]
+    b0, b1 = _blocks(m, part, nparts)
+    with_parent = parent.shape[0] > 0
+    for b in range(b0, b1):
+        o = blk_off[b, 0]
+        vo = blk_off[b, 1]
+        for t in range(b * BLOCK, min(b * BLOCK + BLOCK, m)):
+            nt = ntri[t]
+            if nt == 0:
+                continue
+            i0, i1, i2 = indices[t, 0], indices[t, 1], indices[t, 2]
+            if nvert[t] == 0:
+                X0, Y0 = fix[i0, 0], fix[i0, 1]
+                X1, Y1 = fix[i1, 0], fix[i1, 1]
+                X2, Y2 = fix[i2, 0], fix[i2, 1]
+                if _area2(X0, Y0, X1, Y1, X2, Y2) > 0:
+                    tri[o, 0], tri[o, 1], tri[o, 2] = i0, i1, i2
+                else:
+                    tri[o, 0], tri[o, 1], tri[o, 2] = i0, i2, i1
+                bx0, by0, bx1, by1 = pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
+                tbox[o, 0], tbox[o, 1], tbox[o, 2], tbox[o, 3] = bx0, by0, bx1, by1
             else:
-                tri[o, 0], tri[o, 1], tri[o, 2] = i0, i2, i1
-            bx0, by0, bx1, by1 = pixel_box(X0, Y0, X1, Y1, X2, Y2, width, height, slo, shi)
-            tbox[o, 0], tbox[o, 1], tbox[o, 2], tbox[o, 3] = bx0, by0, bx1, by1
-        else:
-            c = code[i0] | code[i1] | code[i2]
-            _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c, cull, front_ccw, width, height, slo, shi,
-                         win_all, fix_all, var_all, tri, tbox, nbase + vert_off[t], o, True)
+                c = code[i0] | code[i1] | code[i2]
+                _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c, cull, front_ccw, width, height, slo,
+                             shi, win_all, fix_all, var_all, tri, tbox, nbase + vo, o, True)
+            if with_parent:
+                for j in range(nt):
+                    parent[o + j] = t
+            o += nt
+            vo += nvert[t]
 
 
 class Triangles(NamedTuple):
@@ -371,6 +396,7 @@ class Triangles(NamedTuple):
     tbox: np.ndarray  # (T, 4) int32: inclusive pixel box x0, y0, x1, y1
     parent: np.ndarray  # (T,) int32: the user's triangle (a row of indices) of each; (0,) unless asked
     status: np.ndarray  # (m,) uint8: ST_* of each input triangle
+    status_counts: np.ndarray  # (8,) int64: how many input triangles have each ST_* status
 
 
 def guard_band_factors(width: int, height: int) -> tuple[float, float]:
@@ -413,25 +439,24 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     parallel.run(project_vertices, pos_clip, var, width, height, gx, gy, win, fix, code,
                  items=n, grain=PARALLEL_GRAIN)
     m = indices.shape[0]
-    ntri = np.empty(m, np.int64)
-    nvert = np.empty(m, np.int64)
+    ntri = np.empty(m, np.uint8)  # at most MAX_POLY - 2 triangles and MAX_POLY vertices each
+    nvert = np.empty(m, np.uint8)
     status = np.empty(m, np.uint8)
+    blk = np.empty(((m + BLOCK - 1) // BLOCK, 10), np.int64)
     parallel.run(setup_count, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
-                 slo, shi, ntri, nvert, status, items=m, grain=PARALLEL_GRAIN)
-    tri_off = np.cumsum(ntri) - ntri
-    vert_off = np.cumsum(nvert) - nvert
-    T = int(ntri.sum())
-    extra = int(nvert.sum())
+                 slo, shi, ntri, nvert, status, blk, items=m, grain=PARALLEL_GRAIN)
+    sums = blk[:, :2]
+    blk_off = np.cumsum(sums, axis=0) - sums  # each block's first triangle and new vertex
+    T, extra = (int(x) for x in sums.sum(axis=0))
     if extra:
         win = np.concatenate([win, np.empty((extra, 4))])
         fix = np.concatenate([fix, np.empty((extra, 2), np.int64)])
         var = np.concatenate([var, np.empty((extra, var.shape[1]))])
     tri = np.empty((T, 3), np.int32)
     tbox = np.empty((T, 4), np.int32)
+    parent = np.empty(T if parents else 0, np.int32)
     if T:
         parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
-                     height, slo, shi, ntri, nvert, tri_off, vert_off, n, win, fix, var, tri, tbox, items=m,
+                     height, slo, shi, ntri, nvert, blk_off, n, win, fix, var, tri, tbox, parent, items=m,
                      grain=PARALLEL_GRAIN)
-    # ntri[t] copies of t, in order
-    parent = np.repeat(np.arange(m, dtype=np.int32), ntri) if parents else np.zeros(0, np.int32)
-    return Triangles(win, fix, var, tri, tbox, parent, status)
+    return Triangles(win, fix, var, tri, tbox, parent, status, blk[:, 2:].sum(axis=0))

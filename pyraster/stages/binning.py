@@ -25,30 +25,48 @@ from . import parallel
 
 TILE_SIZE = 128  # px; long rows amortise per-row span setup (64 px was 25% slower); 64 tiles at 1024x1024
 CHUNK = 4096  # triangles per binning chunk
+# A triangle's fixed cost in the tile kernel (set-up, bin traversal, row spans), in pixels' worth:
+# only the tile kernel's schedule reads it (``raster.tile_share``), never the output.
+TRIANGLE_COST = 16
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _count(part, nparts, tbox, tile, ntx, nchunks, counts):
-    for c in range(part, nchunks, nparts):
+def _chunks(nchunks, part, nparts):
+    """Part ``part``'s contiguous range of chunks: the triangles it reads are contiguous, and its
+    counters (a row per chunk) share no cache line with another part's."""
+    return nchunks * part // nparts, nchunks * (part + 1) // nparts
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _count(part, nparts, tbox, tile, ntx, nchunks, counts, work):
+    """Each chunk's triangles per tile, and the work they are estimated to give the tile kernel
+    (``TRIANGLE_COST`` plus half the pixels of the box within the tile, in pixel-costs)."""
+    c0, c1 = _chunks(nchunks, part, nparts)
+    for c in range(c0, c1):
         lo = c * CHUNK
         hi = min(lo + CHUNK, tbox.shape[0])
         for t in range(lo, hi):
-            for ty in range(tbox[t, 1] // tile, tbox[t, 3] // tile + 1):
-                for tx in range(tbox[t, 0] // tile, tbox[t, 2] // tile + 1):
-                    counts[ty * ntx + tx, c] += 1
+            x0, y0, x1, y1 = tbox[t, 0], tbox[t, 1], tbox[t, 2], tbox[t, 3]
+            for ty in range(y0 // tile, y1 // tile + 1):
+                h = min(y1, ty * tile + tile - 1) - max(y0, ty * tile) + 1
+                for tx in range(x0 // tile, x1 // tile + 1):
+                    w = min(x1, tx * tile + tile - 1) - max(x0, tx * tile) + 1
+                    counts[c, ty * ntx + tx] += 1
+                    work[c, ty * ntx + tx] += TRIANGLE_COST + (w * h) // 2
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _fill(part, nparts, tbox, tile, ntx, nchunks, cursor, items):
-    for c in range(part, nchunks, nparts):
+    c0, c1 = _chunks(nchunks, part, nparts)
+    for c in range(c0, c1):
         lo = c * CHUNK
         hi = min(lo + CHUNK, tbox.shape[0])
         for t in range(lo, hi):
             for ty in range(tbox[t, 1] // tile, tbox[t, 3] // tile + 1):
                 for tx in range(tbox[t, 0] // tile, tbox[t, 2] // tile + 1):
                     b = ty * ntx + tx
-                    items[cursor[b, c]] = t
-                    cursor[b, c] += 1
+                    items[cursor[c, b]] = t
+                    cursor[c, b] += 1
 
 
 def tile_grid(width: int, height: int, tile: int = TILE_SIZE) -> tuple[int, int]:
@@ -63,6 +81,7 @@ class Bins(NamedTuple):
     tile: int  # tile size in px
     ntx: int  # tiles across
     nty: int  # tiles down
+    work: np.ndarray  # (ntx * nty,) int64: estimated tile-kernel work per tile (``_count``)
 
     @property
     def busy(self) -> int:
@@ -76,17 +95,18 @@ def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SI
     ntiles = ntx * nty
     T = tbox.shape[0]
     nchunks = max(1, (T + CHUNK - 1) // CHUNK)
-    counts = np.zeros((ntiles, nchunks), np.int64)
+    counts = np.zeros((nchunks, ntiles), np.int64)  # chunk-major: see _chunks
+    work = np.zeros((nchunks, ntiles), np.int64)
     if T:
-        parallel.run(_count, tbox, tile, ntx, nchunks, counts, items=nchunks)
-    flat = counts.ravel()
+        parallel.run(_count, tbox, tile, ntx, nchunks, counts, work, items=nchunks)
+    flat = counts.T.ravel()  # slots are tile-major, then chunk-major
     start_flat = np.cumsum(flat) - flat
-    total = int(flat.sum())
-    cursor = start_flat.reshape(ntiles, nchunks).copy()
+    total = int(start_flat[-1] + flat[-1])
+    cursor = np.ascontiguousarray(start_flat.reshape(ntiles, nchunks).T)
     bin_start = np.empty(ntiles + 1, np.int64)
-    bin_start[:ntiles] = cursor[:, 0]
+    bin_start[:ntiles] = cursor[0]
     bin_start[ntiles] = total
     items = np.empty(total, np.int32)
     if T:
         parallel.run(_fill, tbox, tile, ntx, nchunks, cursor, items, items=nchunks)
-    return Bins(bin_start, items, tile, ntx, nty)
+    return Bins(bin_start, items, tile, ntx, nty, work.sum(axis=0))

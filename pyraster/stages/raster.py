@@ -5,8 +5,8 @@ of the tile kernel and the table of the names its code shares; ``frontend/codege
 the pieces that fill the template (one generator per fixed-function sub-stage: weights,
 interpolation, derivatives, coverage, depth test, built-in outputs, stores; blending in
 ``targets/blend.py``) and ``stages/emitter.py`` places them. Tiles run in parallel (each thread of
-``parallel.py`` takes every n-th tile); within a tile, triangles run in submission order, so output
-bytes do not depend on the thread count.
+``parallel.py`` takes a share balanced by binning's work estimate, ``tile_share``); within a tile,
+triangles run in submission order, so output bytes do not depend on the thread count.
 
 Rules (as OpenGL implementations, llvmpipe among them):
 - vertices are snapped to 1/256 pixel (``SUBPIXEL_BITS``) and edge functions are exact int64;
@@ -113,7 +113,7 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "RASTER_TEMPLATE",
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_share", "RASTER_TEMPLATE",
            "MSAA4_POSITIONS", "MSAA4_RANGE"]
 
 # The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
@@ -176,6 +176,30 @@ def _edge_range(a, c, lo, hi):
     elif c < 0:
         hi = lo - 1
     return lo, hi
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def tile_share(work, part, nparts):
+    """The tiles part ``part`` of ``nparts`` draws: the heaviest tile first to the least loaded
+    part (ties to the lower tile index and the lower part), from the estimated ``work`` per
+    tile (``binning.Bins.work``). Every part computes the same assignment; which thread draws a
+    tile never changes its pixels (a tile's triangles run in submission order)."""
+    order = np.argsort(-work, kind="mergesort")  # stable: equal work keeps the tile order
+    load = np.zeros(nparts, np.int64)
+    mine = np.empty(work.shape[0], np.int64)
+    n = 0
+    for t in order:
+        if work[t] == 0:
+            break  # the rest is empty: nothing to draw, nothing to count
+        p = 0
+        for q in range(1, nparts):
+            if load[q] < load[p]:
+                p = q
+        load[p] += work[t]
+        if p == part:
+            mine[n] = t
+            n += 1
+    return mine[:n]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -244,9 +268,9 @@ RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id):
+               draw_id, work):
     {prologue}
-    for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
+    for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work
         ty = t // ntx
         tx = t - ty * ntx
         tx0 = tx * tile

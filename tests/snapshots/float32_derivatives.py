@@ -9,7 +9,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
-from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, tile_share
 
 
 def _pr_njit(fn=None, **options):
@@ -71,8 +71,8 @@ def _pr_vertex(part, nparts, n, A_color, A_position, u, pos_out, var_out):
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, u, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id):
-    for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
+               draw_id, work):
+    for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work
         ty = t // ntx
         tx = t - ty * ntx
         tx0 = tx * tile
