@@ -113,8 +113,8 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_share", "RASTER_TEMPLATE",
-           "MSAA4_POSITIONS", "MSAA4_RANGE"]
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_share",
+           "RASTER_TEMPLATE", "MSAA4_POSITIONS", "MSAA4_RANGE"]
 
 # The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
 # (0.625, 0.875) as llvmpipe has it, with y measured up from the pixel's bottom edge (GL window
