@@ -86,7 +86,7 @@ class Bins(NamedTuple):
     @property
     def busy(self) -> int:
         """Tiles with at least one triangle: how many parts the tile kernel's work splits into."""
-        return int(np.count_nonzero(np.diff(self.start)))
+        return int(np.count_nonzero(self.work))  # work > 0 exactly where a tile has a triangle
 
 
 def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SIZE) -> Bins:

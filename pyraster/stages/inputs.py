@@ -10,6 +10,7 @@ import keyword
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from . import assembly
 
@@ -34,12 +35,22 @@ def as_attribute(name: str, value: Any) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
+_TEXTURE: list = []  # the Texture class, imported at the first uniform (not at import time)
+
+
+def _texture_class() -> type:
+    # a function-level import statement per uniform cost 2-190 us per call here
+    if not _TEXTURE:
+        from ..resources.textures import Texture
+
+        _TEXTURE.append(Texture)
+    return _TEXTURE[0]
+
+
 def as_uniform(name: str, value: Any):
     """Uniform values as shaders see them: numbers, vector tuples, matrices as tuples of rows,
     larger arrays as float64 (or int64) arrays; a Texture as its tuple (``Texture.uniform``)."""
-    from ..resources.textures import Texture
-
-    if isinstance(value, Texture):
+    if isinstance(value, _texture_class()):
         return value.uniform
     if isinstance(value, (bool, np.bool_)):
         return bool(value)
@@ -56,10 +67,12 @@ def as_uniform(name: str, value: Any):
             raise TypeError(f"uniform {name!r} must be numeric and non-empty, got {arr.dtype} {arr.shape}")
         if arr.ndim == 0:
             return as_uniform(name, arr.item())
+        # tolist() makes Python floats in one call: a float() per numpy scalar cost ~35 us for a
+        # 4x4 matrix, per draw
         if arr.ndim == 1 and arr.shape[0] <= 4:
-            return tuple(float(x) for x in arr)
+            return tuple(arr.astype(np.float64).tolist())
         if arr.ndim == 2 and arr.shape[0] <= 4 and arr.shape[1] <= 4:
-            return tuple(tuple(float(x) for x in row) for row in arr)
+            return tuple(map(tuple, arr.astype(np.float64).tolist()))
         if arr.dtype.kind in "iu":
             return np.ascontiguousarray(arr, dtype=np.int64)
         return np.ascontiguousarray(arr, dtype=np.float64)
@@ -71,6 +84,19 @@ def check_name(kind: str, name: str) -> None:
     if (not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name)
             or name.startswith("_")):
         raise ValueError(f"{kind} name {name!r} must be a Python identifier not starting with '_'")
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _min_max(a):
+    """(min, max) of a non-empty 1-D int64 array in one pass (numpy's two reductions took 250 us
+    on an 82k-triangle mesh's indices)."""
+    lo = a[0]
+    hi = a[0]
+    for i in range(1, a.shape[0]):
+        v = a[i]
+        lo = min(lo, v)
+        hi = max(hi, v)
+    return lo, hi
 
 
 def as_indices(indices: Any, n: int) -> np.ndarray:
@@ -88,7 +114,11 @@ def as_indices(indices: Any, n: int) -> np.ndarray:
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"indices must have shape (m, 3) or (3m,), got {np.shape(indices)}")
     if arr.size:
-        lo, hi = int(arr.min()), int(arr.max())
+        if arr.dtype.kind == "i" and arr.dtype.itemsize <= 8:  # exact in int64: one compiled pass
+            arr = np.ascontiguousarray(arr, dtype=np.int64)
+            lo, hi = (int(x) for x in _min_max(arr.reshape(-1)))
+        else:
+            lo, hi = int(arr.min()), int(arr.max())
         if lo < 0 or hi >= n:
             bad = lo if lo < 0 else hi
             raise ValueError(f"indices must lie in [0, {n}) for {n} vertices; found {bad}")
