@@ -386,6 +386,48 @@ def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
             vo += nvert[t]
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull, front_ccw, slo, shi, parents):
+    """All of ``assemble`` in one call, for draws that run on one part anyway: the same kernels,
+    without three launches and the numpy glue between them (most of a small draw's assembly)."""
+    n = pos_clip.shape[0]
+    m = indices.shape[0]
+    win = np.empty((n, 4))
+    fix = np.empty((n, 2), np.int64)
+    code = np.empty(n, np.uint8)
+    project_vertices(0, 1, pos_clip, var, width, height, gx, gy, win, fix, code)
+    ntri = np.empty(m, np.uint8)
+    nvert = np.empty(m, np.uint8)
+    status = np.empty(m, np.uint8)
+    blk = np.empty(((m + BLOCK - 1) // BLOCK, 10), np.int64)
+    setup_count(0, 1, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo,
+                shi, ntri, nvert, status, blk)
+    blk_off = np.empty((blk.shape[0], 2), np.int64)
+    T = 0
+    extra = 0
+    for b in range(blk.shape[0]):
+        blk_off[b, 0] = T
+        blk_off[b, 1] = extra
+        T += blk[b, 0]
+        extra += blk[b, 1]
+    win_all = np.empty((n + extra, 4))
+    fix_all = np.empty((n + extra, 2), np.int64)
+    var_all = np.empty((n + extra, var.shape[1]))
+    win_all[:n] = win
+    fix_all[:n] = fix
+    var_all[:n] = var
+    tri = np.empty((T, 3), np.int32)
+    tbox = np.empty((T, 4), np.int32)
+    parent = np.empty(T if parents else 0, np.int32)
+    setup_write(0, 1, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo, shi,
+                ntri, nvert, blk_off, n, win_all, fix_all, var_all, tri, tbox, parent)
+    counts = np.zeros(8, np.int64)
+    for b in range(blk.shape[0]):
+        for j in range(8):
+            counts[j] += blk[b, 2 + j]
+    return win_all, fix_all, var_all, tri, tbox, parent, status, counts
+
+
 class Triangles(NamedTuple):
     """Set-up triangles, as assembly hands them to the painter, binning and the tile kernel
     (shapes and spaces in the module docstring)."""
@@ -433,6 +475,10 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     slo, shi = sample_range
     n = pos_clip.shape[0]
     gx, gy = guard_band_factors(width, height)
+    m = indices.shape[0]
+    if parallel.parts(max(n, m), PARALLEL_GRAIN) == 1:
+        return Triangles(*_assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull,
+                                             front_ccw, slo, shi, parents))
     win = np.empty((n, 4))
     fix = np.empty((n, 2), np.int64)
     code = np.empty(n, np.uint8)

@@ -69,6 +69,27 @@ def _fill(part, nparts, tbox, tile, ntx, nchunks, cursor, items):
                     cursor[c, b] += 1
 
 
+@njit(cache=True, nogil=True, error_model="numpy")
+def _bin_one_chunk(tbox, tile, ntx, ntiles):
+    """All of binning for one chunk (at most CHUNK triangles), in one call: count, prefix sum,
+    fill; the same layout as the chunked passes, without their launches and numpy glue (a
+    small draw's binning took 45-75 us, most of it outside the kernels)."""
+    counts = np.zeros((1, ntiles), np.int64)
+    work = np.zeros((1, ntiles), np.int64)
+    _count(0, 1, tbox, tile, ntx, 1, counts, work)
+    start = np.empty(ntiles + 1, np.int64)
+    acc = 0
+    for b in range(ntiles):
+        start[b] = acc
+        acc += counts[0, b]
+    start[ntiles] = acc
+    cursor = np.empty((1, ntiles), np.int64)
+    cursor[0, :] = start[:ntiles]
+    items = np.empty(acc, np.int32)
+    _fill(0, 1, tbox, tile, ntx, 1, cursor, items)
+    return start, items, work[0]
+
+
 def tile_grid(width: int, height: int, tile: int = TILE_SIZE) -> tuple[int, int]:
     """Number of tiles across and down."""
     return (width + tile - 1) // tile, (height + tile - 1) // tile
@@ -95,6 +116,9 @@ def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SI
     ntiles = ntx * nty
     T = tbox.shape[0]
     nchunks = max(1, (T + CHUNK - 1) // CHUNK)
+    if nchunks == 1:  # one part either way (items=nchunks below)
+        start, items, work = _bin_one_chunk(tbox, tile, ntx, ntiles)
+        return Bins(start, items, tile, ntx, nty, work)
     counts = np.zeros((nchunks, ntiles), np.int64)  # chunk-major: see _chunks
     work = np.zeros((nchunks, ntiles), np.int64)
     if T:

@@ -34,13 +34,18 @@ def num_threads() -> int:
     return numba.get_num_threads()
 
 
+def parts(items: int, grain: int = 1) -> int:
+    """How many parts ``run`` splits ``items`` of work into, ``grain`` the least worth a part."""
+    return max(1, min(num_threads(), items // max(grain, 1)))
+
+
 def run(kernel: Callable, *args, items: int, grain: int = 1) -> None:
     """Call ``kernel(part, nparts, *args)`` for every part, in parallel, and wait for all of them.
 
     ``items`` is how much work there is and ``grain`` the least worth a thread of its own: waking
     a pool thread costs tens to hundreds of microseconds, more than a small vertex stage.
     """
-    n = max(1, min(num_threads(), items // max(grain, 1)))
+    n = parts(items, grain)
     if n <= 1:
         kernel(0, 1, *args)
         return
