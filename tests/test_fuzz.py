@@ -460,6 +460,7 @@ def test_fan_to_huge_ring_covers_every_pixel_once(W, H, k, exp, data):
 def test_out_of_bounds_access_in_compiled_code_raises():
     from pyraster.stages import binning
     tbox = np.array([[0, 0, 300, 0]], np.int32)  # reaches tile 2 of a 1-tile-wide grid
-    counts = np.zeros((1, 1), np.int64)
+    counts = np.zeros((1, 1), np.int64)  # (chunks, tiles)
+    work = np.zeros((1, 1), np.int64)
     with pytest.raises(IndexError):
-        binning._count(0, 1, tbox, binning.TILE_SIZE, 1, 1, counts)
+        binning._count(0, 1, tbox, binning.TILE_SIZE, 1, 1, counts, work)
