@@ -189,7 +189,7 @@ def test_stamped_module_that_fails_to_run_is_rebuilt(fresh_cache):
     key = path.stem[len("pyraster_k"):]
     # a well-stamped module that raises: forget the variant in memory so the draw reads the disk
     cache.write_module(path, "raise RuntimeError('planted')\n", key)
-    var = compiler._loaded.pop(key)
+    var = compiler.forget_variant(key)
     try:
         fb2 = pr.Framebuffer(8, 8, depth=None)
         with pytest.warns(cache.CacheWarning, match="planted"):

@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
 import numba
+from numba.np.ufunc import parallel as _numba_parallel
 
 _pool: ThreadPoolExecutor | None = None
 _pool_size = 0
@@ -23,7 +24,19 @@ _lock = threading.Lock()
 
 def num_threads() -> int:
     """Threads used per draw: Numba's setting (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``)."""
+    # numba.get_num_threads takes a multiprocessing lock before reading its (thread-local) setting:
+    # 6-10 us, at every launch (7 per draw). Once Numba's threads are up, read the setting alone
+    # (0.1 us); if a Numba release renames either name, the public call still answers.
+    if getattr(_numba_parallel, "_is_initialized", False):
+        get = getattr(_numba_parallel, "_get_num_threads", None)
+        if get is not None:
+            return int(get())
     return numba.get_num_threads()
+
+
+def parts(items: int, grain: int = 1) -> int:
+    """How many parts ``run`` splits ``items`` of work into, ``grain`` the least worth a part."""
+    return max(1, min(num_threads(), items // max(grain, 1)))
 
 
 def run(kernel: Callable, *args, items: int, grain: int = 1) -> None:
@@ -32,7 +45,7 @@ def run(kernel: Callable, *args, items: int, grain: int = 1) -> None:
     ``items`` is how much work there is and ``grain`` the least worth a thread of its own: waking
     a pool thread costs tens to hundreds of microseconds, more than a small vertex stage.
     """
-    n = max(1, min(num_threads(), items // max(grain, 1)))
+    n = parts(items, grain)
     if n <= 1:
         kernel(0, 1, *args)
         return

@@ -5,8 +5,8 @@ of the tile kernel and the table of the names its code shares; ``frontend/codege
 the pieces that fill the template (one generator per fixed-function sub-stage: weights,
 interpolation, derivatives, coverage, depth test, built-in outputs, stores; blending in
 ``targets/blend.py``) and ``stages/emitter.py`` places them. Tiles run in parallel (each thread of
-``parallel.py`` takes every n-th tile); within a tile, triangles run in submission order, so output
-bytes do not depend on the thread count.
+``parallel.py`` takes a share balanced by binning's work estimate, ``tile_share``); within a tile,
+triangles run in submission order, so output bytes do not depend on the thread count.
 
 Rules (as OpenGL implementations, llvmpipe among them):
 - vertices are snapped to 1/256 pixel (``SUBPIXEL_BITS``) and edge functions are exact int64;
@@ -57,6 +57,8 @@ fa{k}, fb{k}                d l_k / dx, d l_k / dy (per px)                     
 z{k}, q{k}                  vertex depth (window, [0, 1]); 1 / w_clip                     template
 py, px                      pixel row and column (window px; px unsigned)                 template
 xl, xr                      the row's covered pixels (window px)                          coverage
+wq{e}, wr{e}, wg{e}, wh{e}  edge e's x bound on this row, remainder; their steps per row     coverage
+wd{e}                       edge e's divisor, abs(a{e}) (1/256^2 px per px)               coverage
 fy, fx                      centre of row py; of pixel xl (window px)                     template
 l0s, l1s, l2s, o            screen barycentrics at (fx, fy); px - xl                      template
 sa{k}, sq{k}, sdz           float32 precision: fa{k}, q{k}, d z / dx, in float32          screen_weights
@@ -112,8 +114,8 @@ from numba import njit
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "row_span", "RASTER_TEMPLATE",
-           "MSAA4_POSITIONS", "MSAA4_RANGE"]
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_share",
+           "RASTER_TEMPLATE", "MSAA4_POSITIONS", "MSAA4_RANGE"]
 
 # The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
 # (0.625, 0.875) as llvmpipe has it, with y measured up from the pixel's bottom edge (GL window
@@ -178,6 +180,67 @@ def _edge_range(a, c, lo, hi):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def tile_share(work, part, nparts):
+    """The tiles part ``part`` of ``nparts`` draws: the heaviest tile first to the least loaded
+    part (ties to the lower tile index and the lower part), from the estimated ``work`` per
+    tile (``binning.Bins.work``). Every part computes the same assignment; which thread draws a
+    tile never changes its pixels (a tile's triangles run in submission order)."""
+    order = np.argsort(-work, kind="mergesort")  # stable: equal work keeps the tile order
+    load = np.zeros(nparts, np.int64)
+    mine = np.empty(work.shape[0], np.int64)
+    n = 0
+    for t in order:
+        if work[t] == 0:
+            break  # the rest is empty: nothing to draw, nothing to count
+        p = 0
+        for q in range(1, nparts):
+            if load[q] < load[p]:
+                p = q
+        load[p] += work[t]
+        if p == part:
+            mine[n] = t
+            n += 1
+    return mine[:n]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _floor_div(n, d):
+    """(floor(n / d), n - d * floor(n / d)) for int64 n and d > 0, exactly: a float estimate (off
+    by at most one for |n| < 2^53, which the guard band keeps) corrected with integer tests."""
+    q = np.int64(math.floor(n / d))
+    r = n - q * d
+    while r < 0:
+        q -= 1
+        r += d
+    while r >= d:
+        q += 1
+        r -= d
+    return q, r
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def edge_walk(a, c, d):
+    """An edge's x bound on the first row and how it moves per row, exactly, for incremental spans.
+
+    ``a``, ``c``, ``d`` as ``edge_setup``'s (``c`` on the first row). A left edge (``a > 0``)
+    admits px >= floor((-1 - c) / a) + 1, a right edge (``a < 0``) px <= floor(c / -a); the
+    numerator moves by -d or d per row. Returns (q, r, g, h, den): the floor and remainder of
+    the numerator over den = |a| on the first row, and of its step per row, so that the next row's
+    bound is q + g (+ 1 when r + h reaches den): two adds and a compare per row where ``row_span``
+    divides. A horizontal edge (``a == 0``) is tested on ``c`` per row instead: (0, 0, 0, 0, 1).
+    """
+    if a > 0:
+        q, r = _floor_div(-1 - c, a)
+        g, h = _floor_div(-d, a)
+        return q, r, g, h, a
+    if a < 0:
+        q, r = _floor_div(c, -a)
+        g, h = _floor_div(d, -a)
+        return q, r, g, h, -a
+    return np.int64(0), np.int64(0), np.int64(0), np.int64(0), np.int64(1)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
     """The covered pixels [xl, xr] of one row inside [lo, hi]; empty when xl > xr."""
     lo, hi = _edge_range(a0, c0, lo, hi)
@@ -206,10 +269,10 @@ RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id):
+               draw_id, work):
     u = _PrUniforms(*ut)
     {prologue}
-    for t in range(part, ntx * nty, nparts):  # interleaved tiles: neighbours go to different threads
+    for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work
         ty = t // ntx
         tx = t - ty * ntx
         tx0 = tx * tile
