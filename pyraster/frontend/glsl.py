@@ -29,10 +29,14 @@ from numba import types
 from numba.core.errors import TypingError
 from numba.extending import overload
 
+from .vectors import (MATRICES, VECTORS, flat, is_matrix, is_vector, mat2, mat3, mat4, nb_kind,
+                      noperspective, smooth, varyings, vec2, vec3, vec4)
+
 __all__ = [
     "add", "sub", "mul", "div", "neg", "dot", "cross", "length", "distance", "normalize",
     "reflect", "refract", "mix", "clamp", "saturate", "step", "smoothstep", "minimum", "maximum",
-    "absolute", "floor", "fract", "power", "sqrt", "vec2", "vec3", "vec4", "mat3", "transpose",
+    "absolute", "floor", "fract", "power", "sqrt", "vec2", "vec3", "vec4", "mat2", "mat3", "mat4",
+    "transpose", "varyings", "flat", "noperspective", "smooth",
 ]
 
 
@@ -56,7 +60,19 @@ def _py_broadcast(f, *args):
             n = len(a)
     if n is None:
         return f(*args)
-    return tuple(f(*[a[i] if _is_vec(a) else a for a in args]) for i in range(n))
+    return _like(tuple(f(*[a[i] if _is_vec(a) else a for a in args]) for i in range(n)), *args)
+
+
+def _like(result: tuple, *args):
+    """``result`` as a vector (or matrix) class when an argument is one: the new types go in and
+    come out; plain tuples (the old style) stay tuples."""
+    if not any(is_vector(a) or is_matrix(a) for a in args):
+        return result
+    if result and isinstance(result[0], tuple):
+        if len(result) in MATRICES and all(len(r) == len(result) for r in result):
+            return MATRICES[len(result)](*result)
+        return tuple(_like(r, *args) for r in result)
+    return VECTORS[len(result)](*result) if len(result) in VECTORS else result
 
 
 # ----------------------------------------------------------------------------------------------
@@ -75,8 +91,21 @@ def _kind(t) -> tuple[str, int]:
     raise TypingError(f"expected a number, a vector tuple or a matrix (tuple of row tuples), got {t}")
 
 
+def _ours(*arg_types) -> bool:
+    """Whether an argument is one of the vector or matrix types (then results are too)."""
+    return any(nb_kind(t) is not None and nb_kind(t)[0] != "s" for t in arg_types)
+
+
+def _tuple_src(comps: list[str], ours: bool) -> str:
+    """Source building the tuple of ``comps``: a vecN when ``ours`` (and N is 2 to 4)."""
+    if ours and len(comps) in VECTORS:
+        return f"_V{len(comps)}(" + ", ".join(comps) + ")"
+    return "(" + ", ".join(comps) + ("," if len(comps) == 1 else "") + ")"
+
+
 def _compile(src: str, name: str = "impl"):
-    ns = {"math": math, "_smooth": _smooth}  # looked up when an overload is typed
+    ns = {"math": math, "_smooth": _smooth,  # looked up when an overload is typed
+          "_V2": vec2, "_V3": vec3, "_V4": vec4, "_M2": mat2, "_M3": mat3, "_M4": mat4}
     exec(src, ns)  # noqa: S102 - our own generated source
     return ns[name]
 
@@ -97,7 +126,7 @@ def _elementwise_impl(names: tuple[str, ...], expr: str, arg_types) -> object:
         for i in range(n):
             sub = {nm: (f"{nm}[{i}]" if k == "v" else nm) for nm, (k, _) in zip(names, kinds)}
             comps.append(expr.format(**sub))
-        body = "(" + ", ".join(comps) + ("," if n == 1 else "") + ")"
+        body = _tuple_src(comps, _ours(*arg_types))
     return _compile(f"def impl({params}):\n    return {body}\n")
 
 
@@ -242,10 +271,11 @@ def mul(a, b):
     if _is_mat(a):
         if _is_mat(b):
             cols = list(zip(*b))
-            return tuple(tuple(sum(x * y for x, y in zip(row, col)) for col in cols) for row in a)
+            return _like(tuple(tuple(sum(x * y for x, y in zip(row, col)) for col in cols) for row in a),
+                         a, b)
         if len(a[0]) != len(b):
             raise ValueError(f"matrix with {len(a[0])} columns times a {len(b)}-vector")
-        return tuple(sum(x * y for x, y in zip(row, b)) for row in a)
+        return _like(tuple(sum(x * y for x, y in zip(row, b)) for row in a), a, b)
     return _py_broadcast(lambda x, y: x * y, a, b)
 
 
@@ -262,7 +292,7 @@ def _ol_mul(a, b):
             if nc != nb:
                 raise TypingError(f"matrix with {nc} columns times a {nb}-vector")
             rows = [" + ".join(f"a[{i}][{j}] * b[{j}]" for j in range(nc)) for i in range(na)]
-            return _compile("def impl(a, b):\n    return (" + ", ".join(rows) + ",)\n")
+            return _compile("def impl(a, b):\n    return " + _tuple_src(rows, _ours(a, b)) + "\n")
         if kb == "m":
             if nc != nb:
                 raise TypingError(f"matrix with {nc} columns times a matrix with {nb} rows")
@@ -270,8 +300,11 @@ def _ol_mul(a, b):
             rows = []
             for i in range(na):
                 row = [" + ".join(f"a[{i}][{k}] * b[{k}][{j}]" for k in range(nc)) for j in range(ncb)]
-                rows.append("(" + ", ".join(row) + ",)")
-            return _compile("def impl(a, b):\n    return (" + ", ".join(rows) + ",)\n")
+                rows.append(_tuple_src(row, _ours(a, b)))
+            body = "(" + ", ".join(rows) + ",)"
+            if _ours(a, b) and na == ncb and na in MATRICES:
+                body = f"_M{na}(" + ", ".join(rows) + ")"
+            return _compile("def impl(a, b):\n    return " + body + "\n")
         raise TypingError("matrix times a scalar is not supported; scale the vector instead")
     if kb == "m":
         raise TypingError("vector times matrix is not supported; use mul(transpose(m), v)")
@@ -290,7 +323,7 @@ def dot(a, b):
 
 def cross(a, b):
     """Cross product of two 3-vectors."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return _like((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]), a, b)
 
 
 def length(a):
@@ -307,13 +340,13 @@ def normalize(a):
     """``a / length(a)``; the zero vector stays zero rather than becoming NaN."""
     n = length(a)
     inv = 1.0 / n if n > 0.0 else 0.0
-    return tuple(x * inv for x in a)
+    return _like(tuple(x * inv for x in a), a)
 
 
 def reflect(i, n):
     """Reflection of incident ``i`` about unit normal ``n``: ``i - 2 dot(n, i) n``."""
     d = 2.0 * dot(n, i)
-    return tuple(x - d * y for x, y in zip(i, n))
+    return _like(tuple(x - d * y for x, y in zip(i, n)), i, n)
 
 
 def refract(i, n, eta):
@@ -322,9 +355,9 @@ def refract(i, n, eta):
     d = dot(n, i)
     k = 1.0 - eta * eta * (1.0 - d * d)
     if k < 0.0:
-        return tuple(0.0 * x for x in i)
+        return _like(tuple(0.0 * x for x in i), i, n)
     s = eta * d + math.sqrt(k)
-    return tuple(eta * x - s * y for x, y in zip(i, n))
+    return _like(tuple(eta * x - s * y for x, y in zip(i, n)), i, n)
 
 
 def _vec_len(t, what: str) -> int:
@@ -346,8 +379,8 @@ def _ol_dot(a, b):
 def _ol_cross(a, b):
     if _vec_len(a, "cross") != 3 or _vec_len(b, "cross") != 3:
         raise TypingError("cross: both arguments must be 3-vectors")
-    return _compile("def impl(a, b):\n    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], "
-                    "a[0] * b[1] - a[1] * b[0])\n")
+    comps = ["a[1] * b[2] - a[2] * b[1]", "a[2] * b[0] - a[0] * b[2]", "a[0] * b[1] - a[1] * b[0]"]
+    return _compile("def impl(a, b):\n    return " + _tuple_src(comps, _ours(a, b)) + "\n")
 
 
 @overload(length, inline="always")
@@ -374,9 +407,9 @@ def _ol_distance(a, b):
 def _ol_normalize(a):
     n = _vec_len(a, "normalize")
     ss = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
-    comps = ", ".join(f"a[{i}] * inv" for i in range(n))
+    comps = _tuple_src([f"a[{i}] * inv" for i in range(n)], _ours(a))
     return _compile(f"def impl(a):\n    s = math.sqrt({ss})\n    inv = 1.0 / s if s > 0.0 else 0.0\n"
-                    f"    return ({comps},)\n")
+                    f"    return {comps}\n")
 
 
 @overload(reflect, inline="always")
@@ -385,8 +418,8 @@ def _ol_reflect(i, n):
     if _vec_len(n, "reflect") != k:
         raise TypingError("reflect: vector lengths differ")
     d = " + ".join(f"n[{j}] * i[{j}]" for j in range(k))
-    comps = ", ".join(f"i[{j}] - d * n[{j}]" for j in range(k))
-    return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return ({comps},)\n")
+    comps = _tuple_src([f"i[{j}] - d * n[{j}]" for j in range(k)], _ours(i, n))
+    return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return {comps}\n")
 
 
 @overload(refract, inline="never")  # IR inlining of its early return trips a Numba SSA warning
@@ -395,85 +428,21 @@ def _ol_refract(i, n, eta):
     if _vec_len(n, "refract") != k:
         raise TypingError("refract: vector lengths differ")
     d = " + ".join(f"n[{j}] * i[{j}]" for j in range(k))
-    zero = ", ".join("0.0" for _ in range(k))
-    comps = ", ".join(f"eta * i[{j}] - s * n[{j}]" for j in range(k))
+    zero = _tuple_src(["0.0"] * k, _ours(i, n))
+    comps = _tuple_src([f"eta * i[{j}] - s * n[{j}]" for j in range(k)], _ours(i, n))
     return _compile(
         f"def impl(i, n, eta):\n    d = {d}\n    kk = 1.0 - eta * eta * (1.0 - d * d)\n"
-        f"    if kk < 0.0:\n        return ({zero},)\n    s = eta * d + math.sqrt(kk)\n"
-        f"    return ({comps},)\n")
+        f"    if kk < 0.0:\n        return {zero}\n    s = eta * d + math.sqrt(kk)\n"
+        f"    return {comps}\n")
 
 
 # ----------------------------------------------------------------------------------------------
-# Constructors
-
-def _flatten_py(args) -> list:
-    out = []
-    for a in args:
-        out.extend(a if _is_vec(a) else (a,))
-    return out
-
-
-def _make_vec(n: int):
-    def vec(*args):
-        flat = _flatten_py(args)
-        if len(args) == 1 and not _is_vec(args[0]):
-            return tuple(float(args[0]) for _ in range(n))
-        if len(args) == 1 and len(flat) >= n:
-            return tuple(float(x) for x in flat[:n])
-        if len(flat) != n:
-            raise ValueError(f"vec{n} needs {n} components, got {len(flat)}")
-        return tuple(float(x) for x in flat)
-
-    vec.__name__ = vec.__qualname__ = f"vec{n}"
-    vec.__doc__ = (f"GLSL's ``vec{n}(...)``: concatenate scalars and vectors into {n} floats; one "
-                   f"scalar is repeated, one longer vector is truncated.")
-
-    @overload(vec, inline="never")  # Numba's IR inliner does not take *args
-    def _ol(*args):
-        if len(args) == 1 and isinstance(args[0], types.StarArgTuple):
-            args = tuple(args[0])
-        refs = []
-        for j, t in enumerate(args):
-            k, m = _kind(t)
-            if k == "s":
-                refs.append(f"args[{j}]")
-            elif k == "v":
-                refs.extend(f"args[{j}][{i}]" for i in range(m))
-            else:
-                raise TypingError(f"vec{n}: matrices are not accepted")
-        if len(args) == 1 and _kind(args[0])[0] == "s":
-            refs = refs * n
-        elif len(args) == 1 and len(refs) >= n:
-            refs = refs[:n]
-        if len(refs) != n:
-            raise TypingError(f"vec{n} needs {n} components, got {len(refs)}")
-        body = ", ".join(f"float({r})" for r in refs)
-        return _compile(f"def impl(*args):\n    return ({body},)\n")
-
-    return vec
-
-
-vec2 = _make_vec(2)
-vec3 = _make_vec(3)
-vec4 = _make_vec(4)
-
-
-def mat3(m):
-    """The upper-left 3x3 of a matrix (GLSL's ``mat3(m4)``)."""
-    return tuple(tuple(float(x) for x in row[:3]) for row in m[:3])
-
-
-@overload(mat3, inline="always")
-def _ol_mat3(m):
-    if _kind(m)[0] != "m":
-        raise TypingError("mat3: expected a matrix")
-    rows = ", ".join("(" + ", ".join(f"float(m[{i}][{j}])" for j in range(3)) + ")" for i in range(3))
-    return _compile(f"def impl(m):\n    return ({rows})\n")
+# Constructors: the vector and matrix classes themselves (``vectors.py``): ``vec3(...)``, ``mat3(m4)``
 
 
 def transpose(m):
     """Matrix transpose."""
-    return tuple(zip(*m))
+    return _like(tuple(tuple(r) for r in zip(*m)), m)
 
 
 @overload(transpose, inline="always")
@@ -482,8 +451,9 @@ def _ol_transpose(m):
     if k != "m":
         raise TypingError("transpose: expected a matrix")
     c = len(m[0])
-    rows = ", ".join("(" + ", ".join(f"m[{i}][{j}]" for i in range(r)) + ",)" for j in range(c))
-    return _compile(f"def impl(m):\n    return ({rows},)\n")
+    rows = [_tuple_src([f"m[{i}][{j}]" for i in range(r)], _ours(m)) for j in range(c)]
+    body = f"_M{r}(" + ", ".join(rows) + ")" if _ours(m) and r == c else "(" + ", ".join(rows) + ",)"
+    return _compile(f"def impl(m):\n    return {body}\n")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -602,7 +572,7 @@ def texture(tex, coord):
     texture, t = 0 at the bottom row), base level, with the texture's filter and wrap modes:
     GLSL's ``texture`` without mipmapping (use ``texture_grad`` with derivatives for that)."""
     t = _py_tex(tex)
-    return _py_level(t, 0, _py_coord(coord, len(t[2])))
+    return vec4(*_py_level(t, 0, _py_coord(coord, len(t[2]))))
 
 
 def texture_lod(tex, coord, lod):
@@ -610,7 +580,7 @@ def texture_lod(tex, coord, lod):
     last level; fractional lods blend two levels with filter "linear"), GLSL's ``textureLod``."""
     t = _py_tex(tex)
     lam = float(lod)
-    return _py_sample(t, _py_coord(coord, len(t[2])), 0.0 if lam != lam else lam)
+    return vec4(*_py_sample(t, _py_coord(coord, len(t[2])), 0.0 if lam != lam else lam))
 
 
 def texture_grad(tex, coord, d_dx, d_dy):
@@ -620,7 +590,7 @@ def texture_grad(tex, coord, d_dx, d_dy):
     t = _py_tex(tex)
     n = len(t[2])
     c = _py_coord(coord, n)
-    return _py_sample(t, c, _py_lambda(t[2], _py_coord(d_dx, n), _py_coord(d_dy, n)))
+    return vec4(*_py_sample(t, c, _py_lambda(t[2], _py_coord(d_dx, n), _py_coord(d_dy, n))))
 
 
 __all__ += ["texture", "texture_lod", "texture_grad"]
@@ -717,7 +687,7 @@ def _tex_sampler_src(params: str, setup: str, n: int, lam: str) -> str:
         idx = [f"k{a}" if b else f"i{a}" for a, b in zip(ax, bits)]
         weight = " * ".join(["lw"] + [f"a{a}" if b else f"(1.0 - a{a})" for a, b in zip(ax, bits)])
         out += accumulate(idx, weight, ind)
-    out.append("    return (r0, r1, r2, r3)")
+    out.append("    return _V4(r0, r1, r2, r3)")  # GLSL's vec4 (vectors.py)
     return "\n".join(out) + "\n"
 
 
