@@ -220,7 +220,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     tris = assembly.assemble(verts.pos_clip, verts.var, call.indices, width, height, call.cull,
                              call.front_ccw, sample_range=srange,
-                             parents=bool(call.builtins & _NEEDS_PARENT) or call.painter is not None)
+                             parents=(bool(call.builtins & _NEEDS_PARENT) or call.painter is not None
+                                      or variant.needs_parent))
     stats.count_setup(tris.status)
     if call.painter is not None and tris.tri.shape[0]:
         tris = _painter_stage(call, tris, stats)
@@ -346,7 +347,8 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   depth_format=framebuffer.depth_format if depth_func is not None else None,
                   color_format=framebuffer.color_format, color_mask=mask,
                   interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
-                  samples=framebuffer.samples, precision=program.precision)
+                  samples=framebuffer.samples, precision=program.precision,
+                  front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
                     frozenset(builtins), inv_proj, int(draw_id))
@@ -400,7 +402,7 @@ def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Map
     if len(set(lengths.values())) > 1:
         raise ValueError(f"attributes have different vertex counts: {lengths}")
     tris = inputs.as_indices(indices, next(iter(lengths.values())))
-    uvals = {name: inputs.as_uniform(name, uniforms[name]) for name in want_unif}
+    uvals = {name: compiler.as_uniform(name, uniforms[name], inputs.as_uniform) for name in want_unif}
     spec = tuple((name, 0 if arrays[name].ndim == 1 else arrays[name].shape[1]) for name in want_attrs)
     return arrays, spec, tris, uvals
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import hashlib
 import inspect
 import sys
 import textwrap
@@ -27,14 +28,37 @@ from typing import Any, NamedTuple, Optional, Union
 import numpy as np
 from numba.core.dispatcher import Dispatcher
 
-from . import glsl
+from . import glsl, vectors
+from .vectors import ShaderError
 
 __all__ = ["ShaderError", "Source", "Line", "Func", "pyfunc", "where", "function_ast", "params",
-           "attribute_uses", "subscript_uses", "source_for", "items_code", "merge"]
+           "attribute_uses", "subscript_uses", "source_for", "items_code", "merge", "FS_INPUTS",
+           "VS_INPUTS", "shader_inputs"]
+
+# Built-in inputs, GLSL's names, taken by a shader as extra parameters of these names (after
+# (varyings, uniforms) or (attributes, uniforms)), in any order; generated only when taken.
+FS_INPUTS = {"gl_FragCoord": "frag_coord", "gl_FrontFacing": "front_facing",
+             "gl_PrimitiveID": "primitive_id", "dv": "derivatives"}
+VS_INPUTS = {"gl_VertexID": "vertex_id"}
 
 
-class ShaderError(Exception):
-    """A shader that cannot be compiled, or that does not follow the shader contract."""
+def shader_inputs(fdef: ast.FunctionDef, role: str, where_: str) -> tuple[str, ...]:
+    """The built-in inputs a shader takes after its two parameters, in parameter order:
+    ("frag_coord", "derivatives", "front_facing", "primitive_id"; "vertex_id"). A fragment
+    shader's third and fourth parameters under other names keep their old positional meaning
+    (gl_FragCoord, then the derivatives)."""
+    ps = params(fdef)[2:]
+    table = FS_INPUTS if role == "fs" else VS_INPUTS
+    if all(p in table for p in ps):
+        if len(set(ps)) != len(ps):
+            raise ShaderError(f"shader {fdef.name!r} ({where_}) takes a built-in input twice: {ps}")
+        return tuple(table[p] for p in ps)
+    if role == "fs" and len(ps) <= 2 and not any(p.startswith("gl_") for p in ps):
+        return ("frag_coord", "derivatives")[:len(ps)]
+    what = "fragment" if role == "fs" else "vertex"
+    two = "(varyings, uniforms" if role == "fs" else "(attributes, uniforms"
+    raise ShaderError(f"{what} shader {fdef.name!r} ({where_}) must take {two}) and then any of the "
+                      f"built-in inputs {sorted(table)} by name; it takes {tuple(params(fdef))}")
 
 
 class Line(NamedTuple):
@@ -86,12 +110,19 @@ def where(f) -> str:
 def function_ast(f) -> ast.FunctionDef:
     """The def of ``f``, with line numbers as in its file (so errors can point there)."""
     f = pyfunc(f)
+    if getattr(f, "__name__", "") == "<lambda>":
+        raise ShaderError(f"{where(f)}: a shader must be a def function, not a lambda (its source "
+                          "is copied into the compiled kernel); write def vs(a, u): ...")
     try:
         src = textwrap.dedent(inspect.getsource(f))
     except (OSError, TypeError) as e:
         raise ShaderError(f"cannot read the source of {f.__qualname__!r} ({where(f)}): {e}. "
                           "Shaders must be defined in a file or a notebook cell.") from None
-    tree = ast.parse(src)
+    try:
+        tree = ast.parse(src)
+    except SyntaxError as e:
+        raise ShaderError(f"{where(f)}: cannot parse the source of {f.__qualname__!r} on its own "
+                          f"({e.msg}); define the shader with def at the start of a line") from None
     ast.increment_lineno(tree, f.__code__.co_firstlineno - 1)
     for node in tree.body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -214,6 +245,7 @@ class _Collector:
         for g in sorted((_code_names(pf.__code__) | set(pf.__code__.co_freevars)) & loaded):
             if g in env:  # builtins also appear in co_names
                 self.add_global(g, env[g], pf)
+        ast.fix_missing_locations(_VaryingsRewriter(self, env, pf).visit(fdef))
         code = pf.__code__
         self.items.append(Func(fdef, code.co_filename, code.co_firstlineno, name + "_py", name, what))
 
@@ -240,6 +272,82 @@ class _Collector:
             raise ShaderError(
                 f"{pyfunc(user).__qualname__!r} ({where(user)}) uses the global {name!r} of type "
                 f"{type(v).__name__}; compiled shaders freeze globals, so pass it as a uniform instead")
+
+
+_QUALIFIER_FUNCS = {"smooth": vectors.smooth, "noperspective": vectors.noperspective,
+                    "flat": vectors.flat}
+
+
+class _VaryingsRewriter(ast.NodeTransformer):
+    """``varyings(n_eye=..., uv=flat(...))`` in a copied shader becomes a call of a named-tuple
+    class of the generated module (``vectors.varyings_class``), which records each field's
+    interpolation qualifier; Numba takes no ``**kwargs``, and the qualifiers are static."""
+
+    def __init__(self, col: _Collector, env: dict, user) -> None:
+        self.col, self.env, self.user = col, env, user
+
+    def _resolve(self, node):
+        if isinstance(node, ast.Name):
+            return self.env.get(node.id)
+        if isinstance(node, ast.Attribute):
+            base = self._resolve(node.value)
+            if isinstance(base, pytypes.ModuleType):
+                return getattr(base, node.attr, None)
+        return None
+
+    def _where(self, node) -> str:
+        return f"{self.user.__code__.co_filename}:{node.lineno}"
+
+    def _qualifier(self, node) -> tuple[str, ast.AST]:
+        if not isinstance(node, ast.Call):
+            return "smooth", node
+        f = self._resolve(node.func)
+        name = next((k for k, v in _QUALIFIER_FUNCS.items() if v is f), None)
+        if name is None:
+            return "smooth", node
+        args = list(node.args)
+        provoking = "last"
+        for kw in node.keywords:
+            if kw.arg != "provoking":
+                raise ShaderError(f"{self._where(node)}: {name}(...) takes no keyword {kw.arg!r}")
+            args.append(kw.value)
+        if name == "flat" and len(args) == 2:
+            if not (isinstance(args[1], ast.Constant) and args[1].value in ("last", "first")):
+                raise ShaderError(f"{self._where(node)}: flat(x, provoking=...) must be the literal "
+                                  "'last' or 'first'")
+            provoking = args.pop().value
+        if len(args) != 1:
+            raise ShaderError(f"{self._where(node)}: {name}(...) takes one value")
+        return (f"flat_{provoking}" if name == "flat" else name), args[0]
+
+    def visit_Call(self, node):
+        f = self._resolve(node.func)
+        if any(f is q for q in _QUALIFIER_FUNCS.values()):
+            raise ShaderError(f"{self._where(node)}: interpolation qualifiers such as "
+                              f"{ast.unparse(node.func)}(...) go inside varyings(name=...)")
+        if f is not vectors.varyings:
+            return self.generic_visit(node)
+        if node.args or any(kw.arg is None for kw in node.keywords) or not node.keywords:
+            raise ShaderError(f"{self._where(node)}: varyings(...) takes named values only, "
+                              "as varyings(n_eye=n, uv=a.uv)")
+        fields, quals, values = [], [], []
+        for kw in node.keywords:
+            if kw.arg.startswith("_"):
+                raise ShaderError(f"{self._where(node)}: varying names must not start with '_': "
+                                  f"{kw.arg!r}")
+            q, value = self._qualifier(kw.value)
+            fields.append(kw.arg)
+            quals.append(q)
+            values.append(self.visit(value))
+        key = repr((tuple(fields), tuple(quals)))
+        cls = "_PrVaryings_" + hashlib.sha1(key.encode()).hexdigest()[:10]
+        self.col.bind("_pr_varyings_class", "pyraster.frontend.vectors:varyings_class",
+                      "from pyraster.frontend.vectors import varyings_class as _pr_varyings_class")
+        # The class typed while compiling is reused when the module runs (``_PR_PRESET``), so
+        # the kernels build the very class the shaders were compiled for.
+        self.col.bind(cls, key, f"{cls} = globals().get('_PR_PRESET', {{}}).get({cls!r}) or "
+                                f"_pr_varyings_class({tuple(fields)!r}, {tuple(quals)!r}, {cls!r}, __name__)")
+        return ast.copy_location(ast.Call(func=ast.Name(cls, ast.Load()), args=values, keywords=[]), node)
 
 
 _sources: dict[tuple[Any, str], Source] = {}

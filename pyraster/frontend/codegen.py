@@ -12,8 +12,10 @@ generator           sub-stage
 varying_loads       the varyings the fragment shader reads, at the triangle's vertices
 screen_weights      screen barycentrics and window depth per pixel, in the draw's precision
 weights             interpolation weights: perspective-correct or affine
-interpolation       the interpolated varyings and their tuple ``v``
-derivatives         exact screen-space derivatives ``dv`` (fragment shaders taking 4 arguments)
+flat_loads          flat varyings: the provoking vertex's value, of the user's triangle
+interpolation       the interpolated varyings (per qualifier) and their tuple ``v``
+derivatives         exact screen-space derivatives ``dv`` (fragment shaders taking them)
+fragment_inputs     the built-in inputs gl_FrontFacing and gl_PrimitiveID, per triangle
 coverage            the row's span; per-sample offsets and the coverage mask (MSAA)
 depth_test          the depth test at the centre, or per sample (MSAA)
 builtin_outputs     triangle ids, draw id, depths, face normal, barycentrics, uv
@@ -43,11 +45,11 @@ from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
 from ..targets.blend import blend_code, unorm8_code
 from ..targets.framebuffer import ATTACHMENT_FORMATS
 from .analysis import Item, items_code
-from .shader_types import ShaderInfo, varying_expr, zeros_expr
+from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
-           "interpolation", "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest",
+           "flat_loads", "fragment_inputs", "interpolation", "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -66,7 +68,8 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
 MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "row_span", "njit", "_pr_njit",
-                            "_pr_vs", "_pr_fs", "_PrAttributes"})
+                            "_pr_vs", "_pr_fs", "_PrAttributes", "_PrVec2", "_PrVec3", "_PrVec4",
+                            "_PrDerivatives"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -89,6 +92,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
+from pyraster.frontend.vectors import Derivatives as _PrDerivatives
+from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
 from pyraster.stages.raster import SUBPIXEL, edge_setup, row_span
 
 
@@ -113,7 +118,8 @@ def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names:
     naming the user's function, file and line), the input classes, ``_PR_META`` (what the draw
     needs to know) and the two kernels."""
     meta = {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
-            "varyings": info.varyings_type, "used_groups": sorted(info.used_groups)}
+            "varyings": info.varyings_type, "used_groups": sorted(info.used_groups),
+            "needs_parent": info.needs_parent}
     parts = [
         HEADER.format(vs=vs_where, fs=fs_where),
         items_code(items, origins=True),
@@ -135,9 +141,13 @@ def vertex_kernel(attr_spec, info: ShaderInfo) -> str:
     """``_pr_vertex``: the vertex shader over a share of the vertices; stores the clip position
     and the varying floats the fragment shader reads (``ShaderInfo.stored_varyings``)."""
     aparams = "".join(f"A_{n}, " for n, _ in attr_spec)
-    fields = [f"A_{n}[i]" if w == 0 else "(" + "".join(f"A_{n}[i, {c}], " for c in range(w)) + ")"
-              for n, w in attr_spec]
-    body = [f"a = _PrAttributes({', '.join(fields)})", "out = _pr_vs(a, u)"]
+
+    def field(n: str, w: int) -> str:  # (n, 2..4) arrays arrive as vec2..vec4
+        comps = "".join(f"A_{n}[i, {c}], " for c in range(w))
+        return f"A_{n}[i]" if w == 0 else (f"_PrVec{w}({comps[:-2]})" if 2 <= w <= 4 else f"({comps})")
+    fields = [field(n, w) for n, w in attr_spec]
+    extra = "".join(", i" for x in info.vs_inputs if x == "vertex_id")  # gl_VertexID
+    body = [f"a = _PrAttributes({', '.join(fields)})", f"out = _pr_vs(a, u{extra})"]
     body += ["p = out"] if info.pos_only else ["p = out[0]", "vv = out[1]"]
     body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
     body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
@@ -214,6 +224,39 @@ def weights(mode: str, precision: str = "float64") -> Code:
     return code(*lines, title=f"weights: {mode}, {precision}")
 
 
+def flat_loads(info: ShaderInfo) -> Code:
+    """Per triangle: each flat varying float j as tf{j}, the value at the provoking vertex of
+    the user's triangle (``indices[parent[ti]]``: its last vertex, or its first), so that the
+    pieces of a clipped triangle and the vertex order of setup do not change it."""
+    quals = info.stored_qualifiers()
+    lines = []
+    for k, which in ((2, "flat_last"), (0, "flat_first")):
+        cols = [j for j, q in enumerate(quals) if q == which]
+        if cols:
+            lines.append(f"pv{k} = indices[parent[ti], {k}]")
+            lines += [f"tf{j} = var[pv{k}, {j}]" for j in cols]
+    return code(*lines, title="flat varyings: the provoking vertex")
+
+
+def fragment_inputs(info: ShaderInfo, front_ccw: bool = True) -> Code:
+    """Per triangle: gl_PrimitiveID (``pid``, the user's triangle) and gl_FrontFacing (``ff``):
+    the sign of the determinant of the user's triangle's clip-space (x, y, w), its orientation
+    in GL's y-up window (right also for vertices behind the eye, as homogeneous rasterization's),
+    against the draw's front face."""
+    need = set(info.fs_inputs)
+    lines = []
+    if need & {"front_facing", "primitive_id"}:
+        lines.append("pid = parent[ti]")
+    if "front_facing" in need:
+        for k in range(3):
+            lines.append(f"jf{k} = indices[pid, {k}]")
+            lines += [f"h{c}{k} = pos_clip[jf{k}, {i}]" for c, i in (("x", 0), ("y", 1), ("w", 3))]
+        lines.append("fdet = hx0 * (hy1 * hw2 - hw1 * hy2) + hy0 * (hw1 * hx2 - hx1 * hw2)"
+                     " + hw0 * (hx1 * hy2 - hy1 * hx2)")
+        lines.append(f"ff = (fdet > 0.0) == {bool(front_ccw)}")
+    return code(*lines, title="built-in inputs: gl_PrimitiveID, gl_FrontFacing")
+
+
 def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
     """The varyings' tuple built from flat component names (zeros for unread groups)."""
     if info.pos_only:
@@ -223,13 +266,20 @@ def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
     flat = list(flat)
     parts = [varying_expr(child, flat) if g in info.used_groups else zeros_expr(child)
              for g, child in enumerate(info.vstruct)]
-    return "(" + "".join(p + ", " for p in parts) + ")"
+    return build_tuple(info.vstruct, parts)
 
 
 def interpolation(info: ShaderInfo, precision: str = "float64") -> Code:
     """Per pixel: each stored varying float interpolated, f{j}, and the tuple ``v`` passed to
     the fragment shader (whose varyings are float64 in both precisions)."""
-    lines = [f"f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2" for j in range(info.nvar)]
+    lines = []
+    for j, q in enumerate(info.stored_qualifiers()):
+        if q == "smooth":
+            lines.append(f"f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2")
+        elif q == "noperspective":  # screen-linear: the screen barycentrics
+            lines.append(f"f{j} = l0 * t{j}_0 + l1 * t{j}_1 + l2 * t{j}_2")
+        else:
+            lines.append(f"f{j} = tf{j}")
     wrap = "float(f{j})" if precision == "float32" else "f{j}"
     lines.append(f"v = {varyings_tuple(info, [wrap.format(j=j) for j in range(info.nvar)])}")
     return code(*lines, title="interpolation")
@@ -243,17 +293,20 @@ def derivatives(info: ShaderInfo, mode: str) -> Staged:
     the slopes of N and s are constant per triangle. Affine: df/dx is constant per triangle.
     """
     tri, pix = [], []
+    quals = info.stored_qualifiers()
     for axis, g in (("x", "fa"), ("y", "fb")):
         tri.append(f"s{axis} = {g}0 * q0 + {g}1 * q1 + {g}2 * q2")
         for j in range(info.nvar):
-            if mode == "perspective":
+            if quals[j].startswith("flat"):
+                tri.append(f"d{axis}{j} = 0.0")
+            elif mode == "perspective" and quals[j] == "smooth":
                 tri.append(f"n{axis}{j} = {g}0 * q0 * t{j}_0 + {g}1 * q1 * t{j}_1 + {g}2 * q2 * t{j}_2")
                 pix.append(f"d{axis}{j} = (n{axis}{j} - f{j} * s{axis}) * iw")
             else:
                 tri.append(f"d{axis}{j} = {g}0 * t{j}_0 + {g}1 * t{j}_1 + {g}2 * t{j}_2")
     dx = varyings_tuple(info, [f"dx{j}" for j in range(info.nvar)])
     dy = varyings_tuple(info, [f"dy{j}" for j in range(info.nvar)])
-    pix.append(f"dv = ({dx}, {dy})")
+    pix.append(f"dv = _PrDerivatives({dx}, {dy})")
     return Staged(code(*tri, title="derivatives: slopes"), code(*pix, title="derivatives"))
 
 
@@ -440,9 +493,9 @@ def target_bindings(outputs) -> tuple[Code, dict[str, str]]:
 def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64") -> Code:
     """The fragment shader's call (with gl_FragCoord and the derivatives if it takes them), the
     discard, and the outputs that are written unpacked into o{n}_{c}."""
-    frag = "(px + 0.5, fy, z, ws)" if precision == "float64" else "(px + 0.5, fy, float(z), float(ws))"
-    args = ("v, u" + (f", {frag}" if info.fs_arity >= 3 else "")
-            + (", dv" if info.fs_arity == 4 else ""))
+    frag = "_PrVec4(px + 0.5, fy, z, ws)" if precision == "float64" else "_PrVec4(px + 0.5, fy, float(z), float(ws))"
+    inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "pid"}
+    args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
     lines = [f"res = _pr_fs({args})"]
     if info.can_discard:
         lines.append(block("if res is None:", "continue"))
@@ -559,7 +612,7 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     builtins = builtin_outputs(builtin_names)
     bindings, targets = target_bindings(state.outputs)
     cov = coverage(state.samples)
-    deriv = derivatives(info, state.interpolation) if info.fs_arity == 4 else Staged(Code(), Code())
+    deriv = derivatives(info, state.interpolation) if "derivatives" in info.fs_inputs else Staged(Code(), Code())
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
     shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
     screen = screen_weights(state.precision)
@@ -578,8 +631,8 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         shade = shader + after_test + stores
     return {
         "prologue": builtins.prologue + bindings,
-        "load": (screen.triangle + varying_loads(info.nvar, state.precision) + deriv.triangle
-                 + cov.triangle + builtins.triangle),
+        "load": (screen.triangle + varying_loads(info.nvar, state.precision) + flat_loads(info)
+                 + deriv.triangle + cov.triangle + builtins.triangle + fragment_inputs(info, state.front_ccw is not False)),
         "span": cov.span,
         "row": screen.row,
         "barycentrics": screen.pixel,
@@ -598,4 +651,4 @@ def tile_kernel(info: ShaderInfo, state) -> str:
     ``info.fs_outs`` has, per fragment shader output, its length (None for a scalar);
     ``state.outputs`` says which outputs (of the shader, or built-in) go to which attachment.
     """
-    return fill(RASTER_TEMPLATE, tile_slots(info, state), MODULE_GLOBALS)
+    return fill(RASTER_TEMPLATE, tile_slots(info, state), MODULE_GLOBALS | info.class_names)

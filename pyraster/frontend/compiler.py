@@ -40,8 +40,11 @@ from . import cache, codegen, shader_types
 from .analysis import ShaderError, attribute_uses, function_ast, merge, params, pyfunc, source_for, where
 from .cache import cache_dir
 from .codegen import BUILTIN_NEEDS, BUILTINS, DEPTH_FUNCS
+from .shader_types import as_uniform
+from .vectors import as_shader_value
 
 __all__ = ["State", "Variant", "compile_variant", "module_source", "packed_color", "ShaderError",
+           "as_uniform",
            "cache_dir", "BUILTINS", "BUILTIN_NEEDS", "DEPTH_FUNCS",
            # re-exported from analysis.py, for program.py and the draw
            "pyfunc", "where", "function_ast", "params", "attribute_uses"]
@@ -62,6 +65,9 @@ class State:
     outputs: tuple[tuple[str, int, str], ...] = (("color", 0, "rgba8"),)
     samples: int = 1  # MSAA samples per pixel: 1, or 4 (raster.MSAA4_POSITIONS)
     precision: str = "float64"  # of interpolation and depth: "float64" | "float32" (Program's)
+    # Whether counter-clockwise triangles face front, for gl_FrontFacing; None when the fragment
+    # shader does not read it (so that other programs do not compile per front face).
+    front_ccw: Optional[bool] = None
 
 
 def packed_color(st: State) -> bool:
@@ -79,6 +85,7 @@ class Variant:
     nvar: int  # stored varying floats per vertex
     can_discard: bool
     compiled_now: bool
+    needs_parent: bool = False  # the tile kernel reads each triangle's user triangle (flat, built-ins)
 
     def vertex(self, n: int, *args) -> None:
         """Run the vertex stage on ``n`` vertices."""
@@ -89,7 +96,7 @@ class Variant:
         parallel.run(self.module._pr_raster, *args, items=tiles)
 
     def uniforms(self, values: dict):
-        return self.module._PrUniforms(**{k: values[k] for k in self.uniform_names})
+        return self.module._PrUniforms(**{k: as_shader_value(values[k]) for k in self.uniform_names})
 
 
 _lock = threading.Lock()
@@ -115,6 +122,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     holds the converted uniforms (the ones the shaders read).
     """
     uniform_names = tuple(sorted(uniform_values))
+    uniform_values = {k: as_shader_value(v) for k, v in uniform_values.items()}  # vectors, matrices
     utype = numba.typeof(_uniform_class(uniform_names)(**uniform_values))
     fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
     key = cache.variant_key([source_for(vs, "vs").text, source_for(fs, "fs").text, repr(attr_spec),
@@ -136,7 +144,8 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
             compiled_now = True
         cache.run_module(mod, preset)
         meta = mod._PR_META
-        var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now)
+        var = Variant(mod, key, path, uniform_names, meta["nvar"], meta["can_discard"], compiled_now,
+                      meta.get("needs_parent", False))
         _loaded[key] = var
         return var
 

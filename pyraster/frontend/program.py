@@ -20,6 +20,9 @@ PRECISIONS = ("float64", "float32")  # of per-pixel interpolation and depth (``P
 def vertex(fn: Callable) -> Callable:
     """Mark ``fn(attributes, uniforms) -> (position_clip, varyings)`` as a vertex shader.
 
+    ``varyings`` is ``pr.varyings(name=value, ...)`` (or, the older style, a tuple). After
+    ``(attributes, uniforms)`` it may take ``gl_VertexID``, the index of the vertex.
+
     The function is returned unchanged (it stays callable from Python, for testing); the mark only
     documents intent and lets ``Program`` check that the stages are not swapped.
 
@@ -41,11 +44,15 @@ def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color"
     matching its attachment's format (ints for ``r32i``). The name of a built-in output (see
     ``draw``) may be used, and the shader's value then replaces the built-in.
 
-    Returning ``None`` discards the fragment. ``frag_coord`` is GLSL's ``gl_FragCoord``:
-    (x + 0.5, y + 0.5, window depth, 1/w) with y counted from the top row. ``derivatives`` is
-    ``(v_dx, v_dy)``, each shaped like the varyings: their exact screen-space rates of change
-    per pixel (GLSL's ``dFdx``/``dFdy``, e.g. for a texture's level of detail); they are
-    computed only for shaders that take this argument.
+    Returning ``None`` discards the fragment. After ``(varyings, uniforms)`` a fragment shader
+    may take GLSL's built-in inputs by name, in any order, each generated only when taken:
+    ``gl_FragCoord`` (a vec4: x + 0.5, y + 0.5 with y counted from the top row, window depth,
+    1/w), ``gl_FrontFacing`` (a bool, for two-sided lighting), ``gl_PrimitiveID`` (the input
+    triangle's index) and ``dv``, the derivatives: ``dv.dx`` and ``dv.dy`` shaped like the
+    varyings (``dv.dx.uv``), their exact screen-space rates of change per pixel (GLSL's
+    ``dFdx``/``dFdy``, e.g. for a texture's level of detail). A third and fourth parameter of
+    other names keep their older meaning: gl_FragCoord, then the derivatives (``dv[0]`` is
+    ``dv.dx``).
 
     >>> @fragment
     ... def fs(v, u):
@@ -122,12 +129,15 @@ class Program:
         fdef = analysis.function_ast(fragment_shader)
         vp = analysis.params(vdef)
         fp = analysis.params(fdef)
-        if len(vp) != 2:
+        if len(vp) < 2:
             raise ShaderError(f"vertex shader {vdef.name!r} ({analysis.where(vertex_shader)}) must "
-                              f"take (attributes, uniforms); it takes {tuple(vp)}")
-        if len(fp) not in (2, 3, 4):
+                              f"take (attributes, uniforms[, gl_VertexID]); it takes {tuple(vp)}")
+        if len(fp) < 2:
             raise ShaderError(f"fragment shader {fdef.name!r} ({analysis.where(fragment_shader)}) must "
                               f"take (varyings, uniforms[, frag_coord[, derivatives]]); it takes {tuple(fp)}")
+        # The built-in inputs each takes (``analysis.FS_INPUTS``, ``VS_INPUTS``), in order.
+        self.vertex_inputs = analysis.shader_inputs(vdef, "vs", analysis.where(vertex_shader))
+        self.fragment_inputs = analysis.shader_inputs(fdef, "fs", analysis.where(fragment_shader))
         # What the shaders read, from their source: ``a.NAME`` attributes and ``u.NAME`` uniforms,
         # and whether they also use ``a`` or ``u`` whole (then every one given is passed).
         self.attributes_read, self.reads_all_attributes = analysis.attribute_uses(vdef, vp[0])

@@ -8,9 +8,15 @@ to) and whether it can discard (it returns ``None``). The result is a ``ShaderIn
 code generation (``codegen.py``) needs of the shaders. Errors are ``ShaderError`` naming the
 user's function and line, with Numba's message cut to the lines about the user's code.
 
-The varyings' *structure* (``Struct``): None for a number, else the list of the children's
-structures (a tuple); the vertex kernel stores its leaves as flat floats (``stored_varyings``) and
-the tile kernel rebuilds it from interpolated floats (``varying_expr``).
+The varyings' *structure* (``Struct``): None for a number, else a ``Node``, the list of the
+children's structures of a tuple with the class it is built with (a vector class, the named
+varyings' class, or None for a plain tuple); the vertex kernel stores its leaves as flat floats
+(``stored_varyings``, each with its interpolation qualifier) and the tile kernel rebuilds it from
+interpolated floats (``varying_expr``).
+
+Uniforms and attributes reach the shaders as the shading language's types (``vectors.py``):
+``as_uniform`` converts a draw's uniforms (numbers, vectors, matrices, dataclass or NamedTuple
+structs and lists of them).
 """
 from __future__ import annotations
 
@@ -18,15 +24,18 @@ import ast
 import collections
 import dataclasses
 import re
-from typing import Any
+from typing import Any, Optional
 
 import numba
 from numba import types as nbtypes
 
-from .analysis import Func, Item, Line, ShaderError, function_ast, params, pyfunc, subscript_uses, where
+from . import vectors
+from .analysis import (Func, Item, Line, ShaderError, attribute_uses, function_ast, params, pyfunc,
+                       shader_inputs, subscript_uses, where)
+from .vectors import ERROR_MARK, VECTORS, Derivatives, as_shader_value
 
-__all__ = ["ShaderInfo", "Struct", "type_program", "clean_numba_message", "leaf_paths",
-           "varying_expr", "zeros_expr"]
+__all__ = ["ShaderInfo", "Struct", "Node", "type_program", "clean_numba_message", "leaf_paths",
+           "varying_expr", "zeros_expr", "build_tuple", "class_name", "as_uniform", "shader_error_text"]
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 # Lines of Numba's messages about its own machinery rather than the user's code.
@@ -47,8 +56,35 @@ def clean_numba_message(msg: str) -> str:
     return "\n".join(keep[:30])
 
 
-# A varying structure: None for a scalar, or a list of children for a tuple.
+class Node(list):
+    """A tuple in the varyings' structure: its children's structures, and ``cls``, the class it
+    is built with (a vector class or the named varyings' class; None for a plain tuple)."""
+
+    def __init__(self, children, cls=None) -> None:
+        super().__init__(children)
+        self.cls = cls
+
+    @property
+    def names(self) -> Optional[tuple[str, ...]]:
+        """The fields of named varyings (``pr.varyings``), else None."""
+        return tuple(self.cls._fields) if hasattr(self.cls, "pyraster_qualifiers") else None
+
+    def qualifier(self, g: int) -> str:
+        """The interpolation qualifier of group ``g`` (``vectors.QUALIFIERS``)."""
+        quals = getattr(self.cls, "pyraster_qualifiers", None)
+        return quals[self.cls._fields[g]] if quals else "smooth"
+
+
+# A varying structure: None for a scalar, or a Node for a tuple.
 Struct = Any
+
+
+def class_name(cls) -> str:
+    """The generated module's name of a varyings structure's class."""
+    for n, v in VECTORS.items():
+        if cls is v:
+            return f"_PrVec{n}"
+    return cls.__name__  # the named varyings' class, defined in the module (analysis.py)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,10 +93,11 @@ class ShaderInfo:
     pos_only: bool  # the vertex shader returns a position alone, no varyings
     vstruct: Struct  # the varyings' structure (None: one number)
     used_groups: frozenset[int]  # the varying groups the fragment shader reads (stored, interpolated)
-    fs_arity: int  # 2: (v, u); 3: and frag_coord; 4: and derivatives
+    fs_inputs: tuple[str, ...]  # the fragment shader's built-in inputs, in order (analysis.FS_INPUTS)
     fs_outs: tuple  # per fragment shader output: its length, None for a number (-1: neither)
     can_discard: bool  # the fragment shader may return None
     varyings_type: str  # the Numba type the fragment shader's varyings have
+    vs_inputs: tuple[str, ...] = ()  # the vertex shader's built-in inputs ("vertex_id")
 
     def stored_varyings(self) -> list[str]:
         """The expressions, over the vertex shader's varyings ``vv``, of the floats stored per
@@ -72,6 +109,34 @@ class ShaderInfo:
             return ["vv"] if 0 in self.used_groups else []
         return [p for g in sorted(self.used_groups) for p in leaf_paths(self.vstruct[g], f"vv[{g}]")]
 
+    def stored_qualifiers(self) -> list[str]:
+        """The interpolation qualifier of each stored float, as ``stored_varyings``."""
+        if self.pos_only or self.vstruct is None:
+            return ["smooth"] * self.nvar
+        return [self.vstruct.qualifier(g) for g in sorted(self.used_groups)
+                for _ in leaf_paths(self.vstruct[g], "")]
+
+    @property
+    def class_names(self) -> frozenset[str]:
+        """The classes the kernels build the varyings with (globals of the module)."""
+        out = set()
+
+        def walk(s):
+            if isinstance(s, Node):
+                if s.cls is not None:
+                    out.add(class_name(s.cls))
+                for c in s:
+                    walk(c)
+        if not self.pos_only:
+            walk(self.vstruct)
+        return frozenset(out)
+
+    @property
+    def needs_parent(self) -> bool:
+        """Whether the tile kernel reads the user's triangle of each (flat varyings, built-ins)."""
+        return (any(q.startswith("flat") for q in self.stored_qualifiers())
+                or bool({"front_facing", "primitive_id"} & set(self.fs_inputs)))
+
     @property
     def nvar(self) -> int:
         """Stored varying floats per vertex."""
@@ -82,13 +147,17 @@ def _struct_of(t, what: str) -> Struct:
     if isinstance(t, (nbtypes.Number, nbtypes.Boolean)):
         return None
     if isinstance(t, nbtypes.BaseTuple):
-        return [_struct_of(e, what) for e in t]
+        cls = getattr(t, "instance_class", None)
+        keep = cls in VECTORS.values() or hasattr(cls, "pyraster_qualifiers")
+        return Node([_struct_of(e, what) for e in t], cls if keep else None)
     raise ShaderError(f"{what} must be numbers or (nested) tuples of numbers, got {t}")
 
 
 def _float_type(s: Struct):
     if s is None:
         return nbtypes.float64
+    if s.cls is not None:
+        return nbtypes.BaseTuple.from_types([_float_type(c) for c in s], s.cls)
     if len(s) and all(c is None for c in s):
         return nbtypes.UniTuple(nbtypes.float64, len(s))
     return nbtypes.Tuple([_float_type(c) for c in s])
@@ -113,13 +182,20 @@ def varying_expr(s: Struct, names: list[str]) -> str:
     """Rebuild the structure from flat interpolated names (consumed in order)."""
     if s is None:
         return names.pop(0)
-    return "(" + "".join(varying_expr(c, names) + ", " for c in s) + ")"
+    return build_tuple(s, [varying_expr(c, names) for c in s])
 
 
 def zeros_expr(s: Struct) -> str:
     if s is None:
         return "0.0"
-    return "(" + "".join(zeros_expr(c) + ", " for c in s) + ")"
+    return build_tuple(s, [zeros_expr(c) for c in s])
+
+
+def build_tuple(s: Node, parts: list[str]) -> str:
+    """The expression building tuple node ``s`` from its parts' expressions."""
+    if s.cls is not None:
+        return f"{class_name(s.cls)}({', '.join(parts)})"
+    return "(" + "".join(p + ", " for p in parts) + ")"
 
 
 def _exec_copies(items: list[Item], ns: dict) -> dict:
@@ -147,9 +223,62 @@ def _type_function(f, disp, argtypes: tuple, stage: str):
         return (sig[0] if sig else disp.nopython_signatures[-1]).return_type
     except numba.core.errors.NumbaError as e:
         pf = pyfunc(f)
+        text = shader_error_text(str(e))
+        if text is not None:
+            raise ShaderError(f"{text} (in the {stage} shader {pf.__qualname__!r})") from None
         raise ShaderError(
             f"{stage} shader {pf.__qualname__!r} ({where(f)}) does not compile:\n"
             f"{clean_numba_message(str(e))}") from None
+
+
+_AT_LINE = re.compile(r" at (\S+?) \((\d+)\)")
+
+
+def shader_error_text(msg: str) -> Optional[str]:
+    """"file:line: what is wrong", one line, from a Numba error raised by the shading language's
+    rules (``vectors.ERROR_MARK``); None for other errors."""
+    msg = _ANSI.sub("", msg)
+    i = msg.find(ERROR_MARK)
+    if i < 0:
+        return None
+    text = msg[i + len(ERROR_MARK):].splitlines()[0].strip()
+    at = _AT_LINE.search(msg, i)
+    return f"{at.group(1)}:{at.group(2)}: {text}" if at else text
+
+
+def as_uniform(name: str, value: Any, leaf) -> Any:
+    """A uniform as shaders see it: ``leaf(name, value)`` (the stages' conversion of numbers and
+    arrays) for plain values, then vectors and matrices (``vectors.as_shader_value``); a
+    dataclass or NamedTuple instance becomes a struct (a named tuple of its converted fields,
+    ``u.material.kd``), a list of equal-typed instances an array of structs (``u.lights[i]``)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = [f.name for f in dataclasses.fields(value)]
+        return _struct(name, type(value), fields, [getattr(value, f) for f in fields], leaf)
+    if isinstance(value, tuple) and hasattr(value, "_fields") and not isinstance(
+            value, (vectors.vec2, vectors.vec3, vectors.vec4, vectors.mat2, vectors.mat3, vectors.mat4)):
+        return _struct(name, type(value), list(value._fields), list(value), leaf)
+    if isinstance(value, list) and value and all(
+            dataclasses.is_dataclass(x) or hasattr(x, "_fields") for x in value):
+        items = tuple(as_uniform(f"{name}[{i}]", x, leaf) for i, x in enumerate(value))
+        if len({numba.typeof(x) for x in items}) != 1:
+            raise TypeError(f"uniform {name!r}: an array of structs needs instances of one type with "
+                            f"fields of the same types; got {sorted({type(x).__name__ for x in value})}")
+        return items
+    return as_shader_value(leaf(name, value))
+
+
+_struct_classes: dict[tuple, type] = {}
+
+
+def _struct(name: str, cls: type, fields: list[str], values: list, leaf):
+    bad = [f for f in fields if f.startswith("_")]
+    if bad:
+        raise TypeError(f"uniform {name!r}: struct fields must not start with '_': {bad}")
+    key = (cls.__module__, cls.__qualname__, tuple(fields))
+    nt = _struct_classes.get(key)
+    if nt is None:  # one class per struct type: numba.typeof caches on it
+        nt = _struct_classes[key] = collections.namedtuple(cls.__name__, fields)
+    return nt(*(as_uniform(f"{name}.{f}", v, leaf) for f, v in zip(fields, values)))
 
 
 def _check_shape(fs, fdef, fret, base, names) -> tuple[list, list]:
@@ -213,9 +342,9 @@ def check_outputs(fs, fdef, fret, base, outputs) -> list:
     return outs
 
 
-def _vertex_interface(vs, vdisp, atype, utype) -> tuple[bool, Struct]:
+def _vertex_interface(vs, vdisp, atype, utype, vs_inputs) -> tuple[bool, Struct]:
     """(whether the vertex shader returns a position alone, its varyings' structure)."""
-    vret = _type_function(vs, vdisp, (atype, utype), "vertex")
+    vret = _type_function(vs, vdisp, (atype, utype) + (nbtypes.int64,) * len(vs_inputs), "vertex")
     if _is_vec_of(vret, 4):
         return True, []
     if isinstance(vret, nbtypes.BaseTuple) and len(vret) == 2 and _is_vec_of(vret[0], 4):
@@ -233,29 +362,45 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     # The classes belong to the generated module (Numba's cache pickles them by module and name).
     AT = collections.namedtuple("_PrAttributes", [n for n, _ in attr_spec], module=modname)
     UT = collections.namedtuple("_PrUniforms", sorted(uniform_values), module=modname)
-    atype = numba.typeof(AT(*[0.0 if w == 0 else (0.0,) * w for _, w in attr_spec]))
-    utype = numba.typeof(UT(**uniform_values))
+    atype = numba.typeof(AT(*[0.0 if w == 0 else (VECTORS[w](*(0.0,) * w) if w in VECTORS else (0.0,) * w)
+                              for _, w in attr_spec]))
+    utype = numba.typeof(UT(**{k: as_shader_value(v) for k, v in uniform_values.items()}))
     disps = _exec_copies(items, ns)
-    pos_only, vstruct = _vertex_interface(vs, disps["_pr_vs"], atype, utype)
-    # Which varyings the fragment shader reads.
+    vs_inputs = shader_inputs(function_ast(vs), "vs", where(vs))
+    pos_only, vstruct = _vertex_interface(vs, disps["_pr_vs"], atype, utype, vs_inputs)
     fdef = function_ast(fs)
     fparams = params(fdef)
-    if len(fparams) not in (2, 3, 4):
-        raise ShaderError(f"fragment shader {fdef.name!r} ({where(fs)}) must take (varyings, uniforms"
-                          "[, frag_coord[, derivatives]])")
-    ngroups = 1 if vstruct is None else len(vstruct)
-    used = subscript_uses(fdef, fparams[0]) if vstruct is not None else None
-    used_groups = set(range(ngroups)) if used is None else {g for g in used if 0 <= g < ngroups}
-    if pos_only:
-        used_groups = set()
+    fs_inputs = shader_inputs(fdef, "fs", where(fs))
+    used_groups = set() if pos_only else _used_groups(fs, fdef, fparams[0], vstruct)
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
-    ftypes = [vstruct_t, utype] + ([nbtypes.UniTuple(nbtypes.float64, 4)] if len(fparams) >= 3 else [])
-    if len(fparams) == 4:
-        ftypes.append(nbtypes.UniTuple(vstruct_t, 2))  # (d/dx, d/dy) of the varyings
+    builtin_types = {"frag_coord": vectors.nb_vector_type(4), "front_facing": nbtypes.boolean,
+                     "primitive_id": nbtypes.int64,  # (d/dx, d/dy) of the varyings:
+                     "derivatives": nbtypes.BaseTuple.from_types([vstruct_t, vstruct_t], Derivatives)}
+    ftypes = [vstruct_t, utype] + [builtin_types[x] for x in fs_inputs]
     fret = _type_function(fs, disps["_pr_fs"], tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret
     fs_outs = check_outputs(fs, fdef, fret, base, outputs)
-    info = ShaderInfo(pos_only, vstruct, frozenset(used_groups), len(fparams), tuple(fs_outs),
-                      can_discard, str(vstruct_t))
-    return info, dict(disps, _PrAttributes=AT, _PrUniforms=UT)
+    info = ShaderInfo(pos_only, vstruct, frozenset(used_groups), fs_inputs, tuple(fs_outs),
+                      can_discard, str(vstruct_t), vs_inputs)
+    classes = {k: v for k, v in ns.items() if k.startswith("_PrVaryings_")}
+    return info, dict(disps, _PrAttributes=AT, _PrUniforms=UT, **classes)
+
+
+def _used_groups(fs, fdef, param: str, vstruct: Struct) -> set[int]:
+    """The varying groups the fragment shader reads: ``v.NAME`` of named varyings, ``v[i]`` of
+    a tuple; all of them when it uses ``v`` another way."""
+    if vstruct is None:
+        return {0}
+    names = vstruct.names
+    if names is not None:
+        read, other = attribute_uses(fdef, param)
+        unknown = sorted(read - set(names) - {"_fields", "count", "index"})
+        if unknown:
+            raise ShaderError(f"fragment shader {fdef.name!r} ({where(fs)}) reads the varying(s) "
+                              f"{unknown}, which the vertex shader does not write; it writes {list(names)}")
+        if not other:
+            return {names.index(n) for n in read if n in names}
+    used = subscript_uses(fdef, param)
+    n = len(vstruct)
+    return set(range(n)) if used is None else {g for g in used if 0 <= g < n}

@@ -464,6 +464,19 @@ class _SwizzleTemplate(AttributeTemplate):
         return typ.dtype if len(idx) == 1 else nb_vector_type(len(idx), typ.dtype)
 
 
+def _plain_kind(t) -> Optional[tuple]:
+    """A constructor argument's kind: our types', or a plain tuple of numbers taken as a vector
+    and a plain tuple of such tuples as a matrix (the old style)."""
+    k = nb_kind(t)
+    if k is not None or not isinstance(t, types.BaseTuple) or len(t) == 0:
+        return k
+    if all(nb_kind(e) == ("s", 0) for e in t):
+        return ("v", len(t))
+    if all(_plain_kind(e) is not None and _plain_kind(e)[0] == "v" for e in t):
+        return ("m", len(t))
+    return None
+
+
 class _CtorTemplate(AbstractTemplate):
     n = 0
     matrix = False
@@ -475,13 +488,11 @@ class _CtorTemplate(AbstractTemplate):
             args = tuple(args[0])
         kinds = []
         for a in args:
-            k = nb_kind(a)
-            if k is None and isinstance(a, types.BaseTuple) and all(nb_kind(e) == ("s", 0) for e in a):
-                k = ("t", len(a))  # a plain tuple of numbers: accepted like a vector
+            k = _plain_kind(a)
             if k is None:
                 raise typing_error(ShaderError(f"{self.key.__name__}(...) takes numbers and vectors, "
                                                f"got {a}"))
-            kinds.append(("v", k[1]) if k[0] == "t" else k)
+            kinds.append(k)
         try:
             if self.matrix:
                 matrix_components(self.key.__name__, self.n, kinds)
@@ -618,7 +629,7 @@ def _register_lowering() -> None:
                 tup = args[0]
                 argtys = list(argtys[0])
                 args = [builder.extract_value(tup, i) for i in range(len(argtys))]
-            kinds = [nb_kind(t) or ("v", len(t)) for t in argtys]
+            kinds = [_plain_kind(t) for t in argtys]
 
             def comp(j, i):
                 t, v = argtys[j], args[j]
@@ -641,9 +652,9 @@ def _register_lowering() -> None:
                     if r is None:
                         vals.append(comp(j, c))
                     else:
-                        rt = argtys[j].dtype
+                        rt = argtys[j][r]
                         rv = builder.extract_value(args[j], r)
-                        vals.append(context.cast(builder, builder.extract_value(rv, c), rt.dtype,
+                        vals.append(context.cast(builder, builder.extract_value(rv, c), rt[c],
                                                  types.float64))
                 rows.append(context.make_tuple(builder, vt, vals))
             return context.make_tuple(builder, sig.return_type, rows)
