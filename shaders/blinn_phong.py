@@ -11,7 +11,7 @@ For a surface point ``p`` with unit normal ``n``, both in eye coordinates, and b
 
 clamped to [0, 1]. As in OpenGL's fixed-function lighting, a light adds no specular term where it
 does not reach the surface (n.l <= 0), so no highlight shows on the dark side. The Python side
-(uniform packing, lights, materials) is ``pyraster.lighting``.
+(lights, materials, the ``Lighting`` struct uniform) is ``pyraster.lighting``.
 
 Where the sets call it:
 
@@ -23,28 +23,59 @@ import pyraster as pr
 from pyraster.lighting import BLINN
 
 
-def shade(p_eye, n, base, light_position, light_color, num_lights, material, specular_model,
-          local_viewer):
-    """RGB colour of a point ``p_eye`` with unit normal ``n`` (eye space) and colour ``base``.
-
-    ``light_position`` (4 rows x, y, z, w) and ``light_color`` (4 rows r, g, b), of which the
-    first ``num_lights`` are used; ``material`` = (ka, kd, ks, shininess); ``specular_model`` BLINN
-    (0) or PHONG (1); ``local_viewer`` 1 (eye vector per point) or 0 (constant (0, 0, 1)).
-    """
-    diffuse, specular = terms(p_eye, n, light_position, light_color, num_lights, material,
-                              specular_model, local_viewer)
-    return pr.saturate(pr.add(pr.mul(base, diffuse), specular))
+def shade(p_eye, n, base, lighting):
+    """RGB colour of a point ``p_eye`` with unit normal ``n`` (eye space, vec3) and colour
+    ``base`` (vec3), lit by ``lighting`` (a ``pyraster.lighting.Lighting`` struct uniform)."""
+    diffuse, specular = terms(p_eye, n, lighting)
+    return pr.saturate(base * diffuse + specular)
 
 
-def terms(p_eye, n, light_position, light_color, num_lights, material, specular_model,
-          local_viewer):
+def terms(p_eye, n, lighting):
     """The model split as ``c = base * diffuse + specular`` (RGB each, before clamping), so that a
     base colour known only later (a texture read per pixel) can still be lit per vertex or per
     triangle: ``diffuse = ka + sum kd*max(0, n.l)*light``, ``specular = sum ks*s**shininess*light``.
     """
+    m = lighting.material
+    if lighting.local_viewer != 0:
+        v = pr.normalize(-p_eye)  # towards the eye, at the origin of eye space
+    else:
+        v = pr.vec3(0.0, 0.0, 1.0)
+    diffuse = pr.vec3(m.ka)
+    specular = pr.vec3(0.0)
+    for i in range(lighting.num_lights):
+        light = lighting.lights[i]
+        lp = light.position
+        if lp.w == 0.0:
+            l = pr.normalize(lp.xyz)  # directional: w = 0, (x, y, z) points to the light
+        else:
+            l = pr.normalize(lp.xyz / lp.w - p_eye)  # point light
+        n_dot_l = pr.dot(n, l)
+        if n_dot_l > 0.0:
+            if lighting.specular_model == BLINN:
+                s = pr.dot(n, pr.normalize(l + v))
+            else:
+                s = pr.dot(pr.reflect(-l, n), v)
+            diffuse = diffuse + light.color * (m.kd * n_dot_l)
+            specular = specular + light.color * (m.ks * max(s, 0.0) ** m.shininess)
+    return diffuse, specular
+
+
+def shade_packed(p_eye, n, base, light_position, light_color, num_lights, material, specular_model,
+                 local_viewer):
+    """Deprecated: ``shade`` before struct uniforms, on the separate uniforms of
+    ``pyraster.lighting.uniforms`` (``light_position`` 4x4, ``light_color`` 4x3, ``num_lights``,
+    ``material`` = (ka, kd, ks, shininess), ``specular_model``, ``local_viewer``)."""
+    diffuse, specular = terms_packed(p_eye, n, light_position, light_color, num_lights, material,
+                                     specular_model, local_viewer)
+    return pr.saturate(pr.add(pr.mul(base, diffuse), specular))
+
+
+def terms_packed(p_eye, n, light_position, light_color, num_lights, material, specular_model,
+                 local_viewer):
+    """Deprecated: ``terms`` on the separate uniforms (see ``shade_packed``)."""
     ka, kd, ks, shininess = material
     if local_viewer != 0:
-        v = pr.normalize(pr.neg(p_eye))  # towards the eye, at the origin of eye space
+        v = pr.normalize(pr.neg(p_eye))
     else:
         v = (0.0, 0.0, 1.0)
     diffuse = (ka, ka, ka)
@@ -52,9 +83,9 @@ def terms(p_eye, n, light_position, light_color, num_lights, material, specular_
     for i in range(num_lights):
         lp = light_position[i]
         if lp[3] == 0.0:
-            l = pr.normalize(pr.vec3(lp))  # directional: w = 0, (x, y, z) points to the light
+            l = pr.normalize(pr.vec3(lp))
         else:
-            l = pr.normalize(pr.sub(pr.div(pr.vec3(lp), lp[3]), p_eye))  # point light
+            l = pr.normalize(pr.sub(pr.div(pr.vec3(lp), lp[3]), p_eye))
         n_dot_l = pr.dot(n, l)
         if n_dot_l > 0.0:
             if specular_model == BLINN:

@@ -18,16 +18,17 @@ import pyraster as pr
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    p_eye = pr.mul(u.model_view, pr.vec4(a.position, 1.0))  # in eye coordinates
-    return pos_clip, (-p_eye[2],)  # distance in front of the eye, along the viewing axis
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj  # in clip coordinates
+    p_eye = u.model_view @ p_obj  # in eye coordinates
+    return pos_clip, pr.varyings(d=-p_eye.z)  # distance in front of the eye, along the viewing axis
 
 
 @pr.fragment
 def fs(v, u):
     near, far = u.depth_range
-    g = pr.saturate((v[0] - near) / (far - near))
-    return (g, g, g, 1.0)
+    g = pr.saturate((v.d - near) / (far - near))
+    return pr.vec4(pr.vec3(g), 1.0)
 
 
 program = pr.Program(vs, fs)

@@ -12,17 +12,16 @@ import pyraster as pr
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    n_eye = pr.mul(u.normal_matrix, a.normal)  # in eye coordinates; normalized per fragment
-    return pos_clip, (n_eye,)
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)  # in clip coordinates
+    n_eye = u.normal_matrix @ a.normal  # in eye coordinates; normalized per fragment
+    return pos_clip, pr.varyings(n_eye=n_eye)
 
 
 @pr.fragment
 def fs(v, u):
-    n = pr.normalize(v[0])  # interpolation shortens normals: renormalize
+    n = pr.normalize(v.n_eye)  # interpolation shortens normals: renormalize
     lambert = max(pr.dot(n, u.light_dir), 0.0)
-    c = pr.mul(u.color, u.ambient + lambert)
-    return (c[0], c[1], c[2], 1.0)
+    return pr.vec4(u.color.rgb * (u.ambient + lambert), 1.0)
 
 
 program = pr.Program(vs, fs)

@@ -22,27 +22,25 @@ from pyraster.shaders.blinn_phong import shade
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))  # triangle's centroid, eye space
-    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))  # its face normal, eye coordinates
-    c = shade(c_eye, n_eye, u.base_color, u.light_position, u.light_color, u.num_lights,
-              u.material, u.specular_model, u.local_viewer)
-    return pos_clip, (pr.vec4(c, u.alpha),)
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)  # in clip coordinates
+    c_eye = (u.model_view @ pr.vec4(a.centroid, 1.0)).xyz  # triangle's centroid, eye space
+    n_eye = pr.normalize(u.normal_matrix @ a.normal)  # its face normal, eye coordinates
+    c = shade(c_eye, n_eye, u.base_color, u.lighting)
+    return pos_clip, pr.varyings(color=pr.vec4(c, u.alpha))
 
 
 @pr.vertex
 def vs_vertex_color(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
-    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))
-    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))
-    c = shade(c_eye, n_eye, pr.vec3(a.color), u.light_position, u.light_color, u.num_lights,
-              u.material, u.specular_model, u.local_viewer)
-    return pos_clip, (pr.vec4(c, u.alpha),)
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)
+    c_eye = (u.model_view @ pr.vec4(a.centroid, 1.0)).xyz
+    n_eye = pr.normalize(u.normal_matrix @ a.normal)
+    c = shade(c_eye, n_eye, a.color.rgb, u.lighting)
+    return pos_clip, pr.varyings(color=pr.vec4(c, u.alpha))
 
 
 @pr.fragment
 def fs(v, u):
-    return v[0]  # the same colour at the three vertices: constant over the triangle
+    return v.color  # the same colour at the three vertices: constant over the triangle
 
 
 program = pr.Program(vs, fs)

@@ -16,27 +16,27 @@ from pyraster.shaders.blinn_phong import shade
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))  # in eye coordinates
-    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))  # in eye coordinates, unit length
-    c = shade(p_eye, n_eye, u.base_color, u.light_position, u.light_color, u.num_lights,
-              u.material, u.specular_model, u.local_viewer)
-    return pos_clip, (pr.vec4(c, u.alpha),)
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj  # in clip coordinates
+    p_eye = (u.model_view @ p_obj).xyz  # in eye coordinates
+    n_eye = pr.normalize(u.normal_matrix @ a.normal)  # in eye coordinates, unit length
+    c = shade(p_eye, n_eye, u.base_color, u.lighting)  # lit per vertex
+    return pos_clip, pr.varyings(color=pr.vec4(c, u.alpha))
 
 
 @pr.vertex
 def vs_vertex_color(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
-    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))
-    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))
-    c = shade(p_eye, n_eye, pr.vec3(a.color), u.light_position, u.light_color, u.num_lights,
-              u.material, u.specular_model, u.local_viewer)
-    return pos_clip, (pr.vec4(c, u.alpha),)
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj
+    p_eye = (u.model_view @ p_obj).xyz
+    n_eye = pr.normalize(u.normal_matrix @ a.normal)
+    c = shade(p_eye, n_eye, a.color.rgb, u.lighting)
+    return pos_clip, pr.varyings(color=pr.vec4(c, u.alpha))
 
 
 @pr.fragment
 def fs(v, u):
-    return v[0]  # the interpolated lit colour
+    return v.color  # the interpolated lit colour
 
 
 program = pr.Program(vs, fs)

@@ -16,15 +16,15 @@ from pyraster.scene import normal_matrix as _normal_matrix
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    n_eye = pr.mul(u.normal_matrix, a.normal)  # in eye coordinates; normalized per fragment
-    return pos_clip, (n_eye,)
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)  # in clip coordinates
+    n_eye = u.normal_matrix @ a.normal  # in eye coordinates; normalized per fragment
+    return pos_clip, pr.varyings(n_eye=n_eye)
 
 
 @pr.fragment
 def fs(v, u):
-    n = pr.normalize(v[0])
-    return pr.vec4(pr.add(pr.mul(n, 0.5), 0.5), 1.0)
+    n = pr.normalize(v.n_eye)
+    return pr.vec4(n * 0.5 + 0.5, 1.0)
 
 
 program = pr.Program(vs, fs)

@@ -7,9 +7,8 @@ interpolated normal (interpolation shortens it) and evaluates the lighting model
 Attributes: ``position`` and ``normal`` (x, y, z) in object space; ``color`` (r, g, b) per vertex
             for ``program_vertex_color``.
 Uniforms:   from ``uniforms(model, view, projection, lights, material)``: ``mvp``, ``model_view``,
-            ``normal_matrix`` (inverse transpose of model_view's 3x3), ``light_position`` (4x4,
-            eye space), ``light_color`` (4x3), ``num_lights``, ``base_color``, ``material`` (ka, kd,
-            ks, shininess), ``alpha``, ``specular_model``, ``local_viewer``.
+            ``normal_matrix`` (inverse transpose of model_view's 3x3), ``lighting`` (the lights,
+            material and model, a ``pyraster.lighting.Lighting`` struct), ``base_color``, ``alpha``.
 """
 import pyraster as pr
 from pyraster import lighting as _lighting
@@ -18,26 +17,26 @@ from pyraster.shaders.blinn_phong import shade
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))  # in eye coordinates
-    n_eye = pr.mul(u.normal_matrix, a.normal)  # in eye coordinates; normalized per fragment
-    return pos_clip, (p_eye, n_eye, u.base_color)
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj  # in clip coordinates
+    p_eye = (u.model_view @ p_obj).xyz  # in eye coordinates
+    n_eye = u.normal_matrix @ a.normal  # in eye coordinates; normalized per fragment
+    return pos_clip, pr.varyings(p_eye=p_eye, n_eye=n_eye, base=u.base_color)
 
 
 @pr.vertex
 def vs_vertex_color(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
-    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))
-    n_eye = pr.mul(u.normal_matrix, a.normal)
-    return pos_clip, (p_eye, n_eye, pr.vec3(a.color))  # the base colour, interpolated
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj
+    p_eye = (u.model_view @ p_obj).xyz
+    n_eye = u.normal_matrix @ a.normal
+    return pos_clip, pr.varyings(p_eye=p_eye, n_eye=n_eye, base=a.color.rgb)  # interpolated
 
 
 @pr.fragment
 def fs(v, u):
-    p_eye = v[0]
-    n_eye = pr.normalize(v[1])  # interpolation shortens normals: renormalize
-    c = shade(p_eye, n_eye, v[2], u.light_position, u.light_color, u.num_lights, u.material,
-              u.specular_model, u.local_viewer)
+    n_eye = pr.normalize(v.n_eye)  # interpolation shortens normals: renormalize
+    c = shade(v.p_eye, n_eye, v.base, u.lighting)
     return pr.vec4(c, u.alpha)
 
 

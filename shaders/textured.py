@@ -11,8 +11,8 @@ is magnified: filter between the nearest texels) and large when it is far or see
 (minified: one pixel spans many texels, and reading just one of them shimmers). Mipmapping
 keeps halved copies of the image and reads the one whose texels are about a pixel wide. How wide
 the patch is comes from the screen-space derivatives of (s, t): the fragment shaders here take
-the fourth argument ``dv = (v_dx, v_dy)``, the rates of change of the varyings per pixel, and pass
-those of ``uv`` to ``pr.texture_grad``, which computes GLSL's level of detail
+the built-in input ``dv`` (``dv.dx.uv``, ``dv.dy.uv``: the rates of change of the varyings per pixel)
+and pass those of ``uv`` to ``pr.texture_grad``, which computes GLSL's level of detail
 ``lambda = log2(max(|d(uv)/dx * size|, |d(uv)/dy * size|))`` (as GLSL's ``texture`` does from its
 implicit derivatives). With a texture made with ``mipmap=True, filter="linear"`` this is
 trilinear filtering; without mipmaps the base level is read, bilinearly or nearest.
@@ -37,60 +37,57 @@ from pyraster.shaders.blinn_phong import shade, terms
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    return pos_clip, (a.uv,)  # texture coordinates, interpolated perspective-correctly
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)  # in clip coordinates
+    return pos_clip, pr.varyings(uv=a.uv)  # texture coordinates, interpolated perspective-correctly
 
 
 @pr.fragment
-def fs(v, u, frag, dv):
-    uv = v[0]
-    # dv[0][0], dv[1][0]: d(uv)/dx and d(uv)/dy at this pixel, for the level of detail
-    return pr.texture_grad(u.texture, uv, dv[0][0], dv[1][0])
+def fs(v, u, dv):
+    # dv.dx.uv, dv.dy.uv: d(uv)/dx and d(uv)/dy at this pixel, for the level of detail
+    return pr.texture_grad(u.texture, v.uv, dv.dx.uv, dv.dy.uv)
 
 
 @pr.vertex
 def vs_phong(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
-    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))  # in eye coordinates
-    n_eye = pr.mul(u.normal_matrix, a.normal)  # in eye coordinates; normalized per fragment
-    return pos_clip, (p_eye, n_eye, a.uv)
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj
+    p_eye = (u.model_view @ p_obj).xyz  # in eye coordinates
+    n_eye = u.normal_matrix @ a.normal  # in eye coordinates; normalized per fragment
+    return pos_clip, pr.varyings(p_eye=p_eye, n_eye=n_eye, uv=a.uv)
 
 
 @pr.fragment
-def fs_phong(v, u, frag, dv):
-    p_eye = v[0]
-    n_eye = pr.normalize(v[1])  # interpolation shortens normals: renormalize
-    texel = pr.texture_grad(u.texture, v[2], dv[0][2], dv[1][2])  # the base colour, RGBA
-    c = shade(p_eye, n_eye, pr.vec3(texel), u.light_position, u.light_color, u.num_lights,
-              u.material, u.specular_model, u.local_viewer)
-    return pr.vec4(c, u.alpha * texel[3])
+def fs_phong(v, u, dv):
+    n_eye = pr.normalize(v.n_eye)  # interpolation shortens normals: renormalize
+    texel = pr.texture_grad(u.texture, v.uv, dv.dx.uv, dv.dy.uv)  # the base colour, RGBA
+    c = shade(v.p_eye, n_eye, texel.rgb, u.lighting)
+    return pr.vec4(c, u.alpha * texel.a)
 
 
 @pr.vertex
 def vs_gouraud(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
-    p_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.position, 1.0)))
-    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))
-    diffuse, specular = terms(p_eye, n_eye, u.light_position, u.light_color, u.num_lights,
-                              u.material, u.specular_model, u.local_viewer)  # lit per vertex
-    return pos_clip, (diffuse, specular, a.uv)
+    p_obj = pr.vec4(a.position, 1.0)
+    pos_clip = u.mvp @ p_obj
+    p_eye = (u.model_view @ p_obj).xyz
+    n_eye = pr.normalize(u.normal_matrix @ a.normal)
+    diffuse, specular = terms(p_eye, n_eye, u.lighting)  # lit per vertex
+    return pos_clip, pr.varyings(diffuse=diffuse, specular=specular, uv=a.uv)
 
 
 @pr.vertex
 def vs_flat(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))
-    c_eye = pr.vec3(pr.mul(u.model_view, pr.vec4(a.centroid, 1.0)))  # the triangle's centroid
-    n_eye = pr.normalize(pr.mul(u.normal_matrix, a.normal))  # its face normal
-    diffuse, specular = terms(c_eye, n_eye, u.light_position, u.light_color, u.num_lights,
-                              u.material, u.specular_model, u.local_viewer)  # lit per triangle
-    return pos_clip, (diffuse, specular, a.uv)
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)
+    c_eye = (u.model_view @ pr.vec4(a.centroid, 1.0)).xyz  # the triangle's centroid
+    n_eye = pr.normalize(u.normal_matrix @ a.normal)  # its face normal
+    diffuse, specular = terms(c_eye, n_eye, u.lighting)  # lit per triangle
+    return pos_clip, pr.varyings(diffuse=diffuse, specular=specular, uv=a.uv)
 
 
 @pr.fragment
-def fs_lit(v, u, frag, dv):
-    texel = pr.texture_grad(u.texture, v[2], dv[0][2], dv[1][2])  # the base colour, read per pixel
-    c = pr.saturate(pr.add(pr.mul(pr.vec3(texel), v[0]), v[1]))  # base * diffuse + specular
-    return pr.vec4(c, u.alpha * texel[3])
+def fs_lit(v, u, dv):
+    texel = pr.texture_grad(u.texture, v.uv, dv.dx.uv, dv.dy.uv)  # the base colour, read per pixel
+    c = pr.saturate(texel.rgb * v.diffuse + v.specular)
+    return pr.vec4(c, u.alpha * texel.a)
 
 
 program = pr.Program(vs, fs)

@@ -11,18 +11,18 @@ import pyraster as pr
 
 @pr.vertex
 def vs(a, u):
-    pos_clip = pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # in clip coordinates
-    return pos_clip, (pr.vec4(pr.vec3(a.color), 1.0),)
+    pos_clip = u.mvp @ pr.vec4(a.position, 1.0)  # in clip coordinates
+    return pos_clip, pr.varyings(color=pr.vec4(a.color.rgb, 1.0))
 
 
 @pr.fragment
 def fs(v, u):
-    return v[0]  # the interpolated RGBA colour
+    return v.color  # the interpolated RGBA colour
 
 
 @pr.vertex
 def vs_position(a, u):
-    return pr.mul(u.mvp, pr.vec4(a.position, 1.0))  # no varyings at all
+    return u.mvp @ pr.vec4(a.position, 1.0)  # no varyings at all
 
 
 @pr.fragment

@@ -10,6 +10,8 @@ rounding, and one framebuffer format keeps the compiled variants to one per prog
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import require_shared_mesh
@@ -50,6 +52,10 @@ def _uniforms(model=MODEL, lights=LIGHTS, material=MATERIAL, **options) -> dict:
     u = lighting.uniforms(model, VIEW, PROJ, lights, material, **options)
     u["light_position"][len(lights):] = 1e3  # rows past num_lights must be ignored
     u["light_color"][len(lights):] = 1e3
+    lt = u["lighting"]  # the struct uniform the sets read: the same poison past num_lights
+    bad = lighting.Light((1e3,) * 4, (1e3,) * 3)
+    u["lighting"] = dataclasses.replace(lt, lights=lt.lights[:len(lights)]
+                                        + (bad,) * (lighting.MAX_LIGHTS - len(lights)))
     return u
 
 
@@ -245,23 +251,14 @@ def test_depth_shader_shows_linear_eye_depth():
 # ----------------------------------------------------------------------------------------------
 # Shaders are plain Python too (nothing compiled here)
 
-def _as_shader_value(x):
-    """A uniform as shaders receive it: arrays up to 4x4 as (tuples of) tuples of floats."""
-    a = np.asarray(x)
-    if a.ndim == 0:
-        return x
-    if a.ndim == 1:
-        return tuple(float(c) for c in a)
-    return tuple(tuple(float(c) for c in row) for row in a)
-
-
 class _Record:
     def __init__(self, **kw):
-        self.__dict__.update({k: _as_shader_value(v) for k, v in kw.items()})
+        conv = pr.as_uniforms(kw)  # what the shaders see: vectors, matrices, structs
+        self.__dict__.update(conv._asdict())
 
 
 def test_lighting_function_called_from_python_is_the_reference_formula():
-    from pyraster.shaders.blinn_phong import shade
+    from pyraster.shaders.blinn_phong import shade, shade_packed
 
     rng = np.random.default_rng(3)
     p = rng.uniform(-1, 1, (200, 3)) + [0.0, 0.0, -3.0]
@@ -270,10 +267,14 @@ def test_lighting_function_called_from_python_is_the_reference_formula():
     for options in ({}, {"specular": "phong"}, {"viewer": "infinite"}):
         u = _uniforms(**options)
         su = _Record(**u)
-        got = np.array([shade(tuple(p[i]), tuple(n[i]), tuple(base[i]), su.light_position, su.light_color,
-                              su.num_lights, su.material, su.specular_model, su.local_viewer)
+        got = np.array([shade(pr.vec3(*p[i]), pr.vec3(*n[i]), pr.vec3(*base[i]), su.lighting)
                         for i in range(len(p))])
         np.testing.assert_allclose(got, ref_shade(p, n, base, u), rtol=0, atol=1e-12)
+        # the deprecated form, on the separate uniforms, gives the same
+        old = np.array([shade_packed(tuple(p[i]), tuple(n[i]), tuple(base[i]), su.light_position,
+                                     su.light_color, su.num_lights, su.material, su.specular_model,
+                                     su.local_viewer) for i in range(len(p))])
+        np.testing.assert_array_equal(old, got)
 
 
 @pytest.mark.parametrize("module", [flat, gouraud, phong])

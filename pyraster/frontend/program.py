@@ -7,12 +7,18 @@ compilation itself is ``compiler.py``'s (reading the source: ``analysis.py``).
 """
 from __future__ import annotations
 
-from typing import Callable, Optional, Sequence
+import collections
+from typing import Any, Callable, Mapping, Optional, Sequence
 
+import numpy as np
+
+from ..stages import inputs
 from . import analysis
 from .analysis import ShaderError
+from .shader_types import as_uniform
+from .vectors import VECTORS
 
-__all__ = ["Program", "vertex", "fragment", "PRECISIONS"]
+__all__ = ["Program", "vertex", "fragment", "PRECISIONS", "as_uniforms", "as_attributes"]
 
 PRECISIONS = ("float64", "float32")  # of per-pixel interpolation and depth (``Program``)
 
@@ -78,6 +84,35 @@ def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color"
     fn.__pyraster_stage__ = "fragment"
     analysis.pyfunc(fn).__pyraster_outputs__ = outputs
     return fn
+
+
+def as_uniforms(uniforms: Mapping[str, Any]) -> tuple:
+    """The uniforms as the shaders see them, for calling a shader from Python to debug it:
+    ``fs(v, pr.as_uniforms(u))``. A named tuple: (4, 4), (3, 3), (2, 2) arrays as mat4, mat3,
+    mat2; 2 to 4 numbers as vectors; dataclass or NamedTuple instances as structs.
+
+    >>> u = as_uniforms({"mvp": np.eye(4), "color": (1.0, 0.5, 0.0)})
+    >>> u.color.bgr
+    vec3(0.0, 0.5, 1.0)
+    """
+    cls = collections.namedtuple("uniforms", sorted(uniforms))
+    return cls(**{k: as_uniform(k, v, inputs.as_uniform) for k, v in uniforms.items()})
+
+
+def as_attributes(attributes: Mapping[str, Any], i: int = 0) -> tuple:
+    """Vertex ``i``'s attributes as the vertex shader sees them, for calling it from Python:
+    ``vs(pr.as_attributes(attrs, 5), pr.as_uniforms(u))``; rows of (n, 2..4) arrays as vectors.
+
+    >>> as_attributes({"position": np.zeros((3, 3))}, 1).position
+    vec3(0.0, 0.0, 0.0)
+    """
+    out = {}
+    for k, v in attributes.items():
+        a = inputs.as_attribute(k, v)
+        row = a[i]
+        out[k] = float(row) if a.ndim == 1 else (VECTORS[len(row)](*row) if len(row) in VECTORS
+                                                  else tuple(float(x) for x in row))
+    return collections.namedtuple("attributes", sorted(out))(**out)
 
 
 class Program:

@@ -257,8 +257,9 @@ def as_uniform(name: str, value: Any, leaf) -> Any:
     if isinstance(value, tuple) and hasattr(value, "_fields") and not isinstance(
             value, (vectors.vec2, vectors.vec3, vectors.vec4, vectors.mat2, vectors.mat3, vectors.mat4)):
         return _struct(name, type(value), list(value._fields), list(value), leaf)
-    if isinstance(value, list) and value and all(
-            dataclasses.is_dataclass(x) or hasattr(x, "_fields") for x in value):
+    if isinstance(value, (list, tuple)) and not hasattr(value, "_fields") and value and all(
+            (dataclasses.is_dataclass(x) and not isinstance(x, type)) or hasattr(x, "_fields")
+            for x in value):
         items = tuple(as_uniform(f"{name}[{i}]", x, leaf) for i, x in enumerate(value))
         if len({numba.typeof(x) for x in items}) != 1:
             raise TypeError(f"uniform {name!r}: an array of structs needs instances of one type with "

@@ -26,8 +26,8 @@ import numpy as np
 
 from .scene import normal_matrix
 
-__all__ = ["Light", "Material", "directional", "point", "pack_lights", "uniforms", "MAX_LIGHTS",
-           "BLINN", "PHONG"]
+__all__ = ["Light", "Material", "Lighting", "directional", "point", "pack_lights", "uniforms",
+           "MAX_LIGHTS", "BLINN", "PHONG"]
 
 MAX_LIGHTS = 4
 BLINN = 0  # specular_model: Blinn-Phong, max(0, n . h) ** shininess with h = normalize(l + v)
@@ -67,6 +67,19 @@ class Material:
     ks: float = 0.4
     shininess: float = 32.0
     alpha: float = 1.0
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """Everything the lighting model reads, as one struct uniform (``u.lighting`` in the lit
+    sets): ``lights`` (``MAX_LIGHTS`` of them, in eye space; the first ``num_lights`` are used),
+    ``material``, ``specular_model`` (``BLINN`` or ``PHONG``) and ``local_viewer`` (1 or 0).
+    Shaders read its fields by name: ``u.lighting.lights[i].position``, ``u.lighting.material.kd``."""
+    lights: tuple[Light, ...]
+    num_lights: int
+    material: Material
+    specular_model: int = BLINN
+    local_viewer: int = 1
 
 
 def pack_lights(lights: Iterable[Light],
@@ -109,6 +122,9 @@ def uniforms(model: np.ndarray, view: np.ndarray, projection: np.ndarray, lights
     - ``specular_model``: ``BLINN`` (``specular="blinn"``, the half vector) or ``PHONG``
       (``"phong"``, the reflection vector). ``local_viewer``: 1 for ``viewer="local"`` (the eye
       vector towards the eye at each point), 0 for ``"infinite"`` (constant (0, 0, 1)).
+    - ``lighting``: all of the lighting above as one ``Lighting`` struct (lights in eye space),
+      what ``pyraster.shaders.blinn_phong.shade`` takes; the separate entries are kept for
+      shaders written against them.
     """
     if specular not in ("blinn", "phong"):
         raise ValueError(f"specular must be 'blinn' or 'phong', got {specular!r}")
@@ -122,7 +138,15 @@ def uniforms(model: np.ndarray, view: np.ndarray, projection: np.ndarray, lights
     pos, col, n = pack_lights(lights, view if lights_in == "world" else None)
     # Numbers have fixed types (int flags, float factors): a uniform's type is part of the compiled
     # variant, so a different type would compile the program again.
+    # All fields floats (ints for the flags), whatever the caller gave: the struct's type is part
+    # of the compiled variant.
+    mat = Material(tuple(float(c) for c in m.color), float(m.ka), float(m.kd), float(m.ks),
+                   float(m.shininess), float(m.alpha))
+    packed = tuple(Light(tuple(float(x) for x in pos[i]), tuple(float(x) for x in col[i]))
+                   for i in range(MAX_LIGHTS))
     return {
+        "lighting": Lighting(packed, int(n), mat, BLINN if specular == "blinn" else PHONG,
+                             1 if viewer == "local" else 0),
         "mvp": projection @ mv,
         "model_view": mv,
         "normal_matrix": normal_matrix(mv),

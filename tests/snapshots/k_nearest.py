@@ -9,6 +9,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit as _numba_njit
 
+from pyraster.frontend.vectors import Derivatives as _PrDerivatives
+from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
 from pyraster.stages.raster import SUBPIXEL, edge_setup, row_span
 
 
@@ -41,14 +43,14 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp'])
 
-_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4, 3], 'varyings': 'UniTuple(UniTuple(float64 x 3) x 1)', 'used_groups': [0]}
+_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4, 3], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False}
 
 @_pr_njit(cache=True, nogil=True)
 def _pr_vertex(part, nparts, n, A_position, u, pos_out, var_out):
     lo = n * part // nparts
     hi = n * (part + 1) // nparts
     for i in range(lo, hi):
-        a = _PrAttributes((A_position[i, 0], A_position[i, 1], A_position[i, 2], ))
+        a = _PrAttributes(_PrVec3(A_position[i, 0], A_position[i, 1], A_position[i, 2]))
         out = _pr_vs(a, u)
         p = out[0]
         vv = out[1]
@@ -202,7 +204,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
                         f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
-                        v = ((f0, f1, f2, ), )
+                        v = (_PrVec3(f0, f1, f2), )
                         # fragment shader
                         res = _pr_fs(v, u)
                         r0, r1 = res
