@@ -43,5 +43,6 @@ def __getattr__(name: str):
 
 
 __all__ = ["Blend", "Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex",
-           "fragment", "ShaderError", "Texture", "as_uniforms", "as_attributes", "cache_dir", "glsl", "painter",
+           "fragment", "ShaderError", "Texture", "as_uniforms", "as_attributes", "cache_dir", "glsl",
+           "painter",
            "BUILTIN_OUTPUTS"] + list(glsl.__all__)

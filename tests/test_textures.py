@@ -573,7 +573,8 @@ def test_textured_phong_and_python_call():
     np.testing.assert_allclose(fb.color, np.repeat(np.repeat(want, 2, axis=0), 2, axis=1), atol=1e-6)
     # plain Python: the fragment shader on hand-made varyings
     un = SimpleNamespace(texture=tex)
-    assert textured.fs(((0.05, 0.95),), un, None, (((0.0, 0.0),), ((0.0, 0.0),))) == tuple(
+    zero = pr.varyings(uv=pr.vec2(0.0, 0.0))
+    assert textured.fs(pr.varyings(uv=pr.vec2(0.05, 0.95)), un, pr.Derivatives(zero, zero)) == tuple(
         float(x) for x in img[0, 0])
 
 

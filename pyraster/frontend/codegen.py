@@ -49,7 +49,8 @@ from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
-           "flat_loads", "fragment_inputs", "interpolation", "derivatives", "coverage", "depth_test", "builtin_outputs", "k_nearest",
+           "flat_loads", "fragment_inputs", "interpolation", "derivatives", "coverage", "depth_test",
+           "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -493,7 +494,8 @@ def target_bindings(outputs) -> tuple[Code, dict[str, str]]:
 def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64") -> Code:
     """The fragment shader's call (with gl_FragCoord and the derivatives if it takes them), the
     discard, and the outputs that are written unpacked into o{n}_{c}."""
-    frag = "_PrVec4(px + 0.5, fy, z, ws)" if precision == "float64" else "_PrVec4(px + 0.5, fy, float(z), float(ws))"
+    frag = ("_PrVec4(px + 0.5, fy, z, ws)" if precision == "float64"
+            else "_PrVec4(px + 0.5, fy, float(z), float(ws))")
     inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "pid"}
     args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
     lines = [f"res = _pr_fs({args})"]
@@ -612,7 +614,8 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     builtins = builtin_outputs(builtin_names)
     bindings, targets = target_bindings(state.outputs)
     cov = coverage(state.samples)
-    deriv = derivatives(info, state.interpolation) if "derivatives" in info.fs_inputs else Staged(Code(), Code())
+    deriv = (derivatives(info, state.interpolation) if "derivatives" in info.fs_inputs
+             else Staged(Code(), Code()))
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
     shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
     screen = screen_weights(state.precision)
@@ -632,7 +635,8 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     return {
         "prologue": builtins.prologue + bindings,
         "load": (screen.triangle + varying_loads(info.nvar, state.precision) + flat_loads(info)
-                 + deriv.triangle + cov.triangle + builtins.triangle + fragment_inputs(info, state.front_ccw is not False)),
+                 + deriv.triangle + cov.triangle + builtins.triangle
+                 + fragment_inputs(info, state.front_ccw is not False)),
         "span": cov.span,
         "row": screen.row,
         "barycentrics": screen.pixel,

@@ -29,14 +29,31 @@ from numba import types
 from numba.core.errors import TypingError
 from numba.extending import overload
 
-from .vectors import (MATRICES, VECTORS, flat, is_matrix, is_vector, mat2, mat3, mat4, nb_kind,
-                      noperspective, smooth, varyings, vec2, vec3, vec4)
+from .vectors import (
+    ERROR_MARK,
+    MATRICES,
+    VECTORS,
+    Derivatives,
+    flat,
+    is_matrix,
+    is_vector,
+    mat2,
+    mat3,
+    mat4,
+    nb_kind,
+    noperspective,
+    smooth,
+    varyings,
+    vec2,
+    vec3,
+    vec4,
+)
 
 __all__ = [
     "add", "sub", "mul", "div", "neg", "dot", "cross", "length", "distance", "normalize",
     "reflect", "refract", "mix", "clamp", "saturate", "step", "smoothstep", "minimum", "maximum",
     "absolute", "floor", "fract", "power", "sqrt", "vec2", "vec3", "vec4", "mat2", "mat3", "mat4",
-    "transpose", "varyings", "flat", "noperspective", "smooth",
+    "transpose", "varyings", "flat", "noperspective", "smooth", "Derivatives",
 ]
 
 
@@ -88,7 +105,7 @@ def _kind(t) -> tuple[str, int]:
             return "m", len(t)
         if all(isinstance(e, (types.Number, types.Boolean)) for e in t):
             return "v", len(t)
-    raise TypingError(f"expected a number, a vector tuple or a matrix (tuple of row tuples), got {t}")
+    raise TypingError(ERROR_MARK + f"expected a number, a vector or a matrix, got {t}")
 
 
 def _ours(*arg_types) -> bool:
@@ -114,9 +131,9 @@ def _elementwise_impl(names: tuple[str, ...], expr: str, arg_types) -> object:
     kinds = [_kind(t) for t in arg_types]
     lens = {n for k, n in kinds if k == "v"}
     if any(k == "m" for k, _ in kinds):
-        raise TypingError("this helper works on scalars and vectors, not matrices")
+        raise TypingError(ERROR_MARK + "this helper works on scalars and vectors, not matrices")
     if len(lens) > 1:
-        raise TypingError(f"vector lengths differ: {sorted(lens)}")
+        raise TypingError(ERROR_MARK + f"vector lengths differ: {sorted(lens)}")
     params = ", ".join(names)
     if not lens:
         body = expr.format(**{nm: nm for nm in names})
@@ -286,16 +303,16 @@ def _ol_mul(a, b):
     if ka == "m":
         cols = {len(r) for r in a}
         if len(cols) != 1:
-            raise TypingError("matrix rows have different lengths")
+            raise TypingError(ERROR_MARK + "matrix rows have different lengths")
         (nc,) = cols
         if kb == "v":
             if nc != nb:
-                raise TypingError(f"matrix with {nc} columns times a {nb}-vector")
+                raise TypingError(ERROR_MARK + f"matrix with {nc} columns times a {nb}-vector")
             rows = [" + ".join(f"a[{i}][{j}] * b[{j}]" for j in range(nc)) for i in range(na)]
             return _compile("def impl(a, b):\n    return " + _tuple_src(rows, _ours(a, b)) + "\n")
         if kb == "m":
             if nc != nb:
-                raise TypingError(f"matrix with {nc} columns times a matrix with {nb} rows")
+                raise TypingError(ERROR_MARK + f"matrix with {nc} columns times a matrix with {nb} rows")
             ncb = len(b[0])
             rows = []
             for i in range(na):
@@ -305,9 +322,9 @@ def _ol_mul(a, b):
             if _ours(a, b) and na == ncb and na in MATRICES:
                 body = f"_M{na}(" + ", ".join(rows) + ")"
             return _compile("def impl(a, b):\n    return " + body + "\n")
-        raise TypingError("matrix times a scalar is not supported; scale the vector instead")
+        raise TypingError(ERROR_MARK + "matrix times a scalar is not supported; scale the vector instead")
     if kb == "m":
-        raise TypingError("vector times matrix is not supported; use mul(transpose(m), v)")
+        raise TypingError(ERROR_MARK + "vector times matrix is not supported; use mul(transpose(m), v)")
     return _elementwise_impl(("a", "b"), "({a} * {b})", (a, b))
 
 
@@ -363,7 +380,7 @@ def refract(i, n, eta):
 def _vec_len(t, what: str) -> int:
     k, n = _kind(t)
     if k != "v":
-        raise TypingError(f"{what}: expected a vector tuple, got {t}")
+        raise TypingError(ERROR_MARK + f"{what}: expected a vector tuple, got {t}")
     return n
 
 
@@ -371,14 +388,14 @@ def _vec_len(t, what: str) -> int:
 def _ol_dot(a, b):
     na, nb = _vec_len(a, "dot"), _vec_len(b, "dot")
     if na != nb:
-        raise TypingError(f"dot: vector lengths differ: {na} and {nb}")
+        raise TypingError(ERROR_MARK + f"dot: vector lengths differ: {na} and {nb}")
     return _compile("def impl(a, b):\n    return " + " + ".join(f"a[{i}] * b[{i}]" for i in range(na)) + "\n")
 
 
 @overload(cross, inline="always")
 def _ol_cross(a, b):
     if _vec_len(a, "cross") != 3 or _vec_len(b, "cross") != 3:
-        raise TypingError("cross: both arguments must be 3-vectors")
+        raise TypingError(ERROR_MARK + "cross: both arguments must be 3-vectors")
     comps = ["a[1] * b[2] - a[2] * b[1]", "a[2] * b[0] - a[0] * b[2]", "a[0] * b[1] - a[1] * b[0]"]
     return _compile("def impl(a, b):\n    return " + _tuple_src(comps, _ours(a, b)) + "\n")
 
@@ -389,7 +406,7 @@ def _ol_length(a):
     if k == "s":
         return lambda a: abs(a)
     if k != "v":
-        raise TypingError("length: expected a vector")
+        raise TypingError(ERROR_MARK + "length: expected a vector")
     squares = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
     return _compile(f"def impl(a):\n    return math.sqrt({squares})\n")
 
@@ -398,7 +415,7 @@ def _ol_length(a):
 def _ol_distance(a, b):
     n = _vec_len(a, "distance")
     if _vec_len(b, "distance") != n:
-        raise TypingError("distance: vector lengths differ")
+        raise TypingError(ERROR_MARK + "distance: vector lengths differ")
     terms = " + ".join(f"(a[{i}] - b[{i}]) * (a[{i}] - b[{i}])" for i in range(n))
     return _compile(f"def impl(a, b):\n    return math.sqrt({terms})\n")
 
@@ -416,7 +433,7 @@ def _ol_normalize(a):
 def _ol_reflect(i, n):
     k = _vec_len(i, "reflect")
     if _vec_len(n, "reflect") != k:
-        raise TypingError("reflect: vector lengths differ")
+        raise TypingError(ERROR_MARK + "reflect: vector lengths differ")
     d = " + ".join(f"n[{j}] * i[{j}]" for j in range(k))
     comps = _tuple_src([f"i[{j}] - d * n[{j}]" for j in range(k)], _ours(i, n))
     return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return {comps}\n")
@@ -426,7 +443,7 @@ def _ol_reflect(i, n):
 def _ol_refract(i, n, eta):
     k = _vec_len(i, "refract")
     if _vec_len(n, "refract") != k:
-        raise TypingError("refract: vector lengths differ")
+        raise TypingError(ERROR_MARK + "refract: vector lengths differ")
     d = " + ".join(f"n[{j}] * i[{j}]" for j in range(k))
     zero = _tuple_src(["0.0"] * k, _ours(i, n))
     comps = _tuple_src([f"eta * i[{j}] - s * n[{j}]" for j in range(k)], _ours(i, n))
@@ -449,7 +466,7 @@ def transpose(m):
 def _ol_transpose(m):
     k, r = _kind(m)
     if k != "m":
-        raise TypingError("transpose: expected a matrix")
+        raise TypingError(ERROR_MARK + "transpose: expected a matrix")
     c = len(m[0])
     rows = [_tuple_src([f"m[{i}][{j}]" for i in range(r)], _ours(m)) for j in range(c)]
     body = f"_M{r}(" + ", ".join(rows) + ")" if _ours(m) and r == c else "(" + ", ".join(rows) + ",)"
@@ -709,7 +726,8 @@ def _tex_dims(tex, what: str) -> int:
           and tex[1].ndim == 2 and isinstance(tex[2], types.UniTuple) and 1 <= len(tex[2]) <= 3
           and isinstance(tex[3], types.UniTuple) and len(tex[3]) == len(tex[2]))
     if not ok:
-        raise TypingError(f"{what}: the first argument must be a pyraster.Texture uniform, got {tex}")
+        raise TypingError(ERROR_MARK + f"{what}: the first argument must be a pyraster.Texture uniform, "
+                          f"got {tex}")
     return len(tex[2])
 
 
@@ -718,7 +736,8 @@ def _coord_refs(coord, n: int, what: str, name: str) -> list[str]:
     if k == "s" and n == 1:
         return [name]
     if k != "v" or m != n:
-        raise TypingError(f"{what}: a {n}D texture needs {n} coordinate(s) in {name!r}, got {coord}")
+        raise TypingError(ERROR_MARK + f"{what}: a {n}D texture needs {n} coordinate(s) in {name!r}, "
+                          f"got {coord}")
     return [f"{name}[{i}]" for i in range(n)]
 
 
@@ -737,7 +756,7 @@ def _ol_texture(tex, coord):
 def _ol_texture_lod(tex, coord, lod):
     n = _tex_dims(tex, "texture_lod")
     if _kind(lod)[0] != "s":
-        raise TypingError(f"texture_lod: lod must be a number, got {lod}")
+        raise TypingError(ERROR_MARK + f"texture_lod: lod must be a number, got {lod}")
     setup = _tex_setup(_coord_refs(coord, n, "texture_lod", "coord"))
     return _compile(_tex_sampler_src("tex, coord, lod", setup, n, "float(lod)"))
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 import collections
 from typing import Any, Callable, Mapping, Optional, Sequence
 
-import numpy as np
-
 from ..stages import inputs
 from . import analysis
 from .analysis import ShaderError

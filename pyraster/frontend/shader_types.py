@@ -30,8 +30,19 @@ import numba
 from numba import types as nbtypes
 
 from . import vectors
-from .analysis import (Func, Item, Line, ShaderError, attribute_uses, function_ast, params, pyfunc,
-                       shader_inputs, subscript_uses, where)
+from .analysis import (
+    Func,
+    Item,
+    Line,
+    ShaderError,
+    attribute_uses,
+    function_ast,
+    params,
+    pyfunc,
+    shader_inputs,
+    subscript_uses,
+    where,
+)
 from .vectors import ERROR_MARK, VECTORS, Derivatives, as_shader_value
 
 __all__ = ["ShaderInfo", "Struct", "Node", "type_program", "clean_numba_message", "leaf_paths",
