@@ -19,7 +19,8 @@ from conftest import win_to_clip
 import pyraster as pr
 from pyraster import gl_reference, lighting, scene
 from pyraster.frontend import vectors
-from pyraster.shaders import blinn_phong, phong
+from pyraster.shaders import phong
+from pyraster.shaders.blinn_phong import shade_packed
 
 GL = pytest.mark.skipif(not gl_reference.available(), reason="llvmpipe (moderngl + EGL) not available")
 LINE = inspect.currentframe
@@ -140,11 +141,16 @@ def test_compiled_operators_constructors_and_library_equal_python():
         assert _flatten(a) == _flatten(b), i  # bit for bit
 
 
-def test_every_swizzle_compiled_equals_python():
-    names = list(_all_swizzles())
+def test_swizzles_compiled_equal_python():
+    # every 1- and 2-letter swizzle of every set, and a sample of the longer ones (compiling all
+    # 1020 in one function takes minutes; they share one code path, tested in full in Python)
+    rng = np.random.default_rng(0)
+    names = [n for n in _all_swizzles() if len(n) <= 2]
+    longer = [n for n in _all_swizzles() if len(n) > 2]
+    names += [longer[i] for i in rng.choice(len(longer), 60, replace=False)]
     src = "def f(v):\n    return (" + ", ".join(f"v.{n}" for n in names) + ",)\n"
     ns: dict = {}
-    exec(src, ns)  # noqa: S102 - one function reading all 1020 swizzles
+    exec(src, ns)  # noqa: S102 - one function reading them all
     v4 = pr.vec4(1.5, -2.0, 3.25, 4.0)
     jit = numba.njit(ns["f"])(v4)
     py = ns["f"](v4)
@@ -555,8 +561,8 @@ def vs_phong_tuples(a, u):  # shaders/phong.py before this change, on the separa
 def fs_phong_tuples(v, u):
     p_eye = v[0]
     n_eye = pr.normalize(v[1])
-    c = blinn_phong.shade_packed(p_eye, n_eye, v[2], u.light_position, u.light_color, u.num_lights,
-                                 u.material, u.specular_model, u.local_viewer)
+    c = shade_packed(p_eye, n_eye, v[2], u.light_position, u.light_color, u.num_lights,
+                     u.material, u.specular_model, u.local_viewer)
     return pr.vec4(c, u.alpha)
 
 

@@ -384,6 +384,8 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     fparams = params(fdef)
     fs_inputs = shader_inputs(fdef, "fs", where(fs))
     used_groups = set() if pos_only else _used_groups(fs, fdef, fparams[0], vstruct)
+    if "derivatives" in fs_inputs and not pos_only:  # the varyings read through dv.dx / dv.dy
+        used_groups |= _derivative_groups(fdef, fparams[2 + fs_inputs.index("derivatives")], vstruct)
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
     builtin_types = {"frag_coord": vectors.nb_vector_type(4), "front_facing": nbtypes.boolean,
                      "primitive_id": nbtypes.int64,  # (d/dx, d/dy) of the varyings:
@@ -397,6 +399,28 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
                       can_discard, str(vstruct_t), vs_inputs)
     classes = {k: v for k, v in ns.items() if k.startswith("_PrVaryings_")}
     return info, dict(disps, _PrAttributes=AT, _PrUniforms=UT, **classes)
+
+
+def _derivative_groups(fdef, param: str, vstruct: Struct) -> set[int]:
+    """The varying groups whose derivatives the fragment shader reads: ``dv.dx.NAME`` of named
+    varyings; all of them when it uses ``dv`` another way (``dv[0][2]``, the older style)."""
+    if vstruct is None:
+        return {0}
+    names = vstruct.names
+    everything = set(range(len(vstruct)))
+    if names is None:
+        return everything
+    parents = {id(ch): node for node in ast.walk(fdef) for ch in ast.iter_child_nodes(node)}
+    out = set()
+    for node in ast.walk(fdef):
+        if isinstance(node, ast.Name) and node.id == param:
+            p = parents.get(id(node))
+            q = parents.get(id(p))
+            if not (isinstance(p, ast.Attribute) and p.attr in ("dx", "dy") and isinstance(q, ast.Attribute)
+                    and q.attr in names):
+                return everything
+            out.add(names.index(q.attr))
+    return out
 
 
 def _used_groups(fs, fdef, param: str, vstruct: Struct) -> set[int]:

@@ -157,6 +157,8 @@ def _py_kind(x) -> tuple:
 def _py_arg_kind(x) -> tuple:
     """A constructor's argument: plain tuples (the old style) are taken as vectors, or as
     matrices when their elements are tuples."""
+    if hasattr(x, "shape") and hasattr(x, "tolist") and len(x.shape) in (1, 2):  # a numpy array
+        x = tuple(tuple(r) if isinstance(r, list) else r for r in x.tolist())
     if isinstance(x, tuple) and not isinstance(x, (_Vector, _Matrix)):
         if x and all(isinstance(r, tuple) for r in x):
             return ("m", len(x))
@@ -622,6 +624,8 @@ def _register_lowering() -> None:
         lower_getattr(types.NamedUniTuple, name)(
             lambda context, builder, typ, value, attr=name: swizzle(context, builder, typ, value, attr))
 
+
+def _register_constructors() -> None:
     def ctor(n: int, matrix: bool):
         def impl(context, builder, sig, args):
             argtys = list(sig.args)
@@ -694,4 +698,5 @@ def _register_unification() -> None:
 
 _register_typing()
 _register_lowering()
+_register_constructors()
 _register_unification()
