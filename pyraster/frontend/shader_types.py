@@ -272,11 +272,19 @@ def as_uniform(name: str, value: Any, leaf) -> Any:
             (dataclasses.is_dataclass(x) and not isinstance(x, type)) or hasattr(x, "_fields")
             for x in value):
         items = tuple(as_uniform(f"{name}[{i}]", x, leaf) for i, x in enumerate(value))
-        if len({numba.typeof(x) for x in items}) != 1:
+        if len({_layout(x) for x in items}) != 1:
             raise TypeError(f"uniform {name!r}: an array of structs needs instances of one type with "
                             f"fields of the same types; got {sorted({type(x).__name__ for x in value})}")
         return items
     return as_shader_value(leaf(name, value))
+
+
+def _layout(x):
+    """What decides a converted uniform's Numba type, cheaply (numba.typeof costs ~10 us per
+    node, on every draw): classes, nesting and the Python types of the leaves."""
+    if isinstance(x, tuple):
+        return (type(x),) + tuple(_layout(e) for e in x)
+    return x.dtype.str + str(x.ndim) if hasattr(x, "dtype") else type(x)
 
 
 _struct_classes: dict[tuple, type] = {}

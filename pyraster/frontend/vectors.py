@@ -307,12 +307,14 @@ def as_shader_value(v):
     2 to 4 rows a matrix, other tuples keep their shape with their rows as vectors."""
     if isinstance(v, (_Vector, _Matrix)) or not isinstance(v, tuple) or not v:
         return v
+    # tuple.__new__ directly: the components are floats already (``inputs.as_uniform``), and
+    # this runs on every draw for every uniform
     if all(isinstance(x, float) for x in v):
-        return VECTORS[len(v)](*v) if len(v) in VECTORS else v
+        return tuple.__new__(VECTORS[len(v)], v) if len(v) in VECTORS else v
     if all(isinstance(x, tuple) and x and all(isinstance(c, float) for c in x) for x in v):
         rows = tuple(as_shader_value(r) for r in v)
         if len(v) in MATRICES and all(len(r) == len(v) for r in v):
-            return MATRICES[len(v)](*rows)
+            return tuple.__new__(MATRICES[len(v)], rows)
         return rows
     return v
 
