@@ -100,7 +100,9 @@ def _check_message(msg: str, fn):
     assert fn.__name__ in msg
     m = re.search(re.escape(os.path.basename(__file__)) + r":(\d+)", msg)
     assert m, f"no file:line in {msg!r}"
-    assert int(m.group(1)) in _lines(fn)
+    # the def's line, or (shading-language errors) the line of the offending statement in it
+    src, first = inspect.getsourcelines(fn)
+    assert int(m.group(1)) in _lines(fn) or first < int(m.group(1)) < first + len(src), msg
     assert len(msg.splitlines()) < 40, msg
     assert "numba/core" not in msg and "site-packages" not in msg, msg
 

@@ -6,6 +6,7 @@
 generator per fixed-function sub-stage), ``cache.py`` (the disk cache of generated modules),
 ``compiler.py`` (the glue: the variant key ``State``, ``compile_variant``), ``vectors.py`` (the
 shading language's types: ``vec2..4``, ``mat2..4``, their operators and swizzles, named varyings
-and their qualifiers) and ``glsl.py`` (the GLSL-like library shaders call). Nothing here runs per pixel; the kernels it generates do.
+and their qualifiers) and ``glsl.py`` (the GLSL-like library shaders call). Nothing here runs per
+pixel; the kernels it generates do.
 Imports: stages, targets and resources, never tools.
 """

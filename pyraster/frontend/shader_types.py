@@ -23,6 +23,7 @@ from __future__ import annotations
 import ast
 import collections
 import dataclasses
+import linecache
 import re
 from typing import Any, Optional
 
@@ -254,7 +255,10 @@ def shader_error_text(msg: str) -> Optional[str]:
         return None
     text = msg[i + len(ERROR_MARK):].splitlines()[0].strip()
     at = _AT_LINE.search(msg, i)
-    return f"{at.group(1)}:{at.group(2)}: {text}" if at else text
+    if not at:
+        return text
+    src = linecache.getline(at.group(1), int(at.group(2))).strip()
+    return f"{at.group(1)}:{at.group(2)}: {text}" + (f" in `{src}`" if src else "")
 
 
 def as_uniform(name: str, value: Any, leaf) -> Any:
