@@ -31,6 +31,7 @@ and the analysis helpers ``program.py`` uses).
 """
 from __future__ import annotations
 
+import ast
 import collections
 import dataclasses
 import threading
@@ -57,8 +58,11 @@ from .analysis import (
 )
 from .cache import cache_dir
 from .codegen import BUILTIN_NEEDS, BUILTINS, DEPTH_FUNCS
+from .shader_types import as_uniform
+from .vectors import as_shader_value
 
 __all__ = ["State", "Variant", "compile_variant", "module_source", "packed_color", "ShaderError",
+           "as_uniform",
            "cache_dir", "BUILTINS", "BUILTIN_NEEDS", "DEPTH_FUNCS",
            # re-exported from analysis.py, for program.py and the draw
            "pyfunc", "where", "function_ast", "params", "attribute_uses"]
@@ -79,6 +83,9 @@ class State:
     outputs: tuple[tuple[str, int, str], ...] = (("color", 0, "rgba8"),)
     samples: int = 1  # MSAA samples per pixel: 1, or 4 (raster.MSAA4_POSITIONS)
     precision: str = "float64"  # of interpolation and depth: "float64" | "float32" (Program's)
+    # Whether counter-clockwise triangles face front, for gl_FrontFacing; None when the fragment
+    # shader does not read it (so that other programs do not compile per front face).
+    front_ccw: Optional[bool] = None
 
 
 def packed_color(st: State) -> bool:
@@ -97,26 +104,26 @@ class Variant:
     nvar: int  # stored varying floats per vertex
     can_discard: bool
     compiled_now: bool
+    needs_parent: bool = False  # the tile kernel reads each triangle's user triangle (flat, built-ins)
 
     def vertex(self, n: int, *args) -> None:
         """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
-        *attrs, u, pos_out, var_out = args
-        # The vertex module has a uniforms class of its own (its cached kernel is typed on it).
-        u = self.vertex_module._PrUniforms(*u)
-        parallel.run(self.vertex_module._pr_vertex, n, *attrs, u, pos_out, var_out, items=n,
-                     grain=assembly.PARALLEL_GRAIN)
+        # ``args`` end with the uniforms as a plain tuple: the vertex kernel makes the vertex
+        # module's own ``_PrUniforms`` from it (see ``uniforms``).
+        parallel.run(self.vertex_module._pr_vertex, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
 
     def raster(self, *args, tiles: int) -> None:
         """Run the tile kernel; ``tiles`` is the number of tiles with work."""
         parallel.run(self.module._pr_raster, *args, items=tiles)
 
     def uniforms(self, values: dict) -> tuple:
-        """The uniforms as the kernels take them: a plain tuple in ``uniform_names`` order, which
-        each kernel makes its ``_PrUniforms`` from. Not the namedtuple itself: Numba's dispatcher
-        fingerprints a namedtuple by its fields alone, so a second module's class of the same
-        shape (every program after the first with these uniform names) missed the fast path and
-        took 80-260 us per kernel call to resolve in Python."""
-        return tuple(values[k] for k in self.uniform_names)
+        """The uniforms as the kernels take them: a plain tuple in ``uniform_names`` order (the
+        values as shaders see them: vectors, matrices), which each kernel makes its
+        ``_PrUniforms`` from. Not the namedtuple itself: Numba's dispatcher fingerprints a
+        namedtuple by its fields alone, so a second module's class of the same shape (every
+        program after the first with these uniform names) missed the fast path and took
+        80-260 us per kernel call to resolve in Python."""
+        return tuple(as_shader_value(values[k]) for k in self.uniform_names)
 
 
 _lock = threading.Lock()
@@ -178,6 +185,7 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     holds the converted uniforms (the ones the shaders read).
     """
     uniform_names = tuple(sorted(uniform_values))
+    uniform_values = {k: as_shader_value(v) for k, v in uniform_values.items()}  # vectors, matrices
     fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
     memo = _memo_key(vs, fs, attr_spec, uniform_names, uniform_values, state, fs_outputs)
     hit = _memo.get(memo) if memo is not None else None
@@ -210,19 +218,36 @@ def variant_keys(vs, fs, attr_spec, uniform_names: tuple[str, ...], utype: str,
     """(the key of the variant's tile-kernel module, the key of its vertex-kernel module).
 
     The vertex kernel depends on the vertex shader, the input types and which varyings it stores:
-    of the fragment shader, only the groups ``v[i]`` it reads (``subscript_uses``, from its syntax,
-    before anything is typed). A fragment shader edit that reads the same varyings therefore finds
-    the vertex kernel compiled already.
+    of the fragment shader, only what its syntax says it reads of them (``varying_reads``, before
+    anything is typed). A fragment shader edit that reads the same varyings therefore finds the
+    vertex kernel compiled already.
     """
     fs_outputs = getattr(pyfunc(fs), "__pyraster_outputs__", ("color",))  # declared by @fragment
     vs_text = source_for(vs, "vs").text
     key = cache.variant_key([vs_text, source_for(fs, "fs").text, repr(attr_spec), repr(uniform_names),
                              utype, repr(state), repr(fs_outputs)])
-    fparams = params(function_ast(fs))
-    reads = subscript_uses(function_ast(fs), fparams[0]) if fparams else None
     vkey = cache.variant_key(["vertex kernel", vs_text, repr(attr_spec), repr(uniform_names), utype,
-                              repr(None if reads is None else sorted(reads))])
+                              varying_reads(fs)])
     return key, vkey
+
+
+def varying_reads(fs) -> str:
+    """Everything in the fragment shader's syntax that decides which varyings are stored: the
+    varyings parameter's subscripts ``v[i]`` and names ``v.NAME`` (and whether it is used some
+    other way), and for each later parameter (the built-ins, the derivatives) its subscripts,
+    names and ``dv.dx.NAME`` chains. Two shaders alike in these store the same varyings."""
+    fdef = function_ast(fs)
+    ps = params(fdef)
+
+    def uses(p: str) -> tuple:
+        sub = subscript_uses(fdef, p)
+        names, other = attribute_uses(fdef, p)
+        return p, None if sub is None else sorted(sub), sorted(names), other
+
+    chains = sorted({(n.value.value.id, n.value.attr, n.attr) for n in ast.walk(fdef)
+                     if isinstance(n, ast.Attribute) and isinstance(n.value, ast.Attribute)
+                     and isinstance(n.value.value, ast.Name) and n.value.value.id in ps[2:]})
+    return repr([uses(ps[0]) if ps else None] + [uses(p) for p in ps[2:]] + [chains])
 
 
 def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey: str) -> Variant:
@@ -237,7 +262,7 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
                                 generated[2] if generated else None)
     meta = mod._PR_META
     return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
-                   generated is not None or vnew)
+                   generated is not None or vnew, meta.get("needs_parent", False))
 
 
 def _run(mod, preset: dict, src: str, path: Optional[Path]) -> bool:

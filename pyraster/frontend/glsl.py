@@ -30,11 +30,31 @@ from numba.core.errors import TypingError
 from numba.extending import NativeValue, intrinsic, models, overload, register_model, typeof_impl, unbox
 
 from ..resources.textures import TextureSpec
+from .vectors import (
+    ERROR_MARK,
+    MATRICES,
+    VECTORS,
+    Derivatives,
+    flat,
+    is_matrix,
+    is_vector,
+    mat2,
+    mat3,
+    mat4,
+    nb_kind,
+    noperspective,
+    smooth,
+    varyings,
+    vec2,
+    vec3,
+    vec4,
+)
 
 __all__ = [
     "add", "sub", "mul", "div", "neg", "dot", "cross", "length", "distance", "normalize",
     "reflect", "refract", "mix", "clamp", "saturate", "step", "smoothstep", "minimum", "maximum",
-    "absolute", "floor", "fract", "power", "sqrt", "vec2", "vec3", "vec4", "mat3", "transpose",
+    "absolute", "floor", "fract", "power", "sqrt", "vec2", "vec3", "vec4", "mat2", "mat3", "mat4",
+    "transpose", "varyings", "flat", "noperspective", "smooth", "Derivatives",
 ]
 
 
@@ -58,7 +78,19 @@ def _py_broadcast(f, *args):
             n = len(a)
     if n is None:
         return f(*args)
-    return tuple(f(*[a[i] if _is_vec(a) else a for a in args]) for i in range(n))
+    return _like(tuple(f(*[a[i] if _is_vec(a) else a for a in args]) for i in range(n)), *args)
+
+
+def _like(result: tuple, *args):
+    """``result`` as a vector (or matrix) class when an argument is one: the new types go in and
+    come out; plain tuples (the old style) stay tuples."""
+    if not any(is_vector(a) or is_matrix(a) for a in args):
+        return result
+    if result and isinstance(result[0], tuple):
+        if len(result) in MATRICES and all(len(r) == len(result) for r in result):
+            return MATRICES[len(result)](*result)
+        return tuple(_like(r, *args) for r in result)
+    return VECTORS[len(result)](*result) if len(result) in VECTORS else result
 
 
 # ----------------------------------------------------------------------------------------------
@@ -74,11 +106,24 @@ def _kind(t) -> tuple[str, int]:
             return "m", len(t)
         if all(isinstance(e, (types.Number, types.Boolean)) for e in t):
             return "v", len(t)
-    raise TypingError(f"expected a number, a vector tuple or a matrix (tuple of row tuples), got {t}")
+    raise TypingError(ERROR_MARK + f"expected a number, a vector or a matrix, got {t}")
+
+
+def _ours(*arg_types) -> bool:
+    """Whether an argument is one of the vector or matrix types (then results are too)."""
+    return any(nb_kind(t) is not None and nb_kind(t)[0] != "s" for t in arg_types)
+
+
+def _tuple_src(comps: list[str], ours: bool) -> str:
+    """Source building the tuple of ``comps``: a vecN when ``ours`` (and N is 2 to 4)."""
+    if ours and len(comps) in VECTORS:
+        return f"_V{len(comps)}(" + ", ".join(comps) + ")"
+    return "(" + ", ".join(comps) + ("," if len(comps) == 1 else "") + ")"
 
 
 def _compile(src: str, name: str = "impl"):
-    ns = {"math": math, "_smooth": _smooth}  # looked up when an overload is typed
+    ns = {"math": math, "_smooth": _smooth,  # looked up when an overload is typed
+          "_V2": vec2, "_V3": vec3, "_V4": vec4, "_M2": mat2, "_M3": mat3, "_M4": mat4}
     exec(src, ns)  # noqa: S102 - our own generated source
     return ns[name]
 
@@ -87,9 +132,9 @@ def _elementwise_impl(names: tuple[str, ...], expr: str, arg_types) -> object:
     kinds = [_kind(t) for t in arg_types]
     lens = {n for k, n in kinds if k == "v"}
     if any(k == "m" for k, _ in kinds):
-        raise TypingError("this helper works on scalars and vectors, not matrices")
+        raise TypingError(ERROR_MARK + "this helper works on scalars and vectors, not matrices")
     if len(lens) > 1:
-        raise TypingError(f"vector lengths differ: {sorted(lens)}")
+        raise TypingError(ERROR_MARK + f"vector lengths differ: {sorted(lens)}")
     params = ", ".join(names)
     if not lens:
         body = expr.format(**{nm: nm for nm in names})
@@ -99,7 +144,7 @@ def _elementwise_impl(names: tuple[str, ...], expr: str, arg_types) -> object:
         for i in range(n):
             sub = {nm: (f"{nm}[{i}]" if k == "v" else nm) for nm, (k, _) in zip(names, kinds)}
             comps.append(expr.format(**sub))
-        body = "(" + ", ".join(comps) + ("," if n == 1 else "") + ")"
+        body = _tuple_src(comps, _ours(*arg_types))
     return _compile(f"def impl({params}):\n    return {body}\n")
 
 
@@ -244,10 +289,11 @@ def mul(a, b):
     if _is_mat(a):
         if _is_mat(b):
             cols = list(zip(*b))
-            return tuple(tuple(sum(x * y for x, y in zip(row, col)) for col in cols) for row in a)
+            return _like(tuple(tuple(sum(x * y for x, y in zip(row, col)) for col in cols) for row in a),
+                         a, b)
         if len(a[0]) != len(b):
             raise ValueError(f"matrix with {len(a[0])} columns times a {len(b)}-vector")
-        return tuple(sum(x * y for x, y in zip(row, b)) for row in a)
+        return _like(tuple(sum(x * y for x, y in zip(row, b)) for row in a), a, b)
     return _py_broadcast(lambda x, y: x * y, a, b)
 
 
@@ -258,25 +304,28 @@ def _ol_mul(a, b):
     if ka == "m":
         cols = {len(r) for r in a}
         if len(cols) != 1:
-            raise TypingError("matrix rows have different lengths")
+            raise TypingError(ERROR_MARK + "matrix rows have different lengths")
         (nc,) = cols
         if kb == "v":
             if nc != nb:
-                raise TypingError(f"matrix with {nc} columns times a {nb}-vector")
+                raise TypingError(ERROR_MARK + f"matrix with {nc} columns times a {nb}-vector")
             rows = [" + ".join(f"a[{i}][{j}] * b[{j}]" for j in range(nc)) for i in range(na)]
-            return _compile("def impl(a, b):\n    return (" + ", ".join(rows) + ",)\n")
+            return _compile("def impl(a, b):\n    return " + _tuple_src(rows, _ours(a, b)) + "\n")
         if kb == "m":
             if nc != nb:
-                raise TypingError(f"matrix with {nc} columns times a matrix with {nb} rows")
+                raise TypingError(ERROR_MARK + f"matrix with {nc} columns times a matrix with {nb} rows")
             ncb = len(b[0])
             rows = []
             for i in range(na):
                 row = [" + ".join(f"a[{i}][{k}] * b[{k}][{j}]" for k in range(nc)) for j in range(ncb)]
-                rows.append("(" + ", ".join(row) + ",)")
-            return _compile("def impl(a, b):\n    return (" + ", ".join(rows) + ",)\n")
-        raise TypingError("matrix times a scalar is not supported; scale the vector instead")
+                rows.append(_tuple_src(row, _ours(a, b)))
+            body = "(" + ", ".join(rows) + ",)"
+            if _ours(a, b) and na == ncb and na in MATRICES:
+                body = f"_M{na}(" + ", ".join(rows) + ")"
+            return _compile("def impl(a, b):\n    return " + body + "\n")
+        raise TypingError(ERROR_MARK + "matrix times a scalar is not supported; scale the vector instead")
     if kb == "m":
-        raise TypingError("vector times matrix is not supported; use mul(transpose(m), v)")
+        raise TypingError(ERROR_MARK + "vector times matrix is not supported; use mul(transpose(m), v)")
     return _elementwise_impl(("a", "b"), "({a} * {b})", (a, b))
 
 
@@ -292,7 +341,7 @@ def dot(a, b):
 
 def cross(a, b):
     """Cross product of two 3-vectors."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return _like((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]), a, b)
 
 
 def length(a):
@@ -309,13 +358,13 @@ def normalize(a):
     """``a / length(a)``; the zero vector stays zero rather than becoming NaN."""
     n = length(a)
     inv = 1.0 / n if n > 0.0 else 0.0
-    return tuple(x * inv for x in a)
+    return _like(tuple(x * inv for x in a), a)
 
 
 def reflect(i, n):
     """Reflection of incident ``i`` about unit normal ``n``: ``i - 2 dot(n, i) n``."""
     d = 2.0 * dot(n, i)
-    return tuple(x - d * y for x, y in zip(i, n))
+    return _like(tuple(x - d * y for x, y in zip(i, n)), i, n)
 
 
 def refract(i, n, eta):
@@ -324,15 +373,15 @@ def refract(i, n, eta):
     d = dot(n, i)
     k = 1.0 - eta * eta * (1.0 - d * d)
     if k < 0.0:
-        return tuple(0.0 * x for x in i)
+        return _like(tuple(0.0 * x for x in i), i, n)
     s = eta * d + math.sqrt(k)
-    return tuple(eta * x - s * y for x, y in zip(i, n))
+    return _like(tuple(eta * x - s * y for x, y in zip(i, n)), i, n)
 
 
 def _vec_len(t, what: str) -> int:
     k, n = _kind(t)
     if k != "v":
-        raise TypingError(f"{what}: expected a vector tuple, got {t}")
+        raise TypingError(ERROR_MARK + f"{what}: expected a vector tuple, got {t}")
     return n
 
 
@@ -340,16 +389,16 @@ def _vec_len(t, what: str) -> int:
 def _ol_dot(a, b):
     na, nb = _vec_len(a, "dot"), _vec_len(b, "dot")
     if na != nb:
-        raise TypingError(f"dot: vector lengths differ: {na} and {nb}")
+        raise TypingError(ERROR_MARK + f"dot: vector lengths differ: {na} and {nb}")
     return _compile("def impl(a, b):\n    return " + " + ".join(f"a[{i}] * b[{i}]" for i in range(na)) + "\n")
 
 
 @overload(cross, inline="always")
 def _ol_cross(a, b):
     if _vec_len(a, "cross") != 3 or _vec_len(b, "cross") != 3:
-        raise TypingError("cross: both arguments must be 3-vectors")
-    return _compile("def impl(a, b):\n    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], "
-                    "a[0] * b[1] - a[1] * b[0])\n")
+        raise TypingError(ERROR_MARK + "cross: both arguments must be 3-vectors")
+    comps = ["a[1] * b[2] - a[2] * b[1]", "a[2] * b[0] - a[0] * b[2]", "a[0] * b[1] - a[1] * b[0]"]
+    return _compile("def impl(a, b):\n    return " + _tuple_src(comps, _ours(a, b)) + "\n")
 
 
 @overload(length, inline="always")
@@ -358,7 +407,7 @@ def _ol_length(a):
     if k == "s":
         return lambda a: abs(a)
     if k != "v":
-        raise TypingError("length: expected a vector")
+        raise TypingError(ERROR_MARK + "length: expected a vector")
     squares = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
     return _compile(f"def impl(a):\n    return math.sqrt({squares})\n")
 
@@ -367,7 +416,7 @@ def _ol_length(a):
 def _ol_distance(a, b):
     n = _vec_len(a, "distance")
     if _vec_len(b, "distance") != n:
-        raise TypingError("distance: vector lengths differ")
+        raise TypingError(ERROR_MARK + "distance: vector lengths differ")
     terms = " + ".join(f"(a[{i}] - b[{i}]) * (a[{i}] - b[{i}])" for i in range(n))
     return _compile(f"def impl(a, b):\n    return math.sqrt({terms})\n")
 
@@ -376,116 +425,53 @@ def _ol_distance(a, b):
 def _ol_normalize(a):
     n = _vec_len(a, "normalize")
     ss = " + ".join(f"a[{i}] * a[{i}]" for i in range(n))
-    comps = ", ".join(f"a[{i}] * inv" for i in range(n))
+    comps = _tuple_src([f"a[{i}] * inv" for i in range(n)], _ours(a))
     return _compile(f"def impl(a):\n    s = math.sqrt({ss})\n    inv = 1.0 / s if s > 0.0 else 0.0\n"
-                    f"    return ({comps},)\n")
+                    f"    return {comps}\n")
 
 
 @overload(reflect, inline="always")
 def _ol_reflect(i, n):
     k = _vec_len(i, "reflect")
     if _vec_len(n, "reflect") != k:
-        raise TypingError("reflect: vector lengths differ")
+        raise TypingError(ERROR_MARK + "reflect: vector lengths differ")
     d = " + ".join(f"n[{j}] * i[{j}]" for j in range(k))
-    comps = ", ".join(f"i[{j}] - d * n[{j}]" for j in range(k))
-    return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return ({comps},)\n")
+    comps = _tuple_src([f"i[{j}] - d * n[{j}]" for j in range(k)], _ours(i, n))
+    return _compile(f"def impl(i, n):\n    d = 2.0 * ({d})\n    return {comps}\n")
 
 
 @overload(refract, inline="never")  # IR inlining of its early return trips a Numba SSA warning
 def _ol_refract(i, n, eta):
     k = _vec_len(i, "refract")
     if _vec_len(n, "refract") != k:
-        raise TypingError("refract: vector lengths differ")
+        raise TypingError(ERROR_MARK + "refract: vector lengths differ")
     d = " + ".join(f"n[{j}] * i[{j}]" for j in range(k))
-    zero = ", ".join("0.0" for _ in range(k))
-    comps = ", ".join(f"eta * i[{j}] - s * n[{j}]" for j in range(k))
+    zero = _tuple_src(["0.0"] * k, _ours(i, n))
+    comps = _tuple_src([f"eta * i[{j}] - s * n[{j}]" for j in range(k)], _ours(i, n))
     return _compile(
         f"def impl(i, n, eta):\n    d = {d}\n    kk = 1.0 - eta * eta * (1.0 - d * d)\n"
-        f"    if kk < 0.0:\n        return ({zero},)\n    s = eta * d + math.sqrt(kk)\n"
-        f"    return ({comps},)\n")
+        f"    if kk < 0.0:\n        return {zero}\n    s = eta * d + math.sqrt(kk)\n"
+        f"    return {comps}\n")
 
 
 # ----------------------------------------------------------------------------------------------
-# Constructors
-
-def _flatten_py(args) -> list:
-    out = []
-    for a in args:
-        out.extend(a if _is_vec(a) else (a,))
-    return out
-
-
-def _make_vec(n: int):
-    def vec(*args):
-        flat = _flatten_py(args)
-        if len(args) == 1 and not _is_vec(args[0]):
-            return tuple(float(args[0]) for _ in range(n))
-        if len(args) == 1 and len(flat) >= n:
-            return tuple(float(x) for x in flat[:n])
-        if len(flat) != n:
-            raise ValueError(f"vec{n} needs {n} components, got {len(flat)}")
-        return tuple(float(x) for x in flat)
-
-    vec.__name__ = vec.__qualname__ = f"vec{n}"
-    vec.__doc__ = (f"GLSL's ``vec{n}(...)``: concatenate scalars and vectors into {n} floats; one "
-                   f"scalar is repeated, one longer vector is truncated.")
-
-    @overload(vec, inline="never")  # Numba's IR inliner does not take *args
-    def _ol(*args):
-        if len(args) == 1 and isinstance(args[0], types.StarArgTuple):
-            args = tuple(args[0])
-        refs = []
-        for j, t in enumerate(args):
-            k, m = _kind(t)
-            if k == "s":
-                refs.append(f"args[{j}]")
-            elif k == "v":
-                refs.extend(f"args[{j}][{i}]" for i in range(m))
-            else:
-                raise TypingError(f"vec{n}: matrices are not accepted")
-        if len(args) == 1 and _kind(args[0])[0] == "s":
-            refs = refs * n
-        elif len(args) == 1 and len(refs) >= n:
-            refs = refs[:n]
-        if len(refs) != n:
-            raise TypingError(f"vec{n} needs {n} components, got {len(refs)}")
-        body = ", ".join(f"float({r})" for r in refs)
-        return _compile(f"def impl(*args):\n    return ({body},)\n")
-
-    return vec
-
-
-vec2 = _make_vec(2)
-vec3 = _make_vec(3)
-vec4 = _make_vec(4)
-
-
-def mat3(m):
-    """The upper-left 3x3 of a matrix (GLSL's ``mat3(m4)``)."""
-    return tuple(tuple(float(x) for x in row[:3]) for row in m[:3])
-
-
-@overload(mat3, inline="always")
-def _ol_mat3(m):
-    if _kind(m)[0] != "m":
-        raise TypingError("mat3: expected a matrix")
-    rows = ", ".join("(" + ", ".join(f"float(m[{i}][{j}])" for j in range(3)) + ")" for i in range(3))
-    return _compile(f"def impl(m):\n    return ({rows})\n")
+# Constructors: the vector and matrix classes themselves (``vectors.py``): ``vec3(...)``, ``mat3(m4)``
 
 
 def transpose(m):
     """Matrix transpose."""
-    return tuple(zip(*m))
+    return _like(tuple(tuple(r) for r in zip(*m)), m)
 
 
 @overload(transpose, inline="always")
 def _ol_transpose(m):
     k, r = _kind(m)
     if k != "m":
-        raise TypingError("transpose: expected a matrix")
+        raise TypingError(ERROR_MARK + "transpose: expected a matrix")
     c = len(m[0])
-    rows = ", ".join("(" + ", ".join(f"m[{i}][{j}]" for i in range(r)) + ",)" for j in range(c))
-    return _compile(f"def impl(m):\n    return ({rows},)\n")
+    rows = [_tuple_src([f"m[{i}][{j}]" for i in range(r)], _ours(m)) for j in range(c)]
+    body = f"_M{r}(" + ", ".join(rows) + ")" if _ours(m) and r == c else "(" + ", ".join(rows) + ",)"
+    return _compile(f"def impl(m):\n    return {body}\n")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -613,7 +599,7 @@ def texture(tex, coord):
     texture, t = 0 at the bottom row), base level, with the texture's filter and wrap modes:
     GLSL's ``texture`` without mipmapping (use ``texture_grad`` with derivatives for that)."""
     t = _py_tex(tex)
-    return _py_level(t, 0, _py_coord(coord, len(t[2])))
+    return vec4(*_py_level(t, 0, _py_coord(coord, len(t[2]))))
 
 
 def texture_lod(tex, coord, lod):
@@ -621,7 +607,7 @@ def texture_lod(tex, coord, lod):
     last level; fractional lods blend two levels with filter "linear"), GLSL's ``textureLod``."""
     t = _py_tex(tex)
     lam = float(lod)
-    return _py_sample(t, _py_coord(coord, len(t[2])), 0.0 if lam != lam else lam)
+    return vec4(*_py_sample(t, _py_coord(coord, len(t[2])), 0.0 if lam != lam else lam))
 
 
 def texture_grad(tex, coord, d_dx, d_dy):
@@ -631,7 +617,7 @@ def texture_grad(tex, coord, d_dx, d_dy):
     t = _py_tex(tex)
     n = len(t[2])
     c = _py_coord(coord, n)
-    return _py_sample(t, c, _py_lambda(t[2], _py_coord(d_dx, n), _py_coord(d_dy, n)))
+    return vec4(*_py_sample(t, c, _py_lambda(t[2], _py_coord(d_dx, n), _py_coord(d_dy, n))))
 
 
 __all__ += ["texture", "texture_lod", "texture_grad"]
@@ -731,7 +717,7 @@ def _tex_sampler_src(params: str, setup: str, n: int, lam: str) -> str:
         idx = [f"k{a}" if b else f"i{a}" for a, b in zip(ax, bits)]
         weight = " * ".join(["lw"] + [f"a{a}" if b else f"(1.0 - a{a})" for a, b in zip(ax, bits)])
         out += accumulate(idx, weight, ind)
-    out.append("    return (r0, r1, r2, r3)")
+    out.append("    return _V4(r0, r1, r2, r3)")  # GLSL's vec4 (vectors.py)
     return "\n".join(out) + "\n"
 
 
@@ -753,7 +739,8 @@ def _tex_dims(tex, what: str) -> int:
           and tex[1].ndim == 2 and isinstance(tex[2], types.UniTuple) and 1 <= len(tex[2]) <= 3
           and isinstance(tex[3], types.UniTuple) and len(tex[3]) == len(tex[2]))
     if not ok:
-        raise TypingError(f"{what}: the first argument must be a pyraster.Texture uniform, got {tex}")
+        raise TypingError(ERROR_MARK + f"{what}: the first argument must be a pyraster.Texture uniform, "
+                          f"got {tex}")
     return len(tex[2])
 
 
@@ -762,7 +749,8 @@ def _coord_refs(coord, n: int, what: str, name: str) -> list[str]:
     if k == "s" and n == 1:
         return [name]
     if k != "v" or m != n:
-        raise TypingError(f"{what}: a {n}D texture needs {n} coordinate(s) in {name!r}, got {coord}")
+        raise TypingError(ERROR_MARK + f"{what}: a {n}D texture needs {n} coordinate(s) in {name!r}, "
+                          f"got {coord}")
     return [f"{name}[{i}]" for i in range(n)]
 
 
@@ -809,7 +797,7 @@ def _tex_pointer(typingctx, arr):
 
 
 def _spec_compile(src: str):
-    ns = {"math": math, "_tex_pointer": _tex_pointer}
+    ns = {"math": math, "_tex_pointer": _tex_pointer, "_V4": vec4}
     exec(src, ns)  # noqa: S102 - our own generated source
     return ns["impl"]
 
@@ -905,7 +893,7 @@ def _spec_sampler_src(params: str, setup: str, n: int, spec: tuple, lam: Optiona
                 "    d0 = min(max(d0, 0), _q)", "    d1 = min(max(d1, 0), _q)", "    lw = 1.0 - f"]
         out += _spec_level_src(n, spec, "d0", "lw", "    ")
         out += ["    if f > 0.0:"] + _spec_level_src(n, spec, "d1", "f", "        ")
-    out.append("    return (r0, r1, r2, r3)")
+    out.append("    return _V4(r0, r1, r2, r3)")  # GLSL's vec4, as the generic sampler's
     return "\n".join(out) + "\n"
 
 
@@ -930,7 +918,7 @@ def _ol_texture(tex, coord):
 def _ol_texture_lod(tex, coord, lod):
     n = _tex_dims(tex, "texture_lod")
     if _kind(lod)[0] != "s":
-        raise TypingError(f"texture_lod: lod must be a number, got {lod}")
+        raise TypingError(ERROR_MARK + f"texture_lod: lod must be a number, got {lod}")
     setup = _tex_setup(_coord_refs(coord, n, "texture_lod", "coord"))
     return _sampler(tex, "tex, coord, lod", setup, n, "float(lod)")
 
