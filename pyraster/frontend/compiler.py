@@ -57,8 +57,8 @@ from .analysis import (
 from .cache import cache_dir
 from .codegen import BUILTIN_NEEDS, BUILTINS, DEPTH_FUNCS
 
-__all__ = ["State", "Variant", "compile_variant", "module_source", "packed_color", "ShaderError",
-           "cache_dir", "BUILTINS", "BUILTIN_NEEDS", "DEPTH_FUNCS",
+__all__ = ["State", "Variant", "compile_variant", "variant_keys", "module_source", "packed_color",
+           "ShaderError", "cache_dir", "BUILTINS", "BUILTIN_NEEDS", "DEPTH_FUNCS",
            # re-exported from analysis.py, for program.py and the draw
            "pyfunc", "where", "function_ast", "params", "attribute_uses"]
 
@@ -177,6 +177,9 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
     vmod, vnew = _vertex_module(vs, fs, attr_spec, uniform_values, state, vkey,
                                 generated[2] if generated else None)
     meta = mod._PR_META
+    if vmod._PR_META["nvar"] != meta["nvar"]:  # both follow from the keys: a bug if they differ
+        raise RuntimeError(f"pyraster: the vertex kernel {vmod.__name__} stores {vmod._PR_META['nvar']} "
+                           f"varying floats, the tile kernel {mod.__name__} reads {meta['nvar']}")
     return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
                    generated is not None or vnew)
 
