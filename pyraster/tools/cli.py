@@ -253,10 +253,10 @@ def cache_info() -> str:
 
     st = cache.stats()
     stale = f", {st.stale} stale (pyraster cache prune)" if st.stale else ""
-    return f"cache {st.folder}: {st.modules} compiled modules{stale}, {_size(st.bytes)}"
+    return f"cache {st.folder}: {st.modules} compiled modules{stale}, {_bytes_text(st.bytes)}"
 
 
-def _size(n: int) -> str:
+def _bytes_text(n: int) -> str:
     return f"{n / 2**20:.1f} MiB" if n >= 2**20 else f"{n / 2**10:.0f} KiB"
 
 
@@ -265,9 +265,9 @@ def cache_command(action: str) -> str:
     from pyraster import cache
 
     if action == "clear":
-        return f"removed {_size(cache.clear())} of compiled variants from {cache.cache_dir()}"
+        return f"removed {_bytes_text(cache.clear())} of compiled variants from {cache.cache_dir()}"
     if action == "prune":
-        return f"removed {_size(cache.prune())} of stale variants from {cache.cache_dir()}"
+        return f"removed {_bytes_text(cache.prune())} of stale variants from {cache.cache_dir()}"
     return cache_info()
 
 
