@@ -1,13 +1,13 @@
 """Flat shading: one lit colour per triangle, from the triangle's own normal.
 
-The pipeline interpolates every varying (it has no ``flat`` qualifier and no derivatives yet), so
-the per-triangle inputs are prepared on the CPU instead: ``attributes(positions, faces)`` un-indexes
-the mesh so that each triangle owns its three vertices, and gives all three the triangle's face
-normal (from its positions; no vertex normals needed) and its centroid. Draw with ``indices=None``.
-The vertex shader evaluates the lighting model of ``pyraster.shaders.blinn_phong`` with those: the
-three vertices of a triangle compute the same colour (point lights are evaluated at the centroid),
-so the interpolated colour is one constant per triangle. (The lighting runs three times per
-triangle, with identical inputs; one colour is what a flat varying would give.)
+Each triangle is lit with its own face normal, at its centroid. Shared vertices of an indexed
+mesh cannot carry a face's normal, so ``attributes(positions, faces)`` un-indexes the mesh: each
+triangle owns its three vertices, all three with the triangle's face normal (from its positions;
+no vertex normals needed) and its centroid. Draw with ``indices=None``. The vertex shader
+evaluates the lighting model of ``pyraster.shaders.blinn_phong`` with those: the three vertices
+of a triangle compute the same colour, so the interpolated colour is one constant per triangle.
+(``pr.flat`` on an indexed mesh gives GL's flat shading instead: the provoking vertex's colour,
+lit with that vertex's normal, a different picture.)
 
 Attributes: from ``attributes(positions, faces[, colors])``: ``position``, ``normal`` (the face
             normal), ``centroid``, all (x, y, z) in object space, and ``color`` (the triangle's mean

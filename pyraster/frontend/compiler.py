@@ -161,7 +161,8 @@ def _structure(v) -> Any:
         return t, _INT64[0] <= v < _INT64[1]
     if t is np.ndarray:
         fl = v.flags
-        return t, v.dtype.str, v.ndim, fl.c_contiguous, fl.f_contiguous, fl.writeable, fl.aligned
+        dt = v.dtype.descr if v.dtype.names else v.dtype.str  # a record array: its fields too
+        return t, str(dt), v.ndim, fl.c_contiguous, fl.f_contiguous, fl.writeable, fl.aligned
     if isinstance(v, np.generic):
         return t
     if isinstance(v, tuple):  # the class too: a namedtuple types differently from a tuple
