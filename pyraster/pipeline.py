@@ -510,8 +510,10 @@ def _check_points_and_lines(primitive, point_size, line_width, painter,
     cannot do is an error."""
     if primitive not in ("points",) + inputs.LINE_MODES:
         return None, None
-    size = points.check_size(point_size) if primitive == "points" else None
-    width = lines.check_width(line_width) if primitive != "points" else None
+    if primitive == "points":
+        size, width = inputs.as_pixels("point_size", point_size, points.MAX_POINT_SIZE), None
+    else:
+        size, width = None, inputs.as_pixels("line_width", line_width, lines.MAX_LINE_WIDTH)
     if painter is not None:
         raise ValueError(f"painter= orders triangles; {primitive} are drawn in order (use the depth test)")
     names = (outputs,) if isinstance(outputs, str) else tuple(outputs or ())

@@ -414,3 +414,16 @@ def test_line_modes_pair_their_vertices_as_gl():
                                   [[0, 1], [1, 2], [3, 4]])
     for mode in ("lines", "line_strip", "line_loop"):
         assert as_triangles(mode, None, 1).shape == (0, 2)
+
+
+def test_point_ids_follow_the_index_list_not_the_vertices():
+    # triangle_id names the entry of ``indices``: vertex 2 drawn first is point 0
+    size = 32
+    win = np.array([[10.5, 10.5], [20.0, 20.0], [4.5, 25.5]])
+    ndc = np.stack([win[:, 0] / size * 2 - 1, 1 - win[:, 1] / size * 2], -1)
+    pos = np.hstack([ndc, np.zeros((3, 1)), np.ones((3, 1))])
+    fb = pr.Framebuffer(size, size, attachments=["triangle_id"]).clear()
+    pr.draw(fb, PROG, {"position": pos, "color": np.ones((3, 4))}, np.array([2, 0, 1]), primitive="points",
+            point_size=3.0, depth_func=None, outputs=("color", "triangle_id"))
+    ids = fb.target("triangle_id")
+    assert (ids[25, 4], ids[10, 10], ids[20, 19]) == (0, 1, 2)

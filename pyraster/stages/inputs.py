@@ -15,7 +15,7 @@ from numba import njit
 from . import assembly
 
 __all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "as_attribute", "as_uniform", "check_name",
-           "as_indices", "as_triangles"]
+           "as_indices", "as_triangles", "as_pixels"]
 
 MAX_ATTRIBUTE_WIDTH = 16
 # OpenGL's modes, as ``draw(primitive=...)`` names them.
@@ -130,6 +130,17 @@ def as_indices(indices: Any, n: int) -> np.ndarray:
 
 
 
+def as_pixels(name: str, value: Any, largest: float) -> float:
+    """A size in pixels (``point_size``, ``line_width``): a finite number > 0, clamped to
+    [1, ``largest``] as GL clamps to the implementation's range (llvmpipe's)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.number)):
+        raise TypeError(f"{name} must be a number of pixels, got {value!r}")
+    size = float(value)
+    if not (np.isfinite(size) and size > 0.0):
+        raise ValueError(f"{name} must be a finite number of pixels > 0, got {value!r}")
+    return min(max(size, 1.0), largest)
+
+
 def as_triangles(primitive: str, indices: Any, n: int, restart_index: Any = None) -> np.ndarray:
     """The (m, 3) int64 triangles of a draw in OpenGL's mode ``primitive`` over ``n`` vertices;
     for "points", the (m, 1) vertices drawn as points; for the line modes, the (m, 2) segments.
@@ -185,17 +196,21 @@ def _restart_value(restart_index: Any) -> "int | None":
     return int(restart_index)
 
 
+def _runs(cut: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each position of an index sequence whose restarts are ``cut``: the run it belongs to
+    (a restart opens the next) and the first position of that run."""
+    starts = np.flatnonzero(np.concatenate([[True], cut[:-1]]))
+    first = np.zeros(len(cut), np.int64)
+    first[starts] = starts
+    return np.cumsum(cut), np.maximum.accumulate(first)
+
+
 def _segments(primitive: str, seq: np.ndarray, cut: np.ndarray) -> np.ndarray:
     """The (m, 2) segments of the line mode ``primitive`` over the restart-separated ``seq``."""
     if len(seq) < 2:
         return np.zeros((0, 2), np.int64)
-    segment = np.cumsum(cut)
-    pos = np.arange(len(seq))
-    starts = np.flatnonzero(np.concatenate([[True], cut[:-1]]))
-    first = np.zeros(len(seq), np.int64)
-    first[starts] = starts
-    first = np.maximum.accumulate(first)
-    p = pos[:-1]
+    segment, first = _runs(cut)
+    p = np.arange(len(seq) - 1)
     whole = ~cut[:-1] & ~cut[1:] & (segment[:-1] == segment[1:])
     if primitive == "lines":
         whole &= (p - first[:-1]) % 2 == 0
@@ -220,12 +235,8 @@ def _assemble(primitive: str, seq: np.ndarray, cut: np.ndarray) -> np.ndarray:
     """Triangles of the segments of ``seq`` between the positions ``cut`` (restarts)."""
     if len(seq) < 3:
         return np.zeros((0, 3), np.int64)
-    segment = np.cumsum(cut)  # the segment each position belongs to (a restart opens the next)
+    segment, first = _runs(cut)
     pos = np.arange(len(seq))
-    starts = np.flatnonzero(np.concatenate([[True], cut[:-1]]))
-    first = np.zeros(len(seq), np.int64)  # the first position of each position's segment
-    first[starts] = starts
-    first = np.maximum.accumulate(first)
     k = pos - first  # the vertex's place in its primitive
     p = pos[:-2]
     whole = (~cut[:-2] & ~cut[1:-1] & ~cut[2:]) & (segment[:-2] == segment[2:])

@@ -23,26 +23,14 @@ window coordinates have y up as GL's, pixel centres at .5, arithmetic in float32
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .assembly import SUBPIXEL, W_EPSILON
 
-__all__ = ["MAX_LINE_WIDTH", "check_width", "clip", "quads"]
+__all__ = ["MAX_LINE_WIDTH", "clip", "quads"]
 
 MAX_LINE_WIDTH = 255.0
 _F = np.float32
-
-
-def check_width(line_width) -> float:
-    """The line width: a finite positive number of pixels, clamped to [1, 255]."""
-    if isinstance(line_width, (bool, np.bool_)) or not isinstance(line_width, (int, float, np.number)):
-        raise TypeError(f"line_width must be a number of pixels, got {line_width!r}")
-    width = float(line_width)
-    if not (math.isfinite(width) and width > 0.0):
-        raise ValueError(f"line_width must be a finite number of pixels > 0, got {line_width!r}")
-    return min(max(width, 1.0), MAX_LINE_WIDTH)
 
 
 def clip(pos: np.ndarray, var: np.ndarray, pairs: np.ndarray, width: int, height: int):

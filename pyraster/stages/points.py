@@ -12,26 +12,13 @@ varyings are the vertex's own over the whole square.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .assembly import SUBPIXEL
 
-__all__ = ["MAX_POINT_SIZE", "check_size", "quads"]
+__all__ = ["MAX_POINT_SIZE", "quads"]
 
 MAX_POINT_SIZE = 255.0  # llvmpipe's LP_MAX_POINT_WIDTH
-
-
-def check_size(point_size) -> float:
-    """The point size as drawn: a finite positive number of pixels, clamped to [1, 255] as
-    llvmpipe's range of point sizes."""
-    if isinstance(point_size, (bool, np.bool_)) or not isinstance(point_size, (int, float, np.number)):
-        raise TypeError(f"point_size must be a number of pixels, got {point_size!r}")
-    size = float(point_size)
-    if not (math.isfinite(size) and size > 0.0):
-        raise ValueError(f"point_size must be a finite number of pixels > 0, got {point_size!r}")
-    return min(max(size, 1.0), MAX_POINT_SIZE)
 
 
 def quads(pos_clip: np.ndarray, var: np.ndarray, points: np.ndarray, size: float, width: int,
@@ -41,9 +28,10 @@ def quads(pos_clip: np.ndarray, var: np.ndarray, points: np.ndarray, size: float
     ``viewport`` (a 4x4 clip-space map) moves the centres that pass the clip test onto the
     viewport.
 
-    Returns (positions (4k, 4), varyings (4k, c), triangles (2k, 3), drawn point indices (k,)):
-    the points whose centres are inside the clip volume (and finite), in their order; square j
-    is triangles 2j and 2j + 1, counter-clockwise in GL's window coordinates.
+    Returns (positions (4k, 4), varyings (4k, c), triangles (2k, 3), drawn (k,)): the points
+    whose centres are inside the clip volume (and finite), in their order, ``drawn`` their
+    places in ``points`` (the point ids); square j is triangles 2j and 2j + 1, counter-clockwise
+    in GL's window coordinates.
     """
     p = pos_clip[points]
     x, y, z, w = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
@@ -51,7 +39,7 @@ def quads(pos_clip: np.ndarray, var: np.ndarray, points: np.ndarray, size: float
         inside = (w > 0) & (np.abs(x) <= w) & (np.abs(y) <= w) & (np.abs(z) <= w)
         inside &= np.isfinite(var[points]).all(axis=1) if var.shape[1] else True
     keep = np.flatnonzero(inside)
-    p, drawn = p[keep], points[keep]
+    p, vertex = p[keep], points[keep]
     if viewport is not None:
         p = p @ viewport.T
     x, y, z, w = p[:, 0], p[:, 1], p[:, 2], p[:, 3]
@@ -72,5 +60,5 @@ def quads(pos_clip: np.ndarray, var: np.ndarray, points: np.ndarray, size: float
         corners[:, c, 3] = w
     base = 4 * np.arange(k, dtype=np.int64)[:, None]
     tris = (base[:, None, :] + np.array([[0, 1, 2], [0, 2, 3]], np.int64)[None]).reshape(-1, 3)
-    return (corners.reshape(-1, 4), np.repeat(var[drawn], 4, axis=0), np.ascontiguousarray(tris),
-            drawn)
+    return (corners.reshape(-1, 4), np.repeat(var[vertex], 4, axis=0), np.ascontiguousarray(tris),
+            keep)
