@@ -92,6 +92,8 @@ class DrawCall:
     line_width: Optional[float] = None  # pixels, for the line modes (then indices is (m, 2))
     viewport: Optional[tuple] = None  # (x, y, w, h) rendered pixels, y from the top; None: all
     scissor: Optional[tuple] = None  # (x0, y0, x1, y1) inclusive rendered pixels; None: all
+    offset: Optional[np.ndarray] = None  # polygon offset: (factor, r * units, units) float64
+    depth_clamp: bool = False  # GL_DEPTH_CLAMP: no near/far clipping (triangles)
 
     @property
     def vertices(self) -> int:
@@ -120,7 +122,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          draw_id: int = 0, projection: Optional[Any] = None, primitive: str = "triangles",
          restart_index: Optional[int] = None, point_size: float = 1.0,
          line_width: float = 1.0, viewport: Optional[Sequence[int]] = None,
-         scissor: Optional[Sequence[int]] = None) -> DrawStats:
+         scissor: Optional[Sequence[int]] = None,
+         polygon_offset: Optional[Sequence[float]] = None, depth_clamp: bool = False) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -238,6 +241,20 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         ``glScissor`` (with GL_SCISSOR_TEST enabled): only pixels inside this rectangle are
         written, ``y`` from the top as ``viewport``'s. An empty or off-screen rectangle draws
         nothing.
+    polygon_offset : (factor, units), optional
+        ``glPolygonOffset`` with GL_POLYGON_OFFSET_FILL: each triangle's window depth is offset
+        by ``factor * DZ + r * units`` before the depth test (and clamped to [0, 1]), with DZ =
+        max(|dz/dx|, |dz/dy|) of its depth plane in window pixels and r the depth format's
+        minimum resolvable difference as llvmpipe has it: 2 / (2^24 - 1) for "depth24" (and
+        without a depth test), 2 / 65535 for "depth16" (two steps of the format), and for
+        "float32" 2^(e - 23) with e the exponent of the triangle's largest vertex depth.
+        Negative values pull a surface nearer: draw a filled mesh with (1, 1) and its edges over
+        it without z-fighting. Points and lines are not offset (GL offsets them only for
+        polygons drawn in line or point mode). Changing the values compiles nothing.
+    depth_clamp : bool
+        ``GL_DEPTH_CLAMP``: triangles are not clipped against the near and far planes; each
+        fragment's depth is clamped to [0, 1] instead (so geometry crossing the near plane
+        is drawn, at depth 0). Triangle modes only.
 
     Returns
     -------
@@ -249,7 +266,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
                      projection=projection, primitive=primitive, restart_index=restart_index,
                      point_size=point_size, line_width=line_width, viewport=viewport,
-                     scissor=scissor)
+                     scissor=scissor, polygon_offset=polygon_offset, depth_clamp=depth_clamp)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -267,10 +284,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
             return stats
     width, height = call.size
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
-    tris = assembly.assemble(verts.pos_clip, verts.var, call.indices, width, height, call.cull,
-                             call.front_ccw, sample_range=srange,
-                             parents=(bool(call.builtins & _NEEDS_PARENT) or call.painter is not None
-                                      or variant.needs_parent))
+    tris = _assemble(call, verts, srange, parents=(bool(call.builtins & _NEEDS_PARENT)
+                                                   or call.painter is not None or variant.needs_parent))
     if point_ids is not None:
         stats.clipped = stats.triangles - len(point_ids)  # points or segments clipped away
         # The built-in ids name the point or segment; flat varyings and gl_PrimitiveID read the
@@ -306,6 +321,26 @@ def _viewport_map(size: tuple[int, int], viewport: tuple) -> np.ndarray:
     m[0, 0], m[0, 3] = w / W, (2.0 * x + w) / W - 1.0
     m[1, 1], m[1, 3] = h / H, 1.0 - (2.0 * y + h) / H
     return m
+
+
+def _assemble(call: DrawCall, verts: Vertices, srange: tuple, parents: bool) -> assembly.Triangles:
+    """``assembly.assemble`` on the draw's vertices. With depth clamping, clip-space z goes to
+    assembly as 0 (inside the near and far planes, so they never clip) and travels as an extra
+    last varying column instead, which clipping against the other planes interpolates in clip
+    space as it would z; each vertex's window depth z/w/2 + 1/2 is then made from it, unclamped
+    (the tile kernel clamps each fragment's depth to [0, 1], as GL_DEPTH_CLAMP). The kernel
+    never reads the extra column."""
+    pos, var = verts.pos_clip, verts.var
+    if call.depth_clamp:
+        var = np.ascontiguousarray(np.hstack([var, pos[:, 2:3]]))
+        pos = pos.copy()
+        pos[:, 2] = 0.0
+    width, height = call.size
+    tris = assembly.assemble(pos, var, call.indices, width, height, call.cull, call.front_ccw,
+                             sample_range=srange, parents=parents)
+    if call.depth_clamp:
+        tris.win[:, 2] = tris.var[:, -1] * tris.win[:, 3] * 0.5 + 0.5
+    return tris
 
 
 def _scissor(tris: assembly.Triangles, box: tuple) -> assembly.Triangles:
@@ -390,6 +425,8 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
             targets += [target("knn_id"), target("knn_depth")]
         elif name != "color":
             targets.append(target(name))
+    if call.offset is not None:  # after the render targets (codegen.tile_slots)
+        targets.append(call.offset)
     uv = call.attributes["uv"] if "uv" in call.builtins else np.zeros((0, 2))
     width, height = call.size
     frags = np.zeros(bins.ntx * bins.nty, np.int64)
@@ -407,7 +444,8 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
               draw_id, projection, primitive="triangles", restart_index=None,
-              point_size=1.0, line_width=1.0, viewport=None, scissor=None) -> DrawCall:
+              point_size=1.0, line_width=1.0, viewport=None, scissor=None, polygon_offset=None,
+              depth_clamp=False) -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -439,6 +477,12 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
             or not -2**31 <= int(draw_id) < 2**31):
         raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
     vp, box = _check_rectangles(framebuffer, viewport, scissor, primitive)
+    offset = _check_offset(polygon_offset, framebuffer.depth_format if depth_func is not None else None,
+                           primitive)
+    if not isinstance(depth_clamp, (bool, np.bool_)):
+        raise TypeError(f"depth_clamp must be a bool, got {depth_clamp!r}")
+    if depth_clamp and primitive in ("points",) + inputs.LINE_MODES:
+        raise ValueError(f"depth_clamp=True is supported for the triangle modes, not {primitive!r}")
     inv_proj = np.zeros((4, 4))
     if builtins & _NEEDS_PROJECTION:
         inv_proj = _inverse_projection(projection, builtins & _NEEDS_PROJECTION)
@@ -461,10 +505,38 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   color_format=framebuffer.color_format, color_mask=mask,
                   interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
                   samples=framebuffer.samples, precision=program.precision,
-                  front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None)
+                  front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None,
+                  depth_offset=offset is not None)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
-                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box)
+                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box, offset,
+                    bool(depth_clamp))
+
+
+def _check_offset(polygon_offset, depth_format: Optional[str], primitive: str) -> Optional[np.ndarray]:
+    """glPolygonOffset's (factor, units) as the kernel's (factor, r * units, units), or None when
+    there is no offset: (0, 0), or points and lines, which GL offsets only for polygons drawn in
+    line or point polygon mode (GL_POLYGON_OFFSET_LINE/POINT), a mode ``draw`` does not have."""
+    if polygon_offset is None:
+        return None
+    try:
+        vals = tuple(polygon_offset)
+    except TypeError:
+        raise TypeError(f"polygon_offset must be (factor, units), got {polygon_offset!r}") from None
+    if len(vals) != 2 or not all(isinstance(v, (int, float, np.integer, np.floating))
+                                 and not isinstance(v, (bool, np.bool_)) for v in vals):
+        raise TypeError(f"polygon_offset must be two numbers (factor, units), got {polygon_offset!r}")
+    factor, units = float(vals[0]), float(vals[1])
+    if not (np.isfinite(factor) and np.isfinite(units)):
+        raise ValueError(f"polygon_offset must be finite, got {polygon_offset!r}")
+    if (factor == 0.0 and units == 0.0) or primitive in ("points",) + inputs.LINE_MODES:
+        return None
+    # r, the minimum resolvable difference: of the unorm formats a constant, twice the format's
+    # step as llvmpipe's (measured: units=-3 moves a depth16 fragment by 6 steps; its default is
+    # 24 bits without a depth buffer); float32's depends on the triangle (codegen.depth_offset)
+    bits = {"depth16": 16, "float32": None}.get(depth_format, 24)
+    r = 0.0 if bits is None else 2.0 / ((1 << bits) - 1)
+    return np.array([factor, r * units, units if bits is None else 0.0])
 
 
 def _rectangle(name: str, rect) -> tuple[int, int, int, int]:

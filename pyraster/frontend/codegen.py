@@ -50,8 +50,8 @@ from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
-           "flat_loads", "fragment_inputs", "interpolation", "derivatives", "coverage", "depth_test",
-           "builtin_outputs", "k_nearest",
+           "flat_loads", "fragment_inputs", "depth_offset", "interpolation", "derivatives", "coverage",
+           "depth_test", "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -216,7 +216,7 @@ class ScreenWeights(NamedTuple):
     depth: Code  # per pixel: zr, z
 
 
-def screen_weights(precision: str) -> ScreenWeights:
+def screen_weights(precision: str, offset: bool = False) -> ScreenWeights:
     """The screen barycentrics l0, l1, l2 at the pixel centre, stepped along the row from its
     first pixel, and the window depth zr interpolated with them, then clamped to [0, 1] as z.
 
@@ -224,22 +224,43 @@ def screen_weights(precision: str) -> ScreenWeights:
     In float32 (``Program(precision="float32")``, as GPUs and llvmpipe interpolate) the row's
     start, the slopes, the vertex depths and 1/w are rounded to float32 once and the per-pixel
     arithmetic, the weights and the varyings' interpolation are float32; coverage stays exact
-    integer arithmetic either way.
+    integer arithmetic either way. With ``offset`` the triangle's polygon offset ``po``
+    (``depth_offset``) is added before the clamp, as llvmpipe adds it to the depth plane.
     """
     if precision == "float64":
         return ScreenWeights(Code(), Code(), code(*(f"l{k} = l{k}s + fa{k} * o" for k in range(3))),
-                             code("zr = l0 * z0 + l1 * z1 + l2 * z2", "z = min(max(zr, 0.0), 1.0)"))
+                             code("zr = l0 * z0 + l1 * z1 + l2 * z2" + (" + po" if offset else ""),
+                                  "z = min(max(zr, 0.0), 1.0)"))
     # Depth as its plane, as llvmpipe's: the row's start rounded once from float64, one float32
     # step per pixel (within 2 float32 ulps of the float64 depth; the sum of three rounded
     # barycentric terms is not).
     tri = [f"{n}{k} = np.float32({src}{k})" for n, src in (("sa", "fa"), ("sq", "q")) for k in range(3)]
     tri.append("sdz = np.float32(fa0 * z0 + fa1 * z1 + fa2 * z2)")
+    if offset:
+        tri.append("spo = np.float32(po)")
     return ScreenWeights(
         code(*tri, title="float32 precision: slopes, 1/w"),
         code(*(f"sl{k} = np.float32(l{k}s)" for k in range(3)),
              "szr = np.float32(l0s * z0 + l1s * z1 + l2s * z2)"),
         code("so = np.float32(o)", *(f"l{k} = sl{k} + sa{k} * so" for k in range(3))),
-        code("zr = szr + sdz * so", "z = min(max(zr, np.float32(0.0)), np.float32(1.0))"))
+        code("zr = szr + sdz * so" + (" + spo" if offset else ""),
+             "z = min(max(zr, np.float32(0.0)), np.float32(1.0))"))
+
+
+def depth_offset(fmt) -> Code:
+    """Per triangle: glPolygonOffset's ``po = factor * DZ + r * units`` as llvmpipe computes it
+    (lp_state_setup.c): DZ = max(|dz/dx|, |dz/dy|) of the window-depth plane (not the gradient's
+    length, which GL also allows); r = 2 / (2^bits - 1) for the unorm formats (llvmpipe's) (folded into
+    ``offset[1]`` by the draw), and for float32 depth 2^(e - 23) with e the exponent of the
+    triangle's largest |z| as a float32 (0 below float32's normal range, as llvmpipe's clamp).
+    ``offset`` is the draw's (factor, r * units, units) array."""
+    lines = ["pdzx = fa0 * z0 + fa1 * z1 + fa2 * z2", "pdzy = fb0 * z0 + fb1 * z1 + fb2 * z2",
+             "po = offset[0] * max(abs(pdzx), abs(pdzy)) + offset[1]"]
+    if fmt == "float32":
+        lines += ["pmz = float(np.float32(max(abs(z0), max(abs(z1), abs(z2)))))",
+                  "pme = math.frexp(pmz)[1]",  # pmz = f 2^pme, 0.5 <= f < 1: exponent pme - 1
+                  block("if pme > -103:", "po += offset[2] * math.ldexp(1.0, pme - 24)")]
+    return code(*lines, title=f"polygon offset ({fmt} depth)")
 
 
 def weights(mode: str, precision: str = "float64") -> Code:
@@ -670,7 +691,15 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
              else Staged(Code(), Code()))
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
     shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
-    screen = screen_weights(state.precision)
+    screen = screen_weights(state.precision, state.depth_offset)
+    # Fixed-function numbers that change per draw, not per variant, come after the render targets
+    # in ``targets`` (so that changing them compiles nothing).
+    nextra = sum(2 if name == "knn" else 1 for name, _, _ in state.outputs if name != "color")
+    extra_bindings, extra_load = Code(), Code()
+    if state.depth_offset:
+        extra_bindings += code(f"offset = targets[{nextra}]", title="polygon offset")
+        extra_load += depth_offset(state.depth_format or "depth24")
+        nextra += 1
     stores = output_stores(info, state, builtins.comps, targets)
     # Built-in values are computed where the first consumer needs them: before the depth test for
     # the K-nearest list (it sees every fragment), else only for fragments that pass.
@@ -685,8 +714,8 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         early = before_test + depth
         shade = shader + after_test + stores
     return {
-        "prologue": builtins.prologue + bindings,
-        "load": (screen.triangle + varying_loads(info.nvar, state.precision) + flat_loads(info)
+        "prologue": builtins.prologue + bindings + extra_bindings,
+        "load": (extra_load + screen.triangle + varying_loads(info.nvar, state.precision) + flat_loads(info)
                  + deriv.triangle + cov.triangle + builtins.triangle
                  + fragment_inputs(info, state.front_ccw is not False)),
         "span": cov.span,

@@ -86,6 +86,9 @@ class State:
     # Whether counter-clockwise triangles face front, for gl_FrontFacing; None when the fragment
     # shader does not read it (so that other programs do not compile per front face).
     front_ccw: Optional[bool] = None
+    # glPolygonOffset: the kernel adds factor * DZ + r * units (``codegen.depth_offset``) to each
+    # triangle's window depth; the two numbers arrive at draw time, so changing them compiles nothing.
+    depth_offset: bool = False
 
 
 def packed_color(st: State) -> bool:

@@ -103,6 +103,9 @@ dlin                        linear depth, -z_eye                                
 al{k}, asum, bc{k}          barycentrics: unnormalised; 1 / their sum; normalised         builtin_outputs
 ou, ov                      interpolated uv                                               builtin_outputs
 kd, kl, kj                  K-nearest: depth (eye), last slot, insertion slot             k_nearest
+offset                      the draw's (factor, r * units, units), glPolygonOffset        tile_slots
+pdzx, pdzy, po, spo         depth slopes (per px); the offset po (window); in float32     depth_offset
+pmz, pme                    float32 depth: largest vertex |z|; its binary exponent + 1    depth_offset
 ==========================  ============================================================  ===============
 """
 from __future__ import annotations

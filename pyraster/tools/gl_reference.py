@@ -310,21 +310,38 @@ class GLRenderer:
         Attach a 24-bit depth renderbuffer.
     samples : int
         MSAA sample count (0 = single-sampled).
+    depth_format : {"depth24", "float32", "depth16"}
+        The depth buffer's format, as pyraster's ``Framebuffer(depth=...)``.
+    stencil : bool
+        Attach an 8-bit stencil buffer too (with "depth24" or "float32" depth; single-sampled).
     """
 
-    def __init__(self, width: int, height: int, depth: bool = True, samples: int = 0):
+    def __init__(self, width: int, height: int, depth: bool = True, samples: int = 0,
+                 depth_format: str = "depth24", stencil: bool = False):
         self.width = int(width)
         self.height = int(height)
         self.has_depth = bool(depth)
         self.samples = int(samples)
+        self.depth_format = depth_format
+        self.has_stencil = bool(stencil)
+        if depth_format not in _GL_DEPTH_FORMATS:
+            raise ValueError(f"depth_format must be one of {sorted(_GL_DEPTH_FORMATS)}, got {depth_format!r}")
+        raw = depth and (depth_format != "depth24" or stencil)
+        if raw and (samples or (stencil and depth_format not in _GL_DEPTH_STENCIL_FORMATS)):
+            raise ValueError("other depth formats and the stencil buffer are single-sampled, with "
+                             f"depth24 or float32 depth (got samples={samples}, {depth_format})")
         self.ctx = _create_context()
         ctx = self.ctx
         size = (self.width, self.height)
         self._attachments: list = []
+        self._raw_depth = None  # the GL name of a depth(-stencil) renderbuffer made through _RawGL
         color = ctx.renderbuffer(size, components=4, samples=self.samples)
-        depth_rb = ctx.depth_renderbuffer(size, samples=self.samples) if depth else None
+        depth_rb = ctx.depth_renderbuffer(size, samples=self.samples) if depth and not raw else None
         self._attachments += [color] + ([depth_rb] if depth_rb is not None else [])
         self.fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth_rb)
+        self.gl = _RawGL()
+        if raw:
+            self._attach_raw_depth(depth_format, stencil)
         if self.samples > 0:
             rcolor = ctx.renderbuffer(size, components=4)
             rdepth = ctx.depth_renderbuffer(size) if depth else None
@@ -335,6 +352,21 @@ class GLRenderer:
         self.fbo.viewport = (0, 0, self.width, self.height)
         self._programs: dict[tuple[str, str], Any] = {}
         self._textures: dict[int, tuple[Any, Any]] = {}  # id(pyraster.Texture) -> (it, GL texture)
+
+    def _attach_raw_depth(self, depth_format: str, stencil: bool) -> None:
+        import ctypes
+
+        gl = self.gl
+        name = ctypes.c_uint()
+        with self.ctx:
+            gl.GenRenderbuffers(1, ctypes.addressof(name))
+            gl.BindRenderbuffer(0x8D41, name.value)  # GL_RENDERBUFFER
+            fmt = (_GL_DEPTH_STENCIL_FORMATS if stencil else _GL_DEPTH_FORMATS)[depth_format]
+            gl.RenderbufferStorage(0x8D41, fmt, self.width, self.height)
+            gl.BindFramebuffer(0x8D40, self.fbo.glo)  # GL_FRAMEBUFFER
+            # GL_DEPTH_STENCIL_ATTACHMENT or GL_DEPTH_ATTACHMENT
+            gl.FramebufferRenderbuffer(0x8D40, 0x821A if stencil else 0x8D00, 0x8D41, name.value)
+        self._raw_depth = name
 
     # ------------------------------------------------------------------ info
     @property
@@ -551,6 +583,10 @@ class GLRenderer:
         line_width: float = 1.0,
         viewport: tuple[int, int, int, int] | None = None,
         scissor: tuple[int, int, int, int] | None = None,
+        polygon_offset: tuple[float, float] | None = None,
+        depth_clamp: bool = False,
+        stencil: Any = None,
+        clear_stencil: int = 0,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Clear, draw a prepared vertex array (any of GL's modes but the adjacency ones) and read
         back.
@@ -589,6 +625,16 @@ class GLRenderer:
         viewport, scissor : (x, y, width, height), optional
             ``glViewport`` and ``glScissor`` (enabling the scissor test), with ``y`` counted from
             the top row as ``pyraster.draw``'s (converted here to GL's bottom-left origin).
+        polygon_offset : (factor, units), optional
+            ``glPolygonOffset`` (moderngl enables GL_POLYGON_OFFSET_FILL, _LINE and _POINT).
+        depth_clamp : bool
+            ``glEnable(GL_DEPTH_CLAMP)``.
+        stencil : pyraster.Stencil, optional
+            The stencil test and operations per face (``glStencilFuncSeparate``,
+            ``glStencilOpSeparate``, ``glStencilMaskSeparate``); needs ``stencil=True``.
+            :meth:`read_stencil` reads the buffer back.
+        clear_stencil : int
+            The stencil clear value (when ``clear``).
 
         Returns
         -------
@@ -634,6 +680,12 @@ class GLRenderer:
             fbo.color_mask = (True, True, True, True)
             r, g, b, a = clear_color
             fbo.clear(r, g, b, a, depth=clear_depth)
+            if self._raw_depth is not None:  # moderngl does not know the depth-stencil buffer
+                self.gl.DepthMask(1)
+                self.gl.StencilMaskSeparate(0x0408, 0xFF)  # GL_FRONT_AND_BACK
+                self.gl.ClearDepth(float(clear_depth))
+                self.gl.ClearStencil(int(clear_stencil))
+                self.gl.Clear(0x0100 | (0x0400 if self.has_stencil else 0))
         if scissor is not None:
             fbo.scissor = gl_rect(scissor)
 
@@ -656,6 +708,7 @@ class GLRenderer:
                  "line_loop": moderngl.LINE_LOOP}
         if primitive not in modes:
             raise ValueError(f"primitive must be one of {sorted(modes)}, got {primitive!r}")
+        self._fixed_state(polygon_offset, depth_clamp, stencil)
         ctx.disable(moderngl.PROGRAM_POINT_SIZE)  # the size is glPointSize's
         ctx.point_size = float(point_size)
         ctx.line_width = float(line_width)
@@ -663,7 +716,35 @@ class GLRenderer:
             handle.vao.render(modes[primitive], vertices=handle.vertices)
         fbo.scissor = None
         fbo.depth_mask = True
+        self._fixed_state(None, False, None)
         return self.read(read_depth)
+
+    def _fixed_state(self, polygon_offset, depth_clamp: bool, stencil: Any) -> None:
+        """Polygon offset, depth clamping and the stencil state of a draw (None, False, None:
+        GL's defaults, as every draw leaves them)."""
+        self.ctx.polygon_offset = (0.0, 0.0) if polygon_offset is None else tuple(map(float, polygon_offset))
+        gl = self.gl
+        (gl.Enable if depth_clamp else gl.Disable)(_GL_DEPTH_CLAMP)
+        if stencil is None:
+            gl.Disable(_GL_STENCIL_TEST)
+            return
+        if not self.has_stencil:
+            raise ValueError("stencil= needs a renderer created with stencil=True")
+        gl.Enable(_GL_STENCIL_TEST)
+        for face, st in zip((_GL_FRONT, _GL_BACK), _stencil_faces(stencil)):
+            gl.StencilFuncSeparate(face, _GL_STENCIL_FUNCS[st.func], int(st.ref), int(st.read_mask))
+            gl.StencilOpSeparate(face, *(_GL_STENCIL_OPS[o] for o in (st.sfail, st.dpfail, st.dppass)))
+            gl.StencilMaskSeparate(face, int(st.write_mask))
+
+    @_current
+    def read_stencil(self) -> np.ndarray:
+        """The stencil buffer, (H, W) uint8, row 0 at the top."""
+        if not self.has_stencil:
+            raise ValueError("read_stencil needs a renderer created with stencil=True")
+        out = np.zeros((self.height, self.width), np.uint8)
+        self.fbo.use()
+        self.gl.ReadPixels(0, 0, self.width, self.height, 0x1901, 0x1401, out.ctypes.data)
+        return out[::-1].copy()
 
     @_current
     def read(self, read_depth: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
@@ -684,6 +765,11 @@ class GLRenderer:
         if read_depth:
             if not self.has_depth:
                 raise ValueError("read_depth=True needs a renderer created with depth=True")
+            if self._raw_depth is not None:  # GL_DEPTH_COMPONENT as GL_FLOAT
+                depth = np.zeros((self.height, self.width), np.float32)
+                src.use()
+                self.gl.ReadPixels(0, 0, self.width, self.height, 0x1902, 0x1406, depth.ctypes.data)
+                return color, depth[::-1].copy()
             rawd = src.read(viewport=vp, components=1, attachment=-1, alignment=1, dtype="f4")
             depth = np.frombuffer(rawd, dtype=np.float32).reshape(self.height, self.width)[::-1].copy()
         return color, depth
@@ -719,6 +805,12 @@ class GLRenderer:
         if self.resolve_fbo is not self.fbo:
             self.resolve_fbo.release()
         self.fbo.release()
+        if self._raw_depth is not None:
+            import ctypes
+
+            with self.ctx:
+                self.gl.DeleteRenderbuffers(1, ctypes.addressof(self._raw_depth))
+            self._raw_depth = None
         for a in self._attachments:
             a.release()
         self._attachments = []
@@ -758,12 +850,61 @@ _GL_BLEND_EQUATIONS = {"add": 0x8006, "min": 0x8007, "max": 0x8008, "subtract": 
                        "reverse_subtract": 0x800B}
 
 
-_RENDERERS: dict[tuple[int, int, bool, int], GLRenderer] = {}
+# Depth-stencil renderbuffer formats (glRenderbufferStorage) of pyraster's depth formats, and of
+# each with an 8-bit stencil buffer (GL has no 16-bit depth with stencil: D24S8 stands in, its
+# stencil alone being compared).
+_GL_DEPTH_FORMATS = {"depth24": 0x81A6, "float32": 0x8CAC, "depth16": 0x81A5}
+_GL_DEPTH_STENCIL_FORMATS = {"depth24": 0x88F0, "float32": 0x8CAD}
+_GL_STENCIL_FUNCS = {"never": 0x0200, "less": 0x0201, "equal": 0x0202, "lequal": 0x0203,
+                     "greater": 0x0204, "notequal": 0x0205, "gequal": 0x0206, "always": 0x0207}
+_GL_STENCIL_OPS = {"keep": 0x1E00, "zero": 0, "replace": 0x1E01, "incr": 0x1E02, "decr": 0x1E03,
+                   "invert": 0x150A, "incr_wrap": 0x8507, "decr_wrap": 0x8508}
+_GL_FRONT, _GL_BACK = 0x0404, 0x0405
+_GL_DEPTH_CLAMP, _GL_STENCIL_TEST = 0x864F, 0x0B90
 
 
-def get_renderer(width: int, height: int, depth: bool = True, samples: int = 0) -> GLRenderer:
-    """Module-level cached :class:`GLRenderer` per ``(width, height, depth, samples)``."""
-    key = (int(width), int(height), bool(depth), int(samples))
+class _RawGL:
+    """The few GL entry points moderngl does not wrap (depth formats other than its 24-bit one,
+    the stencil buffer and its state, depth clamping), called through ctypes on the current
+    context: EGL hands out core function pointers by name."""
+
+    _SIGNATURES = {
+        "glGenRenderbuffers": ("i", "p"), "glDeleteRenderbuffers": ("i", "p"),
+        "glBindRenderbuffer": ("u", "u"), "glRenderbufferStorage": ("u", "u", "i", "i"),
+        "glBindFramebuffer": ("u", "u"), "glFramebufferRenderbuffer": ("u", "u", "u", "u"),
+        "glReadPixels": ("i", "i", "i", "i", "u", "u", "p"), "glClearStencil": ("i",),
+        "glClearDepth": ("d",), "glClear": ("u",), "glEnable": ("u",), "glDisable": ("u",),
+        "glStencilFuncSeparate": ("u", "u", "i", "u"), "glStencilOpSeparate": ("u", "u", "u", "u"),
+        "glStencilMaskSeparate": ("u", "u"), "glDepthMask": ("u",),
+    }
+
+    def __init__(self) -> None:
+        import ctypes
+
+        egl = ctypes.CDLL("libEGL.so.1")
+        egl.eglGetProcAddress.restype = ctypes.c_void_p
+        egl.eglGetProcAddress.argtypes = [ctypes.c_char_p]
+        kinds = {"i": ctypes.c_int, "u": ctypes.c_uint, "d": ctypes.c_double, "p": ctypes.c_void_p}
+        for name, sig in self._SIGNATURES.items():
+            ptr = egl.eglGetProcAddress(name.encode())
+            if not ptr:
+                raise RuntimeError(f"EGL has no {name}")
+            setattr(self, name[2:], ctypes.CFUNCTYPE(None, *(kinds[k] for k in sig))(ptr))
+
+
+def _stencil_faces(stencil: Any) -> tuple:
+    """(front, back) of a ``pyraster.Stencil``, read by attribute (nothing of pyraster is imported)."""
+    return stencil.front, stencil.back
+
+
+_RENDERERS: dict[tuple, GLRenderer] = {}
+
+
+def get_renderer(width: int, height: int, depth: bool = True, samples: int = 0,
+                 depth_format: str = "depth24", stencil: bool = False) -> GLRenderer:
+    """Module-level cached :class:`GLRenderer` per ``(width, height, depth, samples,
+    depth_format, stencil)``."""
+    key = (int(width), int(height), bool(depth), int(samples), str(depth_format), bool(stencil))
     r = _RENDERERS.get(key)
     if r is None:
         r = GLRenderer(*key)
@@ -779,6 +920,8 @@ def render_clip_space(
     colors: np.ndarray | None = None,
     *,
     samples: int = 0,
+    depth_format: str = "depth24",
+    stencil_buffer: bool = False,
     **state: Any,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Rasterize clip-space triangles with a pass-through shader.
@@ -793,6 +936,9 @@ def render_clip_space(
         Per-vertex colours interpolated as a varying (white if omitted).
     samples : int
         MSAA samples of the cached renderer.
+    depth_format : {"depth24", "float32", "depth16"}
+    stencil_buffer : bool
+        Whether the cached renderer has a stencil buffer (``get_renderer(..., stencil=True)``).
     **state
         Keyword arguments of :meth:`GLRenderer.draw`.
 
@@ -808,6 +954,6 @@ def render_clip_space(
         col = np.ones((pos.shape[0], 4), dtype=np.float32)
     else:
         col = np.asarray(colors, dtype=np.float32)
-    r = get_renderer(width, height, True, samples)
+    r = get_renderer(width, height, True, samples, depth_format, stencil_buffer)
     prog = r.program(PASSTHROUGH_VS, PASSTHROUGH_FS)
     return r.render(prog, {"in_pos": pos, "in_color": col}, indices, **state)
