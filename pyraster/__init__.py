@@ -22,6 +22,7 @@ from .resources.textures import Texture  # noqa: E402
 from .stages import painter  # noqa: E402
 from .targets.blend import Blend  # noqa: E402
 from .targets.framebuffer import BUILTIN_OUTPUTS, Attachment, Framebuffer, visualize  # noqa: E402
+from .targets.stencil import Stencil, StencilFace  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -42,7 +43,8 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["Blend", "Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex",
+__all__ = ["Blend", "Stencil", "StencilFace", "Framebuffer", "Attachment", "visualize", "Program",
+           "DrawStats", "draw", "vertex",
            "fragment", "ShaderError", "Texture", "as_uniforms", "as_attributes", "cache_dir", "glsl",
            "painter",
            "BUILTIN_OUTPUTS"] + list(glsl.__all__)

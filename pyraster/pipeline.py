@@ -26,6 +26,7 @@ from .stages import assembly, binning, inputs, lines, points, raster
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
 from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
+from .targets.stencil import Stencil, StencilFace, as_stencil
 
 __all__ = ["DrawStats", "DrawCall", "Vertices", "draw"]
 
@@ -94,6 +95,7 @@ class DrawCall:
     scissor: Optional[tuple] = None  # (x0, y0, x1, y1) inclusive rendered pixels; None: all
     offset: Optional[np.ndarray] = None  # polygon offset: (factor, r * units, units) float64
     depth_clamp: bool = False  # GL_DEPTH_CLAMP: no near/far clipping (triangles)
+    stencil: Optional[Stencil] = None
 
     @property
     def vertices(self) -> int:
@@ -123,7 +125,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          restart_index: Optional[int] = None, point_size: float = 1.0,
          line_width: float = 1.0, viewport: Optional[Sequence[int]] = None,
          scissor: Optional[Sequence[int]] = None,
-         polygon_offset: Optional[Sequence[float]] = None, depth_clamp: bool = False) -> DrawStats:
+         polygon_offset: Optional[Sequence[float]] = None, depth_clamp: bool = False,
+         stencil: Union[None, Stencil, StencilFace] = None) -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -255,6 +258,13 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         ``GL_DEPTH_CLAMP``: triangles are not clipped against the near and far planes; each
         fragment's depth is clamped to [0, 1] instead (so geometry crossing the near plane
         is drawn, at depth 0). Triangle modes only.
+    stencil : pyraster.Stencil or StencilFace, optional
+        The stencil test (``glStencilFuncSeparate``, ``glStencilOpSeparate``,
+        ``glStencilMaskSeparate``, GL_STENCIL_TEST enabled) against the framebuffer's 8-bit
+        stencil buffer (``Framebuffer(..., stencil=True)``), per face (gl_FrontFacing's faces;
+        points and lines are front faces): after the scissor test and before the depth test,
+        whose result chooses dpfail or dppass; fragments the shader discards leave the stencil
+        alone. Changing its functions, operations, reference or masks compiles nothing.
 
     Returns
     -------
@@ -266,7 +276,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
                      projection=projection, primitive=primitive, restart_index=restart_index,
                      point_size=point_size, line_width=line_width, viewport=viewport,
-                     scissor=scissor, polygon_offset=polygon_offset, depth_clamp=depth_clamp)
+                     scissor=scissor, polygon_offset=polygon_offset, depth_clamp=depth_clamp,
+                     stencil=stencil)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -284,8 +295,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
             return stats
     width, height = call.size
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
-    tris = _assemble(call, verts, srange, parents=(bool(call.builtins & _NEEDS_PARENT)
-                                                   or call.painter is not None or variant.needs_parent))
+    tris = _assemble(call, verts, srange, parents=(bool(call.builtins & _NEEDS_PARENT) or variant.needs_parent
+                                                   or call.painter is not None or call.stencil is not None))
     if point_ids is not None:
         stats.clipped = stats.triangles - len(point_ids)  # points or segments clipped away
         # The built-in ids name the point or segment; flat varyings and gl_PrimitiveID read the
@@ -321,6 +332,18 @@ def _viewport_map(size: tuple[int, int], viewport: tuple) -> np.ndarray:
     m[0, 0], m[0, 3] = w / W, (2.0 * x + w) / W - 1.0
     m[1, 1], m[1, 3] = h / H, 1.0 - (2.0 * y + h) / H
     return m
+
+
+def _faces(call: DrawCall, verts: Vertices, tris: assembly.Triangles) -> np.ndarray:
+    """(T,) uint8: 1 where the triangle is a back face, for the stencil state of its face: the
+    orientation of its user triangle as gl_FrontFacing has it (``codegen.fragment_inputs``);
+    points and lines are front faces."""
+    if call.point_size is not None or call.line_width is not None:
+        return np.zeros(tris.tri.shape[0], np.uint8)
+    h = verts.pos_clip[:, [0, 1, 3]][call.indices]  # (m, 3 vertices, x y w)
+    det = np.linalg.det(h) if h.shape[0] else np.zeros(0)
+    back = (det > 0.0) != call.front_ccw
+    return np.ascontiguousarray(back[tris.parent].astype(np.uint8))
 
 
 def _assemble(call: DrawCall, verts: Vertices, srange: tuple, parents: bool) -> assembly.Triangles:
@@ -427,6 +450,8 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
             targets.append(target(name))
     if call.offset is not None:  # after the render targets (codegen.tile_slots)
         targets.append(call.offset)
+    if call.stencil is not None:
+        targets += [fb.stencil, call.stencil.table(), _faces(call, verts, tris)]
     uv = call.attributes["uv"] if "uv" in call.builtins else np.zeros((0, 2))
     width, height = call.size
     frags = np.zeros(bins.ntx * bins.nty, np.int64)
@@ -445,7 +470,7 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
               draw_id, projection, primitive="triangles", restart_index=None,
               point_size=1.0, line_width=1.0, viewport=None, scissor=None, polygon_offset=None,
-              depth_clamp=False) -> DrawCall:
+              depth_clamp=False, stencil=None) -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -483,6 +508,10 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
         raise TypeError(f"depth_clamp must be a bool, got {depth_clamp!r}")
     if depth_clamp and primitive in ("points",) + inputs.LINE_MODES:
         raise ValueError(f"depth_clamp=True is supported for the triangle modes, not {primitive!r}")
+    stencil = as_stencil(stencil)
+    if stencil is not None and framebuffer.stencil is None:
+        raise ValueError("stencil= needs a framebuffer with a stencil buffer: "
+                         "Framebuffer(..., stencil=True)")
     inv_proj = np.zeros((4, 4))
     if builtins & _NEEDS_PROJECTION:
         inv_proj = _inverse_projection(projection, builtins & _NEEDS_PROJECTION)
@@ -506,11 +535,11 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
                   samples=framebuffer.samples, precision=program.precision,
                   front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None,
-                  depth_offset=offset is not None)
+                  depth_offset=offset is not None, stencil=stencil is not None)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
                     frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box, offset,
-                    bool(depth_clamp))
+                    bool(depth_clamp), stencil)
 
 
 def _check_offset(polygon_offset, depth_format: Optional[str], primitive: str) -> Optional[np.ndarray]:

@@ -113,6 +113,9 @@ STATES = {
     # the float32 precision: setup rounded once per triangle and row, float32 per pixel;
     # frag_coord and derivatives read the float32 values
     "float32_derivatives": lambda: pr.draw(pr.Framebuffer(8, 8, depth="depth24"), GRADIENT32, ATTRS, None, U),
+    # polygon offset (float32 depth: r from the triangle's largest z) and the stencil test
+    "offset_stencil": lambda: pr.draw(pr.Framebuffer(8, 8, stencil=True), PLAIN, ATTRS, None, U,
+                                      polygon_offset=(1.0, 1.0), stencil=pr.Stencil("equal", ref=1)),
 }
 
 

@@ -44,6 +44,8 @@ from ..stages.emitter import Code, block, check_reads, code, emit, fill
 from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
 from ..targets.blend import blend_code, unorm8_code
 from ..targets.framebuffer import ATTACHMENT_FORMATS
+from ..targets.stencil import op_code as stencil_op_code
+from ..targets.stencil import test_code as stencil_test_code
 from .analysis import Item, items_code
 from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
 
@@ -51,7 +53,7 @@ __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_r
            "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
            "flat_loads", "fragment_inputs", "depth_offset", "interpolation", "derivatives", "coverage",
-           "depth_test", "builtin_outputs", "k_nearest",
+           "depth_test", "stencil_depth_test", "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -443,6 +445,28 @@ def depth_test(func, write: bool, fmt, samples: int) -> Code:
     return code(*lines, title=f"depth test per sample: {func}, {fmt}")
 
 
+def stencil_depth_test(func, write: bool, fmt) -> Staged:
+    """The stencil test, then the depth test ``func`` (None: none), single-sampled, in GL's
+    order: a fragment failing the stencil test takes the face's sfail operation and is dropped,
+    one failing the depth test takes dpfail and is dropped, one passing both takes dppass (and
+    writes depth). Per triangle: the numbers of its face (``sface``: 0 front, 1 back) out of the
+    draw's (2, 8) ``stencil_state`` (``targets.stencil.StencilFace.row``)."""
+    tri = ["sfc = sface[ti]", "sfn = stencil_state[sfc, 0]", "sref = stencil_state[sfc, 1]",
+           "srm = stencil_state[sfc, 2]", "swm = stencil_state[sfc, 3]",
+           *(f"sop{k} = stencil_state[sfc, {4 + k}]" for k in range(3)), "srr = sref & srm"]
+    pix = ["sv = np.int64(stencil[py, px])", "svm = sv & srm",
+           block(f"if not {stencil_test_code()}:", *stencil_op_code("sop0", "py, px"), "continue")]
+    if func is not None:
+        cond = DEPTH_FUNCS[func].format(z="zb", d="depth[py, px]")
+        pix += [f"zb = {DEPTH_ENCODE[fmt].format(z='z')}",
+                block(f"if not ({cond}):", *stencil_op_code("sop1", "py, px"), "continue")]
+    pix += stencil_op_code("sop2", "py, px")
+    if func is not None and write:
+        pix.append("depth[py, px] = zb")
+    return Staged(code(*tri, title="stencil: the face's state"),
+                  code(*pix, title=f"stencil test, then depth test: {func}, {fmt}"))
+
+
 class Builtins(NamedTuple):
     """The built-in outputs' code per draw (``{prologue}``), per triangle and per pixel, and the
     expressions of each output's components."""
@@ -690,6 +714,9 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     deriv = (derivatives(info, state.interpolation) if "derivatives" in info.fs_inputs
              else Staged(Code(), Code()))
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
+    stencil_load = Code()
+    if state.stencil:
+        stencil_load, depth = stencil_depth_test(state.depth_func, state.depth_write, state.depth_format)
     shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
     screen = screen_weights(state.precision, state.depth_offset)
     # Fixed-function numbers that change per draw, not per variant, come after the render targets
@@ -700,6 +727,10 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         extra_bindings += code(f"offset = targets[{nextra}]", title="polygon offset")
         extra_load += depth_offset(state.depth_format or "depth24")
         nextra += 1
+    if state.stencil:
+        extra_bindings += code(f"stencil = targets[{nextra}]", f"stencil_state = targets[{nextra + 1}]",
+                               f"sface = targets[{nextra + 2}]", title="stencil")
+        extra_load += stencil_load
     stores = output_stores(info, state, builtins.comps, targets)
     # Built-in values are computed where the first consumer needs them: before the depth test for
     # the K-nearest list (it sees every fragment), else only for fragments that pass.

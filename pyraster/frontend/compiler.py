@@ -89,6 +89,9 @@ class State:
     # glPolygonOffset: the kernel adds factor * DZ + r * units (``codegen.depth_offset``) to each
     # triangle's window depth; the two numbers arrive at draw time, so changing them compiles nothing.
     depth_offset: bool = False
+    # An 8-bit stencil test before the depth test (``codegen.stencil_depth_test``); its functions,
+    # operations, reference and masks arrive at draw time (``targets.stencil``).
+    stencil: bool = False
 
 
 def packed_color(st: State) -> bool:

@@ -106,6 +106,11 @@ kd, kl, kj                  K-nearest: depth (eye), last slot, insertion slot   
 offset                      the draw's (factor, r * units, units), glPolygonOffset        tile_slots
 pdzx, pdzy, po, spo         depth slopes (per px); the offset po (window); in float32     depth_offset
 pmz, pme                    float32 depth: largest vertex |z|; its binary exponent + 1    depth_offset
+stencil, stencil_state      the 8-bit stencil buffer; the (2, 8) numbers of each face      tile_slots
+sface                       each triangle's face: 0 front, 1 back                         tile_slots
+sfc, sfn, sref, srr         the face; its function, reference, reference & read mask      stencil_depth_test
+srm, swm, sop{k}            read and write masks; sfail, dpfail, dppass operations        stencil_depth_test
+sv, svm, sn                 the stored stencil value; masked; the operation's new value   stencil_depth_test
 ==========================  ============================================================  ===============
 """
 from __future__ import annotations

@@ -152,6 +152,10 @@ class Framebuffer:
     k_nearest : int
         With K > 0, the attachments ``knn_id`` (H, W, K) int32 and ``knn_depth`` (H, W, K) float32
         hold the K nearest fragments of each pixel (draw output ``"knn"``), nearest first.
+    stencil : bool
+        An 8-bit stencil buffer, ``fb.stencil`` (H, W) uint8, for ``draw(..., stencil=
+        pr.Stencil(...))``; cleared by ``clear(..., stencil=0)``. Single-sampled framebuffers
+        only (no ``samples`` or ``supersample``).
 
     Examples
     --------
@@ -166,7 +170,7 @@ class Framebuffer:
     def __init__(self, width: int, height: int, color: str = "rgba8",
                  depth: Optional[str] = "float32",
                  attachments: Union[Mapping[str, Union[str, Attachment]], Sequence[str], None] = None,
-                 samples: int = 1, supersample: int = 1, k_nearest: int = 0) -> None:
+                 samples: int = 1, supersample: int = 1, k_nearest: int = 0, stencil: bool = False) -> None:
         self.width = check_size("width", width)
         self.height = check_size("height", height)
         if color not in COLOR_FORMATS:
@@ -188,6 +192,11 @@ class Framebuffer:
         if k_nearest and (samples > 1 or supersample > 1):
             raise ValueError("k_nearest collects fragments per pixel centre; it cannot be combined "
                              "with samples or supersample")
+        if not isinstance(stencil, (bool, np.bool_)):
+            raise TypeError(f"stencil must be a bool, got {stencil!r}")
+        if stencil and (samples > 1 or supersample > 1):
+            raise ValueError("the stencil buffer is single-sampled: it cannot be combined with "
+                             "samples or supersample")
         self.color_format = color
         self.depth_format = depth
         self.samples = int(samples)
@@ -223,6 +232,8 @@ class Framebuffer:
                 self._samples[name] = np.zeros((H * f, W * f, self.samples) + shape, dtype)
         self.color = self.attachments["color"]
         self.depth = self.attachments.get("depth")
+        # not an attachment: nothing writes it but the stencil test, and it never resolves
+        self.stencil: Optional[np.ndarray] = np.zeros((H, W), np.uint8) if stencil else None
         self.clear()
 
     def _layout(self, name: str, fmt: str) -> tuple[tuple[int, ...], type]:
@@ -265,9 +276,14 @@ class Framebuffer:
         """What a draw writes for ``name``: the per-sample storage, or the image itself."""
         return self._samples[name] if self.antialiased else self.attachments[name]
 
-    def clear(self, color: Sequence[float] = (0.0, 0.0, 0.0, 0.0), depth: float = 1.0) -> "Framebuffer":
-        """Fill colour with ``color`` (RGBA in [0, 1]), depth with ``depth`` (in [0, 1]) and every
-        other attachment with its clear value."""
+    def clear(self, color: Sequence[float] = (0.0, 0.0, 0.0, 0.0), depth: float = 1.0,
+              stencil: int = 0) -> "Framebuffer":
+        """Fill colour with ``color`` (RGBA in [0, 1]), depth with ``depth`` (in [0, 1]), the
+        stencil buffer with ``stencil`` (an int in [0, 255]) and every other attachment with its
+        clear value."""
+        if (isinstance(stencil, (bool, np.bool_)) or not isinstance(stencil, (int, np.integer))
+                or not 0 <= stencil <= 255):
+            raise ValueError(f"clear stencil must be an int in [0, 255], got {stencil!r}")
         c = np.asarray(color, dtype=np.float64)
         if c.shape != (4,) or not np.all(np.isfinite(c)):
             raise ValueError(f"clear color must be 4 finite numbers, got {color!r}")
@@ -287,6 +303,8 @@ class Framebuffer:
                 col[...] = c.astype(np.float32)
             if self.depth is not None:
                 arrays["depth"].fill(self.encode_depth(d))
+            if self.stencil is not None and arrays is self.attachments:
+                self.stencil.fill(stencil)
             for name, (fmt, value, _) in self.formats.items():
                 if name not in ("color", "depth"):
                     arrays[name].fill(np.rint(value * 255.0) if fmt == "rgba8" else value)
