@@ -254,3 +254,19 @@ def test_depth_clamp_is_for_triangles():
                 depth_clamp=True)
     with pytest.raises(TypeError, match="depth_clamp must be a bool"):
         pr.draw(pr.Framebuffer(8, 8), PROG, {"position": pos, "color": colors}, depth_clamp="yes")
+
+
+def test_polygon_offset_in_float32_precision():
+    """Program(precision="float32") adds the same offset, rounded once to float32."""
+    prog32 = pr.Program(clip_vs, color_fs, precision="float32")
+    pos, colors = _triangles(np.random.default_rng(9), 8)
+    for fmt in ("depth24", "float32"):
+        got = {}
+        for prog in (PROG, prog32):
+            fbs = [pr.Framebuffer(SIZE, SIZE, depth=fmt) for _ in range(2)]
+            for fb, offset in zip(fbs, (None, (1.5, 4.0))):
+                pr.draw(fb, prog, {"position": pos, "color": colors}, depth_func="always",
+                        polygon_offset=offset)
+            got[prog.precision] = _window_depth(fbs[1]) - _window_depth(fbs[0])
+        assert np.abs(got["float64"]).max() > 0
+        np.testing.assert_allclose(got["float32"], got["float64"], atol=3 * STEP["depth24"])
