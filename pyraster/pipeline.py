@@ -257,7 +257,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     depth_clamp : bool
         ``GL_DEPTH_CLAMP``: triangles are not clipped against the near and far planes; each
         fragment's depth is clamped to [0, 1] instead (so geometry crossing the near plane
-        is drawn, at depth 0). Triangle modes only.
+        is drawn, at depth 0; the built-in depth outputs see the clamped depth). Triangle
+        modes only.
     stencil : pyraster.Stencil or StencilFace, optional
         The stencil test (``glStencilFuncSeparate``, ``glStencilOpSeparate``,
         ``glStencilMaskSeparate``, GL_STENCIL_TEST enabled) against the framebuffer's 8-bit
