@@ -27,6 +27,7 @@ PUBLIC = {
     "textures": "pyraster.resources.textures",
     "lighting": "pyraster.resources.lighting",
     "images": "pyraster.resources.images",
+    "colorspace": "pyraster.resources.colorspace",
     # frontend: the shading language, and the compiled-kernel cache (``pyraster cache``)
     "glsl": "pyraster.frontend.glsl",
     "cache": "pyraster.frontend.cache",

@@ -458,7 +458,7 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                              f"{arrays['uv'].shape}")
     state = State(depth_func=depth_func, depth_write=bool(depth_write) and depth_func is not None,
                   depth_format=framebuffer.depth_format if depth_func is not None else None,
-                  color_format=framebuffer.color_format, color_mask=mask,
+                  color_format="srgb8" if framebuffer.srgb else framebuffer.color_format, color_mask=mask,
                   interpolation=program.interpolation, blend=blend_state, outputs=out_spec,
                   samples=framebuffer.samples, precision=program.precision,
                   front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None)

@@ -42,7 +42,7 @@ from typing import NamedTuple
 from ..stages.assembly import SUBPIXEL
 from ..stages.emitter import Code, block, check_reads, code, emit, fill
 from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
-from ..targets.blend import blend_code, unorm8_code
+from ..targets.blend import UNORM8_FORMATS, blend_code, srgb_encode_code, unorm8_code
 from ..targets.framebuffer import ATTACHMENT_FORMATS
 from .analysis import Item, items_code
 from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
@@ -76,7 +76,7 @@ MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk",
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
     """Whether the kernel writes whole RGBA8 pixels through a uint32 view of the colour buffer."""
-    return color_format == "rgba8" and all(color_mask) and sys.byteorder == "little"
+    return color_format in UNORM8_FORMATS and all(color_mask) and sys.byteorder == "little"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -580,8 +580,14 @@ class Store(NamedTuple):
 def color_store(comps: list[str], state, idx: str) -> Store:
     """Store RGBA ``comps`` into the colour attachment at ``color[idx]``, blended when
     ``state.blend`` is set: clamped and rounded for rgba8 (one uint32 per pixel when
-    ``packed_rgba8``), rounded once to float32 for rgba32f; only the channels of the colour mask."""
+    ``packed_rgba8``), rounded once to float32 for rgba32f, encoded to sRGB first for srgb8 (RGB,
+    not alpha); only the channels of the colour mask."""
     packed = packed_rgba8(state.color_format, state.color_mask)
+
+    def unorm8(c):
+        lines = unorm8_code(comps[c], c)
+        return lines + srgb_encode_code(f"ch{c}") if state.color_format == "srgb8" and c < 3 else lines
+
     blend = None
     if state.blend is not None:
         blend = blend_code(state.blend, comps, idx, state.color_format, packed)
@@ -589,13 +595,13 @@ def color_store(comps: list[str], state, idx: str) -> Store:
     pieces = []  # per store: (lines converting the value, lines writing it)
     if packed:
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
-        conv = [x for c in range(4) for x in unorm8_code(comps[c], c)]
+        conv = [x for c in range(4) for x in unorm8(c)]
         packed_px = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
         pieces.append((conv + [f"pk = {packed_px}"], [f"color[{idx}] = pk"]))
     else:
         for c in (c for c in range(4) if state.color_mask[c]):
-            if state.color_format == "rgba8":
-                pieces.append((unorm8_code(comps[c], c),
+            if state.color_format in UNORM8_FORMATS:
+                pieces.append((unorm8(c),
                                [f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]))
             else:
                 pieces.append(([], [f"color[{idx}, {c}] = np.float32({comps[c]})"]))

@@ -27,6 +27,7 @@ from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
+from .colorspace import linear_to_srgb, srgb_to_linear
 from .images import png_bytes, to_rgba8
 
 __all__ = ["Texture", "TextureSpec", "REPEAT", "CLAMP", "MIRROR", "NEAREST", "LINEAR", "MAX_SIZE"]
@@ -152,6 +153,16 @@ def _halve(level: np.ndarray) -> np.ndarray:
     return out
 
 
+def _halve_srgb(level: np.ndarray) -> np.ndarray:
+    """The next mip level of an sRGB texture (linear texels, as decoded): averaged in linear, then
+    stored as GL_SRGB8_ALPHA8 stores it (colour encoded to 8-bit sRGB, alpha to 8 bits) and
+    decoded again, so each level is what an 8-bit sRGB level holds."""
+    out = _halve(level)
+    out[..., :3] = srgb_to_linear(np.rint(linear_to_srgb(out[..., :3]) * 255.0) / 255.0)
+    out[..., 3] = np.rint(np.clip(out[..., 3], 0.0, 1.0) * 255.0) / 255.0
+    return out
+
+
 def mip_sizes(size: Sequence[int]) -> list[tuple[int, ...]]:
     """OpenGL's mip chain sizes for a base ``size``: each axis max(1, floor(n / 2)) down to all 1s.
 
@@ -162,6 +173,12 @@ def mip_sizes(size: Sequence[int]) -> list[tuple[int, ...]]:
     while any(n > 1 for n in out[-1]):
         out.append(tuple(max(1, n // 2) for n in out[-1]))
     return out
+
+
+def _check_srgb(srgb: Any) -> bool:
+    if not isinstance(srgb, (bool, np.bool_)):
+        raise TypeError(f"Texture: srgb must be True or False, got {srgb!r}")
+    return bool(srgb)
 
 
 def _parse_wrap(wrap: Any, dims: int) -> tuple[int, ...]:
@@ -181,9 +198,14 @@ def _parse_wrap(wrap: Any, dims: int) -> tuple[int, ...]:
     raise ValueError(f"Texture: wrap must be a string or a tuple of strings, got {wrap!r}")
 
 
-def _canonical(data: Any, dims: Optional[int], what: str) -> tuple[np.ndarray, int, int]:
-    """Checked texels as float64 RGBA (d, h, w, 4) with rows bottom-up; the dims; the channels."""
+def _canonical(data: Any, dims: Optional[int], what: str,
+               srgb: bool = False) -> tuple[np.ndarray, int, int]:
+    """Checked texels as float64 RGBA (d, h, w, 4) with rows bottom-up; the dims; the channels.
+    With ``srgb`` the colour channels are decoded to linear (alpha stays as it is)."""
     arr = _load(data)
+    if srgb and arr.dtype != np.uint8:
+        raise TypeError(f"Texture: srgb=True textures hold 8-bit sRGB texels (as GL_SRGB8_ALPHA8): "
+                        f"{what} must be uint8, got dtype {arr.dtype}")
     if arr.dtype == object or arr.dtype.kind not in "biufc":
         raise TypeError(f"Texture: {what} must be a numeric array or an image path, got "
                         f"{type(data).__name__} with dtype {arr.dtype}")
@@ -214,6 +236,8 @@ def _canonical(data: Any, dims: Optional[int], what: str) -> tuple[np.ndarray, i
     if max(arr.shape[:-1]) > MAX_SIZE:
         raise ValueError(f"Texture: at most {MAX_SIZE} texels per axis, got {what} of shape {arr.shape}")
     x = _rgba(_normalized(arr, what))
+    if srgb:
+        x[..., :3] = srgb_to_linear(x[..., :3])
     if dims == 1:
         x = x[None, None]
     elif dims == 2:
@@ -254,8 +278,16 @@ class Texture:
         OpenGL's REPEAT, CLAMP_TO_EDGE and MIRRORED_REPEAT for coordinates outside [0, 1].
     dims : 1, 2 or 3, optional
         The texture's dimension; by default 1 for a 1-axis array, 2 for 2 or 3 axes, 3 for 4.
+    srgb : bool
+        The texels are sRGB-encoded colours, as OpenGL's ``GL_SRGB8_ALPHA8`` (glTF base-colour
+        and emissive images, most photographs and paintings): ``data`` must be uint8, and the
+        colour channels are decoded to linear per texel before any filtering (alpha stays
+        linear), so shaders sample linear colour. Mip levels are averaged in linear and each is
+        stored as 8-bit sRGB, as GL's. The texels are decoded once, here: the sampler is the same
+        as for a linear texture (same compiled code, same speed).
 
     Attributes: ``dims``, ``size`` (w[, h[, d]]), ``channels``, ``filter``, ``wrap``, ``mipmap``,
+    ``srgb``,
     ``levels`` (the size of each mip level), ``spec`` (a ``TextureSpec``: what shaders are
     compiled for), ``level(i)`` (a level's RGBA texels as float32,
     oriented as the input), ``uniform`` (what compiled shaders receive). ``Texture.from_levels``
@@ -269,45 +301,49 @@ class Texture:
 
     def __init__(self, data: Union[np.ndarray, str, os.PathLike], filter: str = "linear",
                  mipmap: bool = False, wrap: Union[str, Sequence[str]] = "repeat",
-                 dims: Optional[int] = None) -> None:
+                 dims: Optional[int] = None, srgb: bool = False) -> None:
         if not isinstance(mipmap, (bool, np.bool_)):
             raise TypeError(f"Texture: mipmap must be True or False, got {mipmap!r}")
-        x, dims, channels = _canonical(data, dims, "data")
+        srgb = _check_srgb(srgb)
+        x, dims, channels = _canonical(data, dims, "data", srgb)
         chain = [x]
+        halve = _halve_srgb if srgb else _halve
         if mipmap:
             while any(n > 1 for n in chain[-1].shape[:3]):
-                chain.append(_halve(chain[-1]))
-        self._build(chain, dims, channels, filter, bool(mipmap), wrap)
+                chain.append(halve(chain[-1]))
+        self._build(chain, dims, channels, filter, bool(mipmap), wrap, srgb)
 
     @classmethod
     def from_levels(cls, levels: Sequence[Any], filter: str = "linear",
                     wrap: Union[str, Sequence[str]] = "repeat",
-                    dims: Optional[int] = None) -> "Texture":
+                    dims: Optional[int] = None, srgb: bool = False) -> "Texture":
         """A mipmapped texture with every level given (as OpenGL's ``glTexImage`` per level), e.g.
         a distinct colour per level to see which level is sampled where. ``levels[0]`` is the
         base, read as ``data`` is; each further level must have the next size of OpenGL's chain
-        (each axis max(1, floor(n / 2))) and the same channels, down to 1x1(x1)."""
+        (each axis max(1, floor(n / 2))) and the same channels, down to 1x1(x1). ``srgb`` as
+        for ``Texture``: every level uint8, sRGB-encoded."""
         if isinstance(levels, (str, os.PathLike, np.ndarray)) or not len(levels):
             raise ValueError("Texture.from_levels: levels must be a non-empty sequence of arrays")
-        x0, dims, channels = _canonical(levels[0], dims, "levels[0]")
+        srgb = _check_srgb(srgb)
+        x0, dims, channels = _canonical(levels[0], dims, "levels[0]", srgb)
         chain = [x0]
         sizes = mip_sizes(x0.shape[2::-1][:dims])
         if len(levels) != len(sizes):
             raise ValueError(f"Texture.from_levels: a base of size {sizes[0]} has {len(sizes)} "
                              f"levels {sizes}, got {len(levels)}")
         for k in range(1, len(levels)):
-            x, _, c = _canonical(levels[k], dims, f"levels[{k}]")
+            x, _, c = _canonical(levels[k], dims, f"levels[{k}]", srgb)
             got = x.shape[2::-1][:dims]
             if got != sizes[k] or c != channels:
                 raise ValueError(f"Texture.from_levels: levels[{k}] must have size {sizes[k]} and "
                                  f"{channels} channel(s), got size {got} and {c}")
             chain.append(x)
         tex = cls.__new__(cls)
-        tex._build(chain, dims, channels, filter, True, wrap)
+        tex._build(chain, dims, channels, filter, True, wrap, srgb)
         return tex
 
     def _build(self, chain: list, dims: int, channels: int, filter: Any, mipmap: bool,
-               wrap: Any) -> None:
+               wrap: Any, srgb: bool = False) -> None:
         if not isinstance(filter, str) or filter.lower() not in _FILTERS:
             raise ValueError(f"Texture: filter must be 'linear' or 'nearest', got {filter!r}")
         wrap_codes = _parse_wrap(wrap, dims)
@@ -326,6 +362,7 @@ class Texture:
         self.channels = int(channels)
         self.filter = filter.lower()
         self.mipmap = mipmap
+        self.srgb = srgb  # the texels were decoded from sRGB (``data`` holds linear values)
         self.wrap = tuple({REPEAT: "repeat", CLAMP: "clamp", MIRROR: "mirror"}[w] for w in wrap_codes)
         self.levels = [tuple(int(n) for n in row[1:1 + dims]) for row in table]
         self.data = flat
@@ -340,7 +377,7 @@ class Texture:
 
     def level(self, i: int) -> np.ndarray:
         """Mip level ``i`` as RGBA float32, oriented as the input: (w, 4), (h, w, 4) with row 0 on
-        top, or (d, h, w, 4)."""
+        top, or (d, h, w, 4); linear values (an sRGB texture's decoded colour)."""
         if not 0 <= i < len(self.levels):
             raise IndexError(f"level {i} out of range: this texture has {len(self.levels)} level(s)")
         off, w, h, d = (int(v) for v in self.table[i])
@@ -355,8 +392,12 @@ class Texture:
         """Jupyter shows a 2D texture's base level inline."""
         if self.dims != 2:
             return None  # Jupyter then falls back to repr()
-        return png_bytes(to_rgba8(self.level(0)))
+        x = self.level(0)
+        if self.srgb:  # shown as the image it was made from
+            x[..., :3] = linear_to_srgb(x[..., :3])
+        return png_bytes(to_rgba8(x))
 
     def __repr__(self) -> str:
         return (f"Texture({self.dims}D, size={self.size}, channels={self.channels}, "
-                f"filter={self.filter!r}, wrap={self.wrap}, levels={len(self.levels)})")
+                f"filter={self.filter!r}, wrap={self.wrap}, levels={len(self.levels)}"
+                + (", srgb=True)" if self.srgb else ")"))

@@ -12,6 +12,10 @@ Arithmetic (as OpenGL for the two colour formats):
   [0, 1] (NaN gives 0), the destination is read as ``stored / 255``; the equation runs in float64;
   the result is clamped and stored as ``rint(c * 255)``, the same rounding as an unblended write.
 - ``rgba32f``: nothing is clamped; the equation runs in float64 and is rounded once to float32.
+- ``srgb8`` (an ``rgba8`` framebuffer made with ``srgb=True``, as GL_FRAMEBUFFER_SRGB on an
+  GL_SRGB8_ALPHA8 attachment): as rgba8, but the stored colour is decoded to linear before the
+  equation and the result (as every unblended write) encoded to sRGB before the rounding; alpha
+  is linear throughout (``resources/colorspace.py`` has the curve).
 
 Not here: the depth test (``codegen.depth_test``), the draw order of translucent triangles
 (``painter.py``).
@@ -25,7 +29,9 @@ from typing import NamedTuple, Optional, Union
 from ..stages.emitter import Code, code
 
 __all__ = ["Blend", "FACTORS", "EQUATIONS", "PRESETS", "as_blend", "BlendCode", "blend_code",
-           "blend_factor", "unorm8_code"]
+           "blend_factor", "unorm8_code", "srgb_encode_code", "srgb_decode_code", "UNORM8_FORMATS"]
+
+UNORM8_FORMATS = ("rgba8", "srgb8")  # colour formats stored as 8-bit unsigned normalized
 
 # GL's blend factors by their GL names without the GL_ prefix, lower case.
 FACTORS = ("zero", "one", "src_color", "one_minus_src_color", "dst_color", "one_minus_dst_color",
@@ -143,6 +149,17 @@ def unorm8_code(value: str, c: int, var: str = "ch") -> list[str]:
             f"{v} = {v} if {v} < 1.0 else 1.0"]
 
 
+def srgb_encode_code(v: str) -> list[str]:
+    """Linear ``v`` (already in [0, 1]) to its sRGB encoding, in place (the curve of
+    ``resources/colorspace.linear_to_srgb``)."""
+    return [f"{v} = 12.92 * {v} if {v} < 0.0031308 else 1.055 * {v} ** (1.0 / 2.4) - 0.055"]
+
+
+def srgb_decode_code(v: str) -> list[str]:
+    """sRGB-encoded ``v`` in [0, 1] to linear, in place (``colorspace.srgb_to_linear``)."""
+    return [f"{v} = {v} / 12.92 if {v} <= 0.04045 else (({v} + 0.055) / 1.055) ** 2.4"]
+
+
 def blend_factor(f: str, c: int) -> str:
     """GL's blend factor ``f`` for channel ``c`` (0-2: RGB, 3: alpha), over the names that
     ``blend_code`` defines: bs0..bs3 (source), bd0..bd3 (destination), bk0..bk3 (constant)."""
@@ -169,7 +186,7 @@ def blend_code(b: Blend, comps: list[str], idx: str, color_format: str, packed: 
     """Blending of the fragment's colour ``comps`` with the stored pixel ``color[idx]`` (the rules
     at the top of this file), for a colour attachment of ``color_format``; ``packed``: the
     kernel sees an RGBA8 buffer as one uint32 per pixel."""
-    rgba8 = color_format == "rgba8"
+    rgba8 = color_format in UNORM8_FORMATS
     values = []
     for c in range(4):
         if rgba8:  # unsigned normalized: source (NaN too) and constant clamped to [0, 1], as GL
@@ -186,6 +203,8 @@ def blend_code(b: Blend, comps: list[str], idx: str, color_format: str, packed: 
         writes = [f"bd{c} = float(color[{idx}, {c}]) / 255.0" for c in range(4)]
     else:
         writes = [f"bd{c} = float(color[{idx}, {c}])" for c in range(4)]
+    if color_format == "srgb8":  # blending is done in linear (alpha is linear already)
+        writes += [x for c in range(3) for x in srgb_decode_code(f"bd{c}")]
     for c in range(4):
         src_f, dst_f, eq = ((b.src_rgb, b.dst_rgb, b.equation_rgb) if c < 3
                             else (b.src_alpha, b.dst_alpha, b.equation_alpha))

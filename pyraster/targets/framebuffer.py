@@ -26,6 +26,7 @@ from typing import Mapping, Optional, Sequence, Union
 import numpy as np
 from numba import njit
 
+from ..resources.colorspace import srgb8, srgb_to_linear
 from ..resources.images import png_bytes
 from ..stages import parallel
 
@@ -152,6 +153,12 @@ class Framebuffer:
     k_nearest : int
         With K > 0, the attachments ``knn_id`` (H, W, K) int32 and ``knn_depth`` (H, W, K) float32
         hold the K nearest fragments of each pixel (draw output ``"knn"``), nearest first.
+    srgb : bool
+        An sRGB colour attachment (``rgba8`` only), as GL_SRGB8_ALPHA8 with GL_FRAMEBUFFER_SRGB
+        enabled: shaders write linear colour, which is encoded to sRGB on write (RGB; alpha stays
+        linear); blending decodes the stored colour and blends in linear; the clear colour is
+        given in linear and the anti-aliasing resolve averages in linear. ``color`` holds the
+        encoded bytes, ready to display or save.
 
     Examples
     --------
@@ -166,7 +173,8 @@ class Framebuffer:
     def __init__(self, width: int, height: int, color: str = "rgba8",
                  depth: Optional[str] = "float32",
                  attachments: Union[Mapping[str, Union[str, Attachment]], Sequence[str], None] = None,
-                 samples: int = 1, supersample: int = 1, k_nearest: int = 0) -> None:
+                 samples: int = 1, supersample: int = 1, k_nearest: int = 0,
+                 srgb: bool = False) -> None:
         self.width = check_size("width", width)
         self.height = check_size("height", height)
         if color not in COLOR_FORMATS:
@@ -188,7 +196,13 @@ class Framebuffer:
         if k_nearest and (samples > 1 or supersample > 1):
             raise ValueError("k_nearest collects fragments per pixel centre; it cannot be combined "
                              "with samples or supersample")
+        if not isinstance(srgb, (bool, np.bool_)):
+            raise TypeError(f"srgb must be True or False, got {srgb!r}")
+        if srgb and color != "rgba8":
+            raise ValueError(f"srgb=True needs the 8-bit colour format 'rgba8' (as GL_SRGB8_ALPHA8), "
+                             f"got color={color!r}; a float framebuffer holds linear values")
         self.color_format = color
+        self.srgb = bool(srgb)
         self.depth_format = depth
         self.samples = int(samples)
         self.supersample = int(supersample)
@@ -281,6 +295,8 @@ class Framebuffer:
             col = arrays["color"]
             if self.color_format == "rgba8":
                 px = np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
+                if self.srgb:  # as glClear with GL_FRAMEBUFFER_SRGB: the colour is encoded
+                    px[:3] = srgb8(c[:3])
                 # fill() on a one-word-per-pixel view is ~20x faster than broadcasting 4 bytes
                 col.view(np.uint32).fill(px.view(np.uint32)[0])
             else:
@@ -326,6 +342,8 @@ class Framebuffer:
             out = out.reshape((H, W, -1))
             if mode == "nearest":
                 parallel.run(_resolve_nearest, src, f, pick, out, items=H, grain=64)
+            elif name == "color" and self.srgb:
+                out[...] = _resolve_mean_srgb(self._samples[name], f)
             elif src.dtype == np.uint8:  # rgba8: whole pixels as 32-bit words
                 parallel.run(_resolve_mean_rgba8, src.view(np.uint32)[..., 0], f,
                              out.view(np.uint32)[..., 0], items=H, grain=64)
@@ -362,6 +380,7 @@ class Framebuffer:
         options = (("samples", self.samples), ("supersample", self.supersample),
                    ("k_nearest", self.k_nearest))
         extra = "".join(f", {k}={v!r}" for k, v in options if v > 1 or (k == "k_nearest" and v))
+        extra += ", srgb=True" if self.srgb else ""
         names = [n for n in self.formats if n not in ("color", "depth")]
         return (f"Framebuffer({self.width}x{self.height}, color={self.color_format!r}, "
                 f"depth={self.depth_format!r}" + (f", attachments={names}" if names else "") + extra + ")")
@@ -396,6 +415,20 @@ def visualize(a: np.ndarray) -> np.ndarray:
         f = (f + 1.0) * 0.5
     ch = min(f.shape[2], 3)
     out[..., :ch] = np.rint(np.clip(f[..., :ch], 0, 1) * 255).astype(np.uint8)
+    return out
+
+
+def _resolve_mean_srgb(src: np.ndarray, f: int) -> np.ndarray:
+    """(H, W, 4) uint8: the mean of each pixel's samples of the sRGB colour (H*f, W*f, S, 4),
+    taken in linear (colour decoded, averaged, encoded again; alpha averaged as it is), as GL
+    resolves sRGB samples with GL_FRAMEBUFFER_SRGB enabled."""
+    Hf, Wf, S, _ = src.shape
+    x = srgb_to_linear(np.arange(256) / 255.0)[src]  # a table: 256 decodes, not one per sample
+    x[..., 3] = src[..., 3] / 255.0
+    m = x.reshape(Hf // f, f, Wf // f, f, S, 4).mean(axis=(1, 3, 4))
+    out = np.empty(m.shape, np.uint8)
+    out[..., :3] = srgb8(m[..., :3])
+    out[..., 3] = np.rint(m[..., 3] * 255.0)
     return out
 
 

@@ -310,23 +310,35 @@ class GLRenderer:
         Attach a 24-bit depth renderbuffer.
     samples : int
         MSAA sample count (0 = single-sampled).
+    srgb : bool
+        The colour attachments are ``GL_SRGB8_ALPHA8`` and draws run with
+        ``GL_FRAMEBUFFER_SRGB`` enabled (encoded on write, blended in linear); read back as the
+        stored (encoded) bytes.
     """
 
-    def __init__(self, width: int, height: int, depth: bool = True, samples: int = 0):
+    def __init__(self, width: int, height: int, depth: bool = True, samples: int = 0,
+                 srgb: bool = False):
         self.width = int(width)
         self.height = int(height)
         self.has_depth = bool(depth)
         self.samples = int(samples)
+        self.srgb = bool(srgb)
         self.ctx = _create_context()
         ctx = self.ctx
         size = (self.width, self.height)
         self._attachments: list = []
-        color = ctx.renderbuffer(size, components=4, samples=self.samples)
+
+        def color_buffer(samples):
+            if self.srgb:
+                return ctx.texture(size, 4, samples=samples, internal_format=_GL_SRGB8_ALPHA8)
+            return ctx.renderbuffer(size, components=4, samples=samples)
+
+        color = color_buffer(self.samples)
         depth_rb = ctx.depth_renderbuffer(size, samples=self.samples) if depth else None
         self._attachments += [color] + ([depth_rb] if depth_rb is not None else [])
         self.fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth_rb)
         if self.samples > 0:
-            rcolor = ctx.renderbuffer(size, components=4)
+            rcolor = color_buffer(0)
             rdepth = ctx.depth_renderbuffer(size) if depth else None
             self._attachments += [rcolor] + ([rdepth] if rdepth is not None else [])
             self.resolve_fbo = ctx.framebuffer(color_attachments=[rcolor], depth_attachment=rdepth)
@@ -395,7 +407,9 @@ class GLRenderer:
             raise ValueError(f"moderngl sets only repeat or clamp wrap modes, got {tex.wrap}")
         levels = [_level_rgba8(tex, k) for k in range(len(tex.levels))]
         w, h = tex.size
-        gtex = self.ctx.texture((w, h), 4, levels[0].tobytes(), alignment=1)
+        srgb = bool(getattr(tex, "srgb", False))
+        gtex = self.ctx.texture((w, h), 4, levels[0].tobytes(), alignment=1,
+                                internal_format=_GL_SRGB8_ALPHA8 if srgb else None)
         if len(levels) > 1:
             gtex.build_mipmaps()  # allocates the chain; its contents are replaced by pyraster's
             for k in range(1, len(levels)):
@@ -606,6 +620,7 @@ class GLRenderer:
             return (x, self.height - y - h, w, h)
 
         fbo.viewport = (0, 0, self.width, self.height) if viewport is None else gl_rect(viewport)
+        (ctx.enable_direct if self.srgb else ctx.disable_direct)(_GL_FRAMEBUFFER_SRGB)
         ctx.disable(moderngl.BLEND)
         ctx.scissor = None
         if blend is not None:
@@ -740,13 +755,19 @@ def _level_rgba8(tex: Any, k: int) -> np.ndarray:
     """Level ``k`` of a 2D pyraster.Texture as (h, w, 4) uint8, rows bottom-up (GL's order).
 
     ``tex.data`` holds every level's RGBA float32 texels, rows already from t = 0 upwards;
-    ``tex.table`` row k is (offset in texels, w, h, d)."""
+    ``tex.table`` row k is (offset in texels, w, h, d). An sRGB texture's texels (decoded to
+    linear by pyraster) are encoded again, which gives back its 8-bit sRGB texels exactly."""
     off, w, h, _ = (int(x) for x in tex.table[k])
     x = np.asarray(tex.data[4 * off:4 * (off + w * h)], np.float64).reshape(h, w, 4)
+    if getattr(tex, "srgb", False):
+        c = np.clip(x[..., :3], 0.0, 1.0)
+        x[..., :3] = np.where(c < 0.0031308, 12.92 * c, 1.055 * c ** (1.0 / 2.4) - 0.055)
     return np.ascontiguousarray(np.rint(np.clip(x, 0.0, 1.0) * 255.0).astype(np.uint8))
 
 
 # GL enum values (moderngl passes them through; it names only some of them).
+_GL_SRGB8_ALPHA8 = 0x8C43
+_GL_FRAMEBUFFER_SRGB = 0x8DB9
 _GL_BLEND_FACTORS = {
     "zero": 0, "one": 1, "src_color": 0x0300, "one_minus_src_color": 0x0301, "src_alpha": 0x0302,
     "one_minus_src_alpha": 0x0303, "dst_alpha": 0x0304, "one_minus_dst_alpha": 0x0305,
@@ -758,12 +779,13 @@ _GL_BLEND_EQUATIONS = {"add": 0x8006, "min": 0x8007, "max": 0x8008, "subtract": 
                        "reverse_subtract": 0x800B}
 
 
-_RENDERERS: dict[tuple[int, int, bool, int], GLRenderer] = {}
+_RENDERERS: dict[tuple[int, int, bool, int, bool], GLRenderer] = {}
 
 
-def get_renderer(width: int, height: int, depth: bool = True, samples: int = 0) -> GLRenderer:
-    """Module-level cached :class:`GLRenderer` per ``(width, height, depth, samples)``."""
-    key = (int(width), int(height), bool(depth), int(samples))
+def get_renderer(width: int, height: int, depth: bool = True, samples: int = 0,
+                 srgb: bool = False) -> GLRenderer:
+    """Module-level cached :class:`GLRenderer` per ``(width, height, depth, samples, srgb)``."""
+    key = (int(width), int(height), bool(depth), int(samples), bool(srgb))
     r = _RENDERERS.get(key)
     if r is None:
         r = GLRenderer(*key)
