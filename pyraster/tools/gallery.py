@@ -2,7 +2,8 @@
 
 Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
 gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, and aux_color.png,
-aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of a coarse torus
+aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), and pbr_grid.png
+(``shaders/pbr.py``: a metallic x roughness grid of spheres, into an sRGB framebuffer), of a coarse torus
 lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
 on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat
 shading shows its facets and Gouraud smears the highlight that Phong keeps.
@@ -95,7 +96,35 @@ def render_all(out_dir: str | Path) -> list[Path]:
         path = out / file
         fb.save(str(path), name)
         written.append(path)
+    written.append(_pbr_grid(out / "pbr_grid.png"))
     return written
+
+
+def _pbr_grid(path: Path) -> Path:
+    """glTF's metallic-roughness BRDF on a 5 x 5 grid of spheres: metallic 0 (top row) to 1
+    (bottom), roughness 0.05 (left) to 1 (right); shaded in linear, encoded by an sRGB
+    framebuffer, MSAA 4x."""
+    import pyraster as pr
+    from pyraster import lighting, scene
+    from pyraster.shaders import pbr
+
+    sphere = scene.uv_sphere(48, 24, radius=0.42)
+    view = scene.look_at((0.0, 0.0, 12.0), (0.0, 0.0, 0.0))
+    proj = scene.perspective(24.0, W / H, 1.0, 30.0)
+    lights = [lighting.directional((-0.4, 0.6, 1.0), (1.0, 0.95, 0.9)),
+              lighting.point((4.0, 3.0, 6.0), (0.5, 0.55, 0.7))]
+    fb = pr.Framebuffer(W, H, samples=4, srgb=True).clear((0.02, 0.02, 0.025, 1.0))
+    attrs = {"position": sphere.positions, "normal": sphere.normals}
+    for i, metallic in enumerate(np.linspace(0.0, 1.0, 5)):
+        for j, rough in enumerate((0.05, 0.25, 0.5, 0.75, 1.0)):
+            model = np.eye(4)
+            model[:3, 3] = ((j - 2) * 1.15, (2 - i) * 0.92, 0.0)
+            factors = pbr.Factors(base_color=(0.9, 0.35, 0.15, 1.0), metallic=float(metallic),
+                                  roughness=rough)
+            pr.draw(fb, pbr.program_untextured, attrs, sphere.faces,
+                    pbr.uniforms(model, view, proj, lights, factors), cull="back")
+    fb.save(str(path))
+    return path
 
 
 def execute_notebook(path: str | Path, cwd: Optional[str | Path] = None,
