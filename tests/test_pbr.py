@@ -457,3 +457,15 @@ def test_tangents_from_uvs():
     assert np.abs(np.sum(ts[:, :3] * m.normals, axis=1)).max() < 1e-9
     with pytest.raises(ValueError, match="tangents needs"):
         pbr.tangents(pos, nrm, uv[:2], faces)
+
+
+def test_viewer_pbr_set_on_any_mesh():
+    """``pr.show(shader="pbr")`` (and ``pyraster render --shader pbr``): an sRGB framebuffer whose
+    background is the display colour asked for, and a lit mesh in front of it."""
+    from pyraster import view
+
+    fb = view.show(shader="pbr", size=(48, 36), quiet=True, background=(51 / 255, 77 / 255, 0.4, 1.0))
+    assert fb.srgb
+    assert tuple(fb.color[0, 0]) == (51, 77, 102, 255)
+    centre = fb.color[18, 24, :3].astype(int)
+    assert centre.max() > 120 and (centre != (51, 77, 102)).any()

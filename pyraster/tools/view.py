@@ -21,11 +21,11 @@ from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from pyraster import DrawStats, Framebuffer, Program, draw, lighting, meshes, scene
+from pyraster import DrawStats, Framebuffer, Program, colorspace, draw, lighting, meshes, scene
 
 __all__ = ["SHADERS", "Camera", "Part", "Renderer", "load", "show", "default_lights"]
 
-SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth")
+SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth", "pbr")
 BACKGROUND = (0.08, 0.08, 0.1, 1.0)
 FIT_MARGIN = 1.08  # a fitted camera backs off this much further, so the mesh never touches the border
 
@@ -338,10 +338,14 @@ class Renderer:
             if (not isinstance(size, (tuple, list)) or len(size) != 2):
                 raise TypeError(f"size must be (width, height), got {size!r}")
             extra = [] if outputs is None else [o for o in outputs if o != "color"]
-            framebuffer = Framebuffer(*size, attachments=extra)
+            # pbr shades in linear colour: an sRGB framebuffer encodes it for display
+            framebuffer = Framebuffer(*size, attachments=extra, srgb=self.shader == "pbr")
         elif not isinstance(framebuffer, Framebuffer):
             raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
-        fb = framebuffer.clear(self.background)
+        bg = np.asarray(self.background)
+        if framebuffer.srgb:  # the background is a display colour: cleared to what encodes as it
+            bg = np.append(colorspace.srgb_to_linear(bg[:3]), bg[3])
+        fb = framebuffer.clear(bg)
         view, proj = self.camera_matrices(camera, fb.width / fb.height)
         t0 = time.perf_counter()
         self.last_stats = []
@@ -376,6 +380,8 @@ class Renderer:
                 u["texture"] = texture
             u.update(self.uniforms)
             return draw(fb, shader, a, m.faces, u, **kw)
+        if shader == "pbr":
+            return self._draw_pbr(fb, m, texture, model, view, proj, kw)
         if shader == "normals":
             return draw(fb, normals.program, {"position": a["position"], "normal": a["normal"]}, m.faces,
                         normals.uniforms(model, view, proj), **kw)
@@ -407,6 +413,25 @@ class Renderer:
         else:
             program = gouraud.program if shader == "gouraud" else phong.program
         return draw(fb, program, smooth, m.faces, u, **kw)
+
+    def _draw_pbr(self, fb: Framebuffer, m, texture, model, view, proj, kw: dict) -> DrawStats:
+        """``shaders/pbr.py`` on any mesh: its colour (or texture, read as sRGB) as the base colour,
+        a dielectric of roughness ``pbr.DEFAULT_ROUGHNESS``."""
+        from pyraster.shaders import pbr
+
+        a = m.attributes
+        color = np.asarray(m.color, np.float64)
+        base = tuple(float(c) for c in colorspace.srgb_to_linear(color[:3])) + (float(color[3]),)
+        factors = pbr.Factors(base_color=base, metallic=0.0, roughness=pbr.DEFAULT_ROUGHNESS,
+                              alpha_mode=pbr.BLEND if color[3] < 1.0 else pbr.OPAQUE)
+        if texture is None or "uv" not in a:
+            u = pbr.uniforms(model, view, proj, self.lights, factors)
+            return draw(fb, pbr.program_untextured, {"position": a["position"], "normal": a["normal"]},
+                        m.faces, u, **kw)
+        u = pbr.uniforms(model, view, proj, self.lights, factors,
+                         {"base_color_texture": pbr.as_srgb(texture)})
+        attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a["uv"], colors=a.get("color"))
+        return draw(fb, pbr.program, attrs, m.faces, u, **kw)
 
     def summary(self) -> str:
         """One line about the last frame: triangles, fragments, time, and compilation."""
