@@ -24,6 +24,7 @@ PUBLIC = {
     # resources: what a draw reads
     "scene": "pyraster.resources.scene",
     "meshes": "pyraster.resources.meshes",
+    "materials": "pyraster.resources.materials",
     "textures": "pyraster.resources.textures",
     "lighting": "pyraster.resources.lighting",
     "images": "pyraster.resources.images",

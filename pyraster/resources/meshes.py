@@ -161,16 +161,22 @@ class MeshData(NamedTuple):
     faces : (m, 3) int64
     texture : the material's image as a ``pyraster.Texture`` (mipmapped, trilinear, repeat), or None
     color : the material's base colour (r, g, b, a), white when it has none
+    material : the file's material as a ``pyraster.materials.Material`` (glTF metallic-roughness;
+        its alpha mode and sidedness), or None when the mesh has none
     """
     attributes: dict
     faces: np.ndarray
     texture: object
     color: tuple
+    material: object = None
 
 
 def from_trimesh(mesh) -> MeshData:
-    """Attributes, faces, texture and base colour of a ``trimesh.Trimesh``, wired as pyraster's
-    shaders expect them (vertex normals from the file, else trimesh's average of face normals)."""
+    """Attributes, faces, texture, base colour and material of a ``trimesh.Trimesh``, wired as
+    pyraster's shaders expect them (vertex normals from the file, else trimesh's average of face
+    normals). The base colour is the material's (glTF ``baseColorFactor``, an MTL ``Kd``), also
+    when it has no texture or the mesh no texture coordinates."""
+    from .materials import from_trimesh as material_from_trimesh
     from .textures import Texture
 
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
@@ -180,7 +186,7 @@ def from_trimesh(mesh) -> MeshData:
     attributes = {"position": np.asarray(mesh.vertices, np.float64),
                   "normal": np.asarray(mesh.vertex_normals, np.float64)}
     faces = np.asarray(mesh.faces, np.int64)
-    texture, color = None, (1.0, 1.0, 1.0, 1.0)
+    texture, color, material = None, (1.0, 1.0, 1.0, 1.0), None
     visual = getattr(mesh, "visual", None)
     kind = getattr(visual, "kind", None)
     if kind == "vertex":
@@ -192,28 +198,17 @@ def from_trimesh(mesh) -> MeshData:
         attributes = unindex(faces, **attributes)
         attributes["color"] = np.repeat(fc, 3, axis=0)
         faces = np.arange(3 * len(faces), dtype=np.int64).reshape(-1, 3)
-    elif (kind == "texture" and getattr(visual, "uv", None) is not None
-          and len(visual.uv) == len(mesh.vertices)):
-        attributes["uv"] = np.asarray(visual.uv, np.float64)
-        material = visual.material
-        image = getattr(material, "image", None)
-        if image is None:
-            image = getattr(material, "baseColorTexture", None)  # glTF's PBR material
-        texels = None if image is None else np.asarray(image.convert("RGBA"))
-        if texels is not None and texels.shape[0] * texels.shape[1] <= 4 and (texels == texels[0, 0]).all():
-            # trimesh's stand-in for "no texture": a tiny image of one colour
-            color = tuple(float(x) / 255.0 for x in texels[0, 0])
-        elif texels is not None:
-            texture = Texture(texels, mipmap=True, filter="linear", wrap="repeat")
-        base = getattr(material, "main_color", None)
-        if base is None:
-            base = getattr(material, "baseColorFactor", None)
-        if base is not None and texture is not None:
-            b = np.asarray(base, np.float64).ravel()
-            b = b / 255.0 if b.max() > 1.0 or np.asarray(base).dtype.kind in "iu" else b
-            rgba = np.concatenate([b, [1.0]]) if len(b) == 3 else b
-            color = tuple(float(x) for x in rgba[:4])
-    return MeshData(attributes, faces, texture, color)
+    if getattr(visual, "material", None) is not None:
+        # A glTF material without a texture (or a mesh without uvs) still has its base colour:
+        # trimesh reports such meshes as kind "texture" or None, never with a colour of its own.
+        material = material_from_trimesh(visual.material)
+        color = material.base_color_factor
+        has_uv = getattr(visual, "uv", None) is not None and len(visual.uv) == len(mesh.vertices)
+        if has_uv:
+            attributes["uv"] = np.asarray(visual.uv, np.float64)
+            if material.base_color_texture is not None:
+                texture = Texture(material.base_color_texture, mipmap=True, filter="linear", wrap="repeat")
+    return MeshData(attributes, faces, texture, color, material)
 
 
 def load(path: str) -> MeshData:
