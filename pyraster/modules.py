@@ -25,6 +25,7 @@ PUBLIC = {
     "scene": "pyraster.resources.scene",
     "meshes": "pyraster.resources.meshes",
     "materials": "pyraster.resources.materials",
+    "gltf": "pyraster.resources.gltf",
     "textures": "pyraster.resources.textures",
     "lighting": "pyraster.resources.lighting",
     "images": "pyraster.resources.images",

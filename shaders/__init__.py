@@ -12,9 +12,13 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
 - ``normals``: eye-space normals as colour. ``depth``: linear eye depth as grey.
 - ``textured``: a texture (``pyraster.Texture``) as the base colour, unlit (``program``) or with
   Phong lighting (``program_phong``); trilinear mipmapping from the exact uv derivatives.
+- ``gltf_phong``: a glTF material (base colour factor x texture x vertex colour, alpha modes,
+  double-sided lighting) through the Phong set's lighting; what ``pyraster.view`` draws scene
+  files with under the "phong" and "textured" sets.
 """
 from __future__ import annotations
 
-from . import blinn_phong, depth, diffuse, flat, gouraud, normals, phong, textured, unlit
+from . import blinn_phong, depth, diffuse, flat, gltf_phong, gouraud, normals, phong, textured, unlit
 
-__all__ = ["blinn_phong", "depth", "diffuse", "flat", "gouraud", "normals", "phong", "textured", "unlit"]
+__all__ = ["blinn_phong", "depth", "diffuse", "flat", "gltf_phong", "gouraud", "normals", "phong", "textured",
+           "unlit"]

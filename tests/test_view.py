@@ -45,16 +45,20 @@ def test_scene_node_transforms():
     assert row[30] == "r" and row[48] == "-" and row[66] == "g", "".join(row)
 
 
-def test_scene_camera_is_used_unless_another_is_given():
+def test_scene_camera_is_used_on_request():
     sc = _two_boxes()
     sc.camera.fov = (40.0, 40.0)
     sc.camera_transform = trimesh.transformations.translation_matrix((2.0, 0.0, 6.0))  # above the green box
     r = view.Renderer(sc, "phong", lights=FRONT)
-    img = r.render(None, (64, 64)).image()
+    img = r.render(view.SceneCamera(), (64, 64)).image()
     assert _dominant(img[32, 32]) == "g"
     assert [_dominant(img[32, x]) for x in (2, 32, 61)].count("r") == 0  # red box out of view
-    img = r.render(HEAD_ON, (64, 64)).image()  # an explicit camera wins: both boxes, gap between
-    assert _dominant(img[32, 32]) == "-"
+    # by default the whole scene is framed, as viewers do: both boxes, the gap between them
+    img = r.render(None, (64, 64)).image()
+    row = {_dominant(img[32, x]) for x in range(64)}
+    assert {"r", "g"} <= row
+    with pytest.raises(ValueError, match="no camera named 'nope'"):
+        r.render(view.SceneCamera("nope"), (8, 8))
 
 
 def test_per_face_colours():

@@ -18,7 +18,8 @@ from typing import Any, Optional
 
 import numpy as np
 
-__all__ = ["Material", "ALPHA_MODES", "from_trimesh", "texture_array"]
+__all__ = ["Material", "ALPHA_MODES", "from_trimesh", "texture_array", "display_color", "srgb_encode",
+           "srgb_decode"]
 
 ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
 
@@ -106,6 +107,25 @@ def _floats(value, n: int, what: str) -> tuple:
     return tuple(float(x) for x in a)
 
 
+def srgb_encode(linear) -> np.ndarray:
+    """Linear values in [0, 1] to sRGB-encoded ones (IEC 61966-2-1's piecewise curve), float64."""
+    c = np.clip(np.asarray(linear, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1.0 / 2.4) - 0.055)
+
+
+def srgb_decode(encoded) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] to linear ones, float64 (the inverse of ``srgb_encode``)."""
+    c = np.clip(np.asarray(encoded, dtype=np.float64), 0.0, 1.0)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def display_color(material: Material) -> tuple:
+    """The base colour factor as the display-referred sets (Blinn-Phong) use it: RGB sRGB-encoded,
+    as the texels they multiply are stored, and alpha (always linear) as is."""
+    f = material.base_color_factor
+    return tuple(float(c) for c in srgb_encode(f[:3])) + (float(f[3]),)
+
+
 def texture_array(image: Any) -> Optional[np.ndarray]:
     """An image as trimesh keeps it (a PIL image, or an array) as an (H, W, 3 or 4) uint8 array;
     None stays None. Grey and palette images are expanded to RGB (RGBA when they carry alpha)."""
@@ -147,7 +167,8 @@ def from_trimesh(material: Any) -> Material:
 
     A ``SimpleMaterial`` becomes a dielectric (metallic 0) with its diffuse colour as the base
     colour, its image as the base colour texture and a roughness from its glossiness (Phong
-    exponent ``s``: ``roughness = sqrt(2 / (s + 2))``, the usual Beckmann match).
+    exponent ``s``: ``roughness = sqrt(2 / (s + 2))``, the usual Beckmann match). Its colours are
+    display values: the diffuse colour is sRGB-decoded into the (linear) base colour factor.
     """
     if material is None:
         return Material()
@@ -177,6 +198,8 @@ def from_trimesh(material: Any) -> Material:
     color = _factor(getattr(material, "diffuse", None), 4, (1.0, 1.0, 1.0, 1.0))
     if _is_stand_in(texture):
         color, texture = _factor(texture[0, 0], 4, color), None
+    # An MTL colour is a display value, as its texture's texels are: decoded like them.
+    color = tuple(float(c) for c in srgb_decode(color[:3])) + (color[3],)
     gloss = getattr(material, "glossiness", None)
     rough = 1.0 if gloss is None else float(np.sqrt(2.0 / (max(float(gloss), 0.0) + 2.0)))
     return Material(name=name, base_color_factor=color, base_color_texture=texture,

@@ -160,7 +160,8 @@ class MeshData(NamedTuple):
         or face colours (face colours un-index the mesh: three vertices per triangle).
     faces : (m, 3) int64
     texture : the material's image as a ``pyraster.Texture`` (mipmapped, trilinear, repeat), or None
-    color : the material's base colour (r, g, b, a), white when it has none
+    color : the material's base colour (r, g, b, a) as displayed (sRGB-encoded, as texels are:
+        ``materials.display_color``), white when it has none
     material : the file's material as a ``pyraster.materials.Material`` (glTF metallic-roughness;
         its alpha mode and sidedness), or None when the mesh has none
     """
@@ -176,6 +177,7 @@ def from_trimesh(mesh) -> MeshData:
     pyraster's shaders expect them (vertex normals from the file, else trimesh's average of face
     normals). The base colour is the material's (glTF ``baseColorFactor``, an MTL ``Kd``), also
     when it has no texture or the mesh no texture coordinates."""
+    from .materials import display_color
     from .materials import from_trimesh as material_from_trimesh
     from .textures import Texture
 
@@ -202,7 +204,7 @@ def from_trimesh(mesh) -> MeshData:
         # A glTF material without a texture (or a mesh without uvs) still has its base colour:
         # trimesh reports such meshes as kind "texture" or None, never with a colour of its own.
         material = material_from_trimesh(visual.material)
-        color = material.base_color_factor
+        color = display_color(material)
         has_uv = getattr(visual, "uv", None) is not None and len(visual.uv) == len(mesh.vertices)
         if has_uv:
             attributes["uv"] = np.asarray(visual.uv, np.float64)

@@ -16,14 +16,16 @@ import dataclasses
 import math
 import os
 import time
+import warnings
 from pathlib import Path
 from typing import Any, Optional, Sequence
 
 import numpy as np
 
-from pyraster import DrawStats, Framebuffer, Program, draw, lighting, meshes, scene
+from pyraster import DrawStats, Framebuffer, Program, draw, gltf, lighting, meshes, scene
 
-__all__ = ["SHADERS", "Camera", "Part", "Renderer", "load", "show", "default_lights"]
+__all__ = ["SHADERS", "Camera", "SceneCamera", "Part", "Renderer", "load", "show", "default_lights",
+           "three_point_lights", "file_lights"]
 
 SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth")
 BACKGROUND = (0.08, 0.08, 0.1, 1.0)
@@ -34,6 +36,48 @@ def default_lights() -> list[lighting.Light]:
     """A key light above and right of the camera and a dim fill light from the left (eye space)."""
     return [lighting.directional((0.3, 0.6, 1.0), (0.85, 0.85, 0.85)),
             lighting.directional((-0.7, 0.1, 0.5), (0.25, 0.25, 0.3))]
+
+
+def three_point_lights() -> list[lighting.Light]:
+    """The photographer's three-point rig (eye space), for scene files that bring no lights: a key
+    light above and right of the camera, a dimmer fill from the left and a rim light from behind
+    and above that outlines the silhouette."""
+    return [lighting.directional((0.5, 0.6, 0.8), (0.8, 0.8, 0.8)),
+            lighting.directional((-0.8, 0.1, 0.4), (0.3, 0.3, 0.33)),
+            lighting.directional((0.0, 0.7, -0.7), (0.45, 0.45, 0.45))]
+
+
+def file_lights(lights: Sequence[gltf.SceneLight], centre: Sequence[float]) -> list[lighting.Light]:
+    """A file's KHR_lights_punctual lights as world-space lights for the Blinn-Phong sets.
+
+    Those sets have no physical units, no fall-off and no cones: a light's colour is its colour
+    times its illuminance at the scene's ``centre`` (lux for a directional light, candela / d**2
+    for a point or spot light, a spot as a point light), all scaled so that the brightest light's
+    strongest channel is 1 (the exposure). At most ``lighting.MAX_LIGHTS``, the brightest, are kept
+    (with a warning).
+    """
+    centre = np.asarray(centre, np.float64)
+    got = []
+    for li in lights:
+        if li.kind == "directional":
+            lux = li.intensity
+            light = lighting.Light(tuple(-float(x) for x in li.direction) + (0.0,))
+        else:
+            d2 = max(float(np.sum((np.asarray(li.position) - centre) ** 2)), 1e-12)
+            lux = li.intensity / d2
+            light = lighting.Light(tuple(li.position) + (1.0,))
+        got.append((lux * max(max(li.color), 1e-12), lux, light, li))
+    got = [g for g in got if g[0] > 0]
+    got.sort(key=lambda g: -g[0])
+    if len(got) > lighting.MAX_LIGHTS:
+        warnings.warn(f"the file has {len(got)} lights; drawing the {lighting.MAX_LIGHTS} brightest "
+                      f"({', '.join(g[3].name for g in got[:lighting.MAX_LIGHTS])})", stacklevel=2)
+        got = got[:lighting.MAX_LIGHTS]
+    if not got:
+        return []
+    exposure = 1.0 / got[0][0]
+    return [lighting.Light(light.position, tuple(float(c) * lux * exposure for c in li.color))
+            for _, lux, light, li in got]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -129,6 +173,27 @@ class Camera:
         return view, scene.perspective(self.fov, aspect, near, far)
 
 
+@dataclasses.dataclass(frozen=True)
+class SceneCamera:
+    """One of the scene file's own cameras (``Renderer.scene_cameras``), placed by its node's world
+    transform through every parent node.
+
+    Parameters
+    ----------
+    name : str or None
+        The camera's name (a glTF camera's, else its node's); None is the file's first camera.
+    turn : float
+        Degrees the camera is orbited about the vertical axis through the scene's centre (what a
+        turntable adds; 0 is the file's view).
+    """
+    name: Optional[str] = None
+    turn: float = 0.0
+
+    def orbited(self, degrees: float) -> "SceneCamera":
+        """The same camera turned ``degrees`` further about the vertical through the scene centre."""
+        return dataclasses.replace(self, turn=self.turn + float(degrees))
+
+
 def _rotate_y(v: np.ndarray, degrees: float) -> np.ndarray:
     a = math.radians(degrees)
     c, s = math.cos(a), math.sin(a)
@@ -141,10 +206,15 @@ def _rotate_y(v: np.ndarray, degrees: float) -> np.ndarray:
 
 @dataclasses.dataclass
 class Part:
-    """One mesh of a scene: its data (``meshes.MeshData``) and its model matrix (4, 4)."""
+    """One mesh of a scene: its data (``meshes.MeshData``) and its model matrix (4, 4).
+
+    ``gltf_material``: the mesh has a glTF (PBR) material, whose alpha mode and sidedness are
+    honoured (``pyraster.shaders.gltf_phong`` under the "phong" and "textured" sets); an OBJ's
+    material is drawn by the classic sets as before."""
     mesh: meshes.MeshData
     model: np.ndarray
     name: str = ""
+    gltf_material: bool = False
 
 
 def load(path: str | os.PathLike):
@@ -179,23 +249,26 @@ def _default_scene() -> list[Part]:
     return [Part(data, np.eye(4), "sphere")]
 
 
-def _parts(source) -> tuple[list[Part], Any]:
-    """Parts of anything ``Renderer`` takes, and the scene's camera as (camera -> world (4, 4),
-    vertical field of view in degrees), for a trimesh.Scene that has one, else None."""
+def _parts(source) -> tuple[list[Part], list[gltf.SceneCamera], list[gltf.SceneLight], bool]:
+    """Parts of anything ``Renderer`` takes, the scene's cameras and lights (world space), and
+    whether it is a scene (a file of nodes and materials, rather than a lone mesh)."""
     if source is None:
-        return _default_scene(), None
+        return _default_scene(), [], [], False
+    doc = None
     if isinstance(source, (str, os.PathLike)):
+        if Path(source).suffix.lower() in (".glb", ".gltf") and Path(source).is_file():
+            doc = gltf.read_json(source)  # trimesh keeps one camera, misplaced under parents
         source = load(source)
     if isinstance(source, meshes.MeshData):
-        return [Part(source, np.eye(4))], None
+        return [Part(source, np.eye(4))], [], [], False
     if isinstance(source, scene.Mesh):
         data = meshes.MeshData({"position": source.positions, "normal": source.normals, "uv": source.uvs},
                                source.faces, None, (0.8, 0.8, 0.8, 1.0))
-        return [Part(data, np.eye(4))], None
+        return [Part(data, np.eye(4))], [], [], False
     import trimesh  # only here: ~1 s of import that the built-in scene and pyraster's meshes do without
 
     if isinstance(source, trimesh.Trimesh):
-        return [Part(meshes.from_trimesh(source), np.eye(4))], None
+        return [Part(meshes.from_trimesh(source), np.eye(4), "", _is_pbr(source))], [], [], False
     if isinstance(source, trimesh.Scene):
         parts = []
         for node in source.graph.nodes_geometry:
@@ -203,16 +276,36 @@ def _parts(source) -> tuple[list[Part], Any]:
             geom = source.geometry.get(geom_name)
             if not isinstance(geom, trimesh.Trimesh) or len(geom.faces) == 0:
                 continue  # points and paths have no triangles to draw
-            parts.append(Part(meshes.from_trimesh(geom), np.asarray(transform, np.float64), str(node)))
+            parts.append(Part(meshes.from_trimesh(geom), np.asarray(transform, np.float64), str(node),
+                              _is_pbr(geom)))
         if not parts:
             raise ValueError("the trimesh.Scene has no triangle meshes")
-        cam = None
+        if doc is not None:
+            return parts, gltf.cameras(doc), gltf.lights(doc), True  # a glTF file: three-point default
+        cams = []
         if source.has_camera:
             # trimesh's camera looks down its own -z with +y up, as OpenGL's eye space does.
-            cam = (np.asarray(source.camera_transform, np.float64), float(np.asarray(source.camera.fov)[1]))
-        return parts, cam
+            cams = [gltf.SceneCamera(str(source.camera.name or "camera0"),
+                                     np.asarray(source.camera_transform, np.float64),
+                                     yfov=float(np.asarray(source.camera.fov)[1]))]
+        return parts, cams, [], False
     raise TypeError("mesh must be None, a file path, a trimesh.Trimesh or trimesh.Scene, a "
                     f"pyraster.scene.Mesh or a pyraster.meshes.MeshData; got {type(source).__name__}")
+
+
+def _is_pbr(mesh) -> bool:
+    return type(getattr(getattr(mesh, "visual", None), "material", None)).__name__ == "PBRMaterial"
+
+
+def _alpha_mode(part: Part) -> str:
+    m = part.mesh.material
+    return "OPAQUE" if m is None or not part.gltf_material else m.alpha_mode
+
+
+def _rgba(color: np.ndarray) -> np.ndarray:
+    """Vertex colours as RGBA (an RGB file's alpha is 1)."""
+    c = np.asarray(color, np.float64)
+    return c if c.shape[1] == 4 else np.concatenate([c[:, :3], np.ones((len(c), 1))], axis=1)
 
 
 def _checker(n: int = 8, size: int = 256) -> Any:
@@ -235,7 +328,9 @@ class Renderer:
     mesh : None, path, trimesh.Trimesh, trimesh.Scene, pyraster.scene.Mesh or meshes.MeshData
         What to draw; None is the built-in default scene (a sphere). A ``trimesh.Scene`` is drawn
         as a whole: each node's geometry with its transform, material, texture and colours, seen
-        by the scene's camera when it has one (``Renderer.scene_camera``).
+        framed as a whole by default; its own cameras (``Renderer.scene_cameras``) on request, with
+        ``render(SceneCamera(...))``; its KHR_lights_punctual lights (``file_lights``) when it has
+        them and ``lights`` is not given, else ``three_point_lights()``.
     shader : {"flat", "gouraud", "phong", "textured", "normals", "depth"} or pyraster.Program
         A built-in set. flat, Gouraud and Phong are lit by ``lights`` (their base colour is the
         mesh's texture, else its vertex or face colours, else its material colour); "textured" is
@@ -244,7 +339,8 @@ class Renderer:
         ``color`` when the mesh has them) and the uniforms of ``lighting.uniforms`` plus
         ``depth_range``, ``texture`` when there is one, and ``uniforms``.
     lights : list of lighting.Light, optional
-        In eye space (they move with the camera); default ``default_lights()``.
+        In eye space (they move with the camera); default ``default_lights()`` for a mesh, the
+        file's lights or a three-point rig for a scene (see ``mesh``).
     background : 4 floats
         Clear colour, RGBA in [0, 1].
     cull : {"back", "none", "front"}
@@ -271,11 +367,9 @@ class Renderer:
         bg = np.asarray(background, dtype=np.float64)
         if bg.shape != (4,) or not np.all(np.isfinite(bg)):
             raise ValueError(f"background must be 4 finite numbers (RGBA), got {background!r}")
-        self.lights = list(default_lights() if lights is None else lights)
-        if len(self.lights) > lighting.MAX_LIGHTS:
-            raise ValueError(f"at most {lighting.MAX_LIGHTS} lights, got {len(self.lights)}")
-        got = _parts(mesh)
-        self.parts, self.scene_camera = got[0], got[1]
+        if lights is not None and len(lights) > lighting.MAX_LIGHTS:
+            raise ValueError(f"at most {lighting.MAX_LIGHTS} lights, got {len(lights)}")
+        self.parts, self.scene_cameras, self.scene_lights, is_scene = _parts(mesh)
         self.shader, self.background, self.cull = shader, tuple(float(x) for x in bg), cull
         self.uniforms = dict(uniforms or {})
         if material is not None and not isinstance(material, lighting.Material):
@@ -293,31 +387,67 @@ class Renderer:
             if not np.all(np.isfinite(w)):
                 raise ValueError(f"{p.name or 'the mesh'} has non-finite vertex positions")
             world.append(w)
+        self._part_centres = [(w.min(0) + w.max(0)) / 2.0 for w in world]
         allw = np.concatenate(world)
         self.bounds = np.stack([allw.min(0), allw.max(0)])  # (2, 3) world-space box
         self.centre = (self.bounds[0] + self.bounds[1]) / 2.0
         # The sphere about the box centre through the farthest vertex: tighter than the box's.
         self.radius = float(np.sqrt(((allw - self.centre) ** 2).sum(1).max()))
+        self.lights_in = "eye"  # the file's lights are placed in the world, the others by the eye
+        if lights is not None:
+            self.lights = list(lights)
+        elif self.scene_lights and file_lights(self.scene_lights, self.centre):
+            self.lights, self.lights_in = file_lights(self.scene_lights, self.centre), "world"
+        else:
+            self.lights = three_point_lights() if is_scene else default_lights()
         self._flat_cache: dict[int, dict] = {}
         self._checker = None
         self.last_stats: list[DrawStats] = []
         self.last_seconds = 0.0
         self.last_compiled = False
 
-    def camera_matrices(self, camera: Optional[Camera], aspect: float) -> tuple[np.ndarray, np.ndarray]:
-        """(view, projection): ``camera``'s, else the scene's own camera, else the default orbit."""
-        if camera is None and self.scene_camera is not None:
-            return self._scene_camera_matrices(aspect)
+    def camera_matrices(self, camera, aspect: float) -> tuple[np.ndarray, np.ndarray]:
+        """(view, projection): a ``Camera``'s, one of the file's (``SceneCamera``), or, for None,
+        the default orbit camera that frames the whole scene."""
+        if isinstance(camera, SceneCamera):
+            return self._scene_camera_matrices(camera, aspect)
         return (camera or Camera()).matrices(self.centre, self.radius, aspect)
 
-    def _scene_camera_matrices(self, aspect: float) -> tuple[np.ndarray, np.ndarray]:
-        transform, fovy = self.scene_camera
-        view = np.linalg.inv(transform)  # camera -> world, inverted
-        eye = transform[:3, 3]
+    def scene_camera(self, camera: SceneCamera) -> gltf.SceneCamera:
+        """The file's camera that ``camera`` names; ``ValueError`` listing the names when none does."""
+        names = [c.name for c in self.scene_cameras]
+        if not self.scene_cameras:
+            raise ValueError("the scene has no camera of its own (use the default framing or an orbit "
+                             "camera)")
+        if camera.name is None:
+            return self.scene_cameras[0]
+        for c in self.scene_cameras:
+            if c.name == camera.name:
+                return c
+        raise ValueError(f"the scene has no camera named {camera.name!r}; its cameras: "
+                         f"{', '.join(repr(n) for n in names)}")
+
+    def _scene_camera_matrices(self, camera: SceneCamera, aspect: float) -> tuple[np.ndarray, np.ndarray]:
+        c = self.scene_camera(camera)
+        transform = c.camera_to_world
+        if camera.turn:
+            a = math.radians(camera.turn)
+            turn = np.eye(4)
+            turn[[0, 0, 2, 2], [0, 2, 0, 2]] = math.cos(a), math.sin(a), -math.sin(a), math.cos(a)
+            to, back = np.eye(4), np.eye(4)
+            to[:3, 3], back[:3, 3] = -self.centre, self.centre
+            transform = back @ turn @ to @ transform
+        view = np.linalg.inv(transform)
         radius = max(self.radius, 1e-9)
-        d = float(np.linalg.norm(eye - self.centre))
-        near = max(d - radius * 1.05, (d + radius) * 1e-3)
-        return view, scene.perspective(fovy, aspect, near, d + radius * 1.05)
+        d = float(np.linalg.norm(transform[:3, 3] - self.centre))
+        # Near and far hug the bounding sphere (depth precision) inside the file's own planes.
+        near = max(d - radius * 1.05, (d + radius) * 1e-3, c.znear if c.znear > 0 else 0.0)
+        far = d + radius * 1.05 if c.zfar is None else min(d + radius * 1.05, c.zfar)
+        far = max(far, near * (1.0 + 1e-6) + 1e-9)  # the scene may lie wholly beyond zfar: nothing shows
+        if c.kind == "orthographic":
+            ymag = c.ymag
+            return view, scene.orthographic(-ymag * aspect, ymag * aspect, -ymag, ymag, near, far)
+        return view, scene.perspective(c.yfov, aspect, near, far)
 
     def render(self, camera: Optional[Camera] = None, size: tuple[int, int] = (640, 480),
                framebuffer: Optional[Framebuffer] = None,
@@ -332,8 +462,9 @@ class Renderer:
         ``last_stats`` then holds one ``DrawStats`` per part, ``last_seconds`` the wall time and
         ``last_compiled`` whether a program variant was compiled for this frame.
         """
-        if camera is not None and not isinstance(camera, Camera):
-            raise TypeError(f"camera must be a pyraster.view.Camera or None, got {type(camera).__name__}")
+        if camera is not None and not isinstance(camera, (Camera, SceneCamera)):
+            raise TypeError("camera must be a pyraster.view.Camera, a pyraster.view.SceneCamera or None, "
+                            f"got {type(camera).__name__}")
         if framebuffer is None:
             if (not isinstance(size, (tuple, list)) or len(size) != 2):
                 raise TypeError(f"size must be (width, height), got {size!r}")
@@ -344,15 +475,39 @@ class Renderer:
         fb = framebuffer.clear(self.background)
         view, proj = self.camera_matrices(camera, fb.width / fb.height)
         t0 = time.perf_counter()
-        self.last_stats = []
-        for i, p in enumerate(self.parts):
+        stats: dict[int, DrawStats] = {}
+        for i in self._draw_order(view):
+            p = self.parts[i]
             # built-in outputs such as depth_linear need the camera; draw_id tells the parts apart
-            kw = {"cull": self.cull} if outputs is None else {
-                "cull": self.cull, "outputs": tuple(outputs), "projection": proj, "draw_id": i}
-            self.last_stats.append(self._draw_part(fb, i, p, view, proj, kw))
+            kw = {"cull": self._cull(p)} if outputs is None else {
+                "cull": self._cull(p), "outputs": tuple(outputs), "projection": proj, "draw_id": i}
+            if _alpha_mode(p) == "BLEND":
+                # glTF BLEND: composited over what is behind, back to front, depth-tested without
+                # depth writes (so that blended parts behind one another all show)
+                kw.update(blend="alpha", depth_write=False, painter="sort")
+            stats[i] = self._draw_part(fb, i, p, view, proj, kw)
+        self.last_stats = [stats[i] for i in range(len(self.parts))]
         self.last_seconds = time.perf_counter() - t0
         self.last_compiled = any(s.compiled for s in self.last_stats)
+        if isinstance(camera, SceneCamera) and not any(s.fragments for s in self.last_stats):
+            warnings.warn(f"the scene camera {self.scene_camera(camera).name!r} sees none of the geometry "
+                          f"(the scene's centre is {np.round(self.centre, 3).tolist()}, radius "
+                          f"{self.radius:.3g})", stacklevel=2)
         return fb
+
+    def _cull(self, part: Part) -> str:
+        """A double-sided material shows both sides whatever ``cull`` says; others follow it."""
+        m = part.mesh.material
+        return "none" if part.gltf_material and m is not None and m.double_sided else self.cull
+
+    def _draw_order(self, view: np.ndarray) -> list[int]:
+        """Part indices: the opaque ones (OPAQUE, MASK, no material) in scene order, then the
+        BLEND ones back to front by the eye depth of their bounding box's centre."""
+        opaque = [i for i, p in enumerate(self.parts) if _alpha_mode(p) != "BLEND"]
+        blended = [i for i, p in enumerate(self.parts) if _alpha_mode(p) == "BLEND"]
+        depth = {i: float((view @ np.append(self._part_centres[i], 1.0))[2]) for i in blended}
+        # eye space looks down -z: the farthest part has the most negative z
+        return opaque + sorted(blended, key=lambda i: (depth[i], i))
 
     def _draw_part(self, fb: Framebuffer, index: int, part: Part, view, proj, kw: dict) -> DrawStats:
         from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
@@ -370,7 +525,8 @@ class Renderer:
             color=tuple(float(c) for c in m.color[:3]), ka=0.15, kd=0.75, ks=0.35, shininess=40.0,
             alpha=float(m.color[3]))
         if isinstance(shader, Program):
-            u = lighting.uniforms(model, view, proj, self.lights, material)
+            u = lighting.uniforms(model, view, proj, self.lights, material,
+                                  lights_in=self.lights_in)
             u["depth_range"] = depth.uniforms(model, view, proj)["depth_range"]
             if texture is not None:
                 u["texture"] = texture
@@ -382,7 +538,10 @@ class Renderer:
         if shader == "depth":
             return draw(fb, depth.program, {"position": a["position"]}, m.faces,
                         depth.uniforms(model, view, proj), **kw)
-        u = lighting.uniforms(model, view, proj, self.lights, material)
+        if part.gltf_material and m.material is not None and shader in ("phong", "textured"):
+            return self._draw_gltf_phong(fb, part, texture, material, view, proj, kw)
+        u = lighting.uniforms(model, view, proj, self.lights, material,
+                                  lights_in=self.lights_in)
         has_tex = texture is not None and "uv" in a
         if has_tex:
             u["texture"] = texture
@@ -407,6 +566,23 @@ class Renderer:
         else:
             program = gouraud.program if shader == "gouraud" else phong.program
         return draw(fb, program, smooth, m.faces, u, **kw)
+
+    def _draw_gltf_phong(self, fb: Framebuffer, part: Part, texture, material: lighting.Material,
+                         view, proj, kw: dict) -> DrawStats:
+        """A part with a file's material: its base colour, alpha mode and sidedness (gltf_phong)."""
+        from pyraster.shaders import gltf_phong
+
+        m, a = part.mesh, part.mesh.attributes
+        textured = texture is not None and "uv" in a
+        u = gltf_phong.uniforms(part.model, view, proj, self.lights, material, lights_in=self.lights_in,
+                                base_color_factor=m.color, alpha_mode=m.material.alpha_mode,
+                                alpha_cutoff=m.material.alpha_cutoff, texture=texture if textured else None)
+        attrs = {"position": a["position"], "normal": a["normal"]}
+        if textured:
+            attrs["uv"] = a["uv"]
+        if "color" in a:
+            attrs["color"] = _rgba(a["color"])
+        return draw(fb, gltf_phong.pick(textured, "color" in a), attrs, m.faces, u, **kw)
 
     def summary(self) -> str:
         """One line about the last frame: triangles, fragments, time, and compilation."""
