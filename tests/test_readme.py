@@ -77,6 +77,8 @@ def test_readme_command_line_section_runs(tmp_path):
     assert iio.imread(tmp_path / "textured.png").shape == (480, 640, 4)
     assert (iio.imread(tmp_path / "flat.png")[0, 0, :3] == 255).all()  # --background 1,1,1
     assert iio.imread(tmp_path / "spin.gif", index=None).shape == (24, 240, 320, 3)
+    assert np.load(tmp_path / "ids.triangle_id.npy").shape == (240, 320)
+    assert (tmp_path / "ids.depth_linear.png").is_file()
 
 
 def test_readme_jupyter_example_runs(tmp_path):

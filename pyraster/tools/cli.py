@@ -26,6 +26,7 @@ EXIT_OUTPUT = 4
 IMAGE_FORMATS = {".png": True, ".tif": True, ".tiff": True, ".webp": True, ".bmp": False,
                  ".jpg": False, ".jpeg": False}
 VIDEO_FORMATS = (".gif", ".mp4")
+DEFAULT_SAMPLES = 4  # MSAA 4x, as viewers anti-alias; --samples 1 for exact single-sample pixels
 
 
 class _OutputError(Exception):
@@ -61,8 +62,28 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _camera_arg(text: str) -> tuple[float, ...]:
-    return _numbers(text, (2, 3), "--camera (AZIMUTH,ELEVATION[,DISTANCE])")
+def _camera_arg(text: str):
+    """AZ,EL[,DIST] numbers, or ``scene`` / ``scene:NAME`` for a camera of the file."""
+    if text == "scene" or text.startswith("scene:"):
+        from pyraster.view import SceneCamera
+
+        name = text[len("scene:"):] if ":" in text else None
+        if name == "":
+            raise argparse.ArgumentTypeError("--camera scene:NAME needs a camera name after the colon")
+        return SceneCamera(name)
+    return _numbers(text, (2, 3), "--camera (AZIMUTH,ELEVATION[,DISTANCE], scene or scene:NAME)")
+
+
+def _save_arg(text: str) -> tuple[str, ...]:
+    from pyraster import BUILTIN_OUTPUTS
+
+    names = tuple(n.strip() for n in text.split(","))
+    bad = [n for n in names if n not in BUILTIN_OUTPUTS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"--save takes built-in outputs from "
+                                         f"{', '.join(sorted(BUILTIN_OUTPUTS))}; "
+                                         f"got {', '.join(repr(n) for n in bad) or repr(text)}")
+    return tuple(dict.fromkeys(names))
 
 
 def _vec3(text: str) -> tuple[float, ...]:
@@ -158,56 +179,109 @@ def _write(path: Path, frames: list, fps: float) -> None:
 
 
 def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "back", *,
-           shader: str = "phong", camera: Optional[tuple] = None, eye: Optional[tuple] = None,
+           shader: str = "phong", camera=None, eye: Optional[tuple] = None,
            target: Optional[tuple] = None, fov: float = 40.0, lights: Optional[list] = None,
            background: Optional[tuple] = None, turntable: int = 0, fps: float = 25.0,
-           progress: bool = True) -> str:
+           progress: bool = True, samples: int = DEFAULT_SAMPLES, ssaa: int = 1,
+           texture: Optional[str] = None, save: Sequence[str] = ()) -> str:
     """Render ``mesh`` (or the built-in scene) to ``out``; returns a one-line summary.
 
-    Raises ``_MeshError`` for the mesh (exit code 3), ``_CameraError`` for a camera that gives no
-    view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
+    ``camera`` is (azimuth, elevation[, distance]), a ``view.SceneCamera`` (one of the file's
+    cameras) or None (frame the whole scene). ``samples`` (1 or 4, MSAA) and ``ssaa`` (supersampling
+    per axis) anti-alias; ``texture`` is an image for the parts that have texture coordinates and
+    no texture; ``save`` names built-in outputs written beside ``out`` (``save_outputs``).
+
+    Raises ``_MeshError`` for the mesh or the texture (exit code 3), ``_CameraError`` for a camera
+    that gives no view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
     ``pyraster.view.Renderer`` for the shading.
     """
-    from pyraster import view
+    import warnings
+
+    import numpy as np
+
+    from pyraster import Framebuffer, view
 
     path = Path(out)
     _check_output(path, turntable)
     opts = {} if background is None else {"background": background}
     try:
-        renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, **opts)
+        renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, texture=texture, **opts)
     except (OSError, ValueError) as e:
         raise _MeshError(str(e)) from None
-    kw = {"fov": fov, "target": target, "eye": eye}
-    if camera is not None:
-        kw.update(azimuth=camera[0], elevation=camera[1], distance=camera[2] if len(camera) > 2 else None)
-    chosen = camera is not None or eye is not None or target is not None or fov != 40.0
-    # A scene file's own camera is used unless the command line asks for another view.
     w, h = size
     # The first view's matrices now, so that a bad camera is a usage error and not a failed draw
     # (a turntable orbits about the vertical: its other views are as good as the first).
     try:
-        cam = view.Camera(**kw) if chosen or renderer.scene_camera is None else None
+        cam = _camera(camera, eye, target, fov)
         renderer.camera_matrices(cam, w / h)
+        fb = Framebuffer(w, h, attachments=tuple(save), samples=samples, supersample=ssaa)
     except ValueError as e:
         raise _CameraError(str(e)) from None
-    if not turntable:
-        fb = renderer.render(cam, size)
-        _write(path, [fb.image()], fps)
-        return f"wrote {out}: {w}x{h}, {renderer.summary()}"
-    cam = cam or view.Camera(**kw)
-    frames, times, compiled, bar = [], [], False, Progress(turntable, "turntable", progress)
-    for i in range(turntable):
-        fb = renderer.render(cam.orbited(360.0 * i / turntable), size)
-        frames.append(fb.image().copy())
-        times.append(renderer.last_seconds)
-        compiled |= renderer.last_compiled
-        bar.update()
-    bar.close()
+    outputs = ("color",) + tuple(save) if save else None
+    frames, extra, times, compiled, warned = [], {n: [] for n in save}, [], False, set()
+    bar = Progress(turntable, "turntable", progress) if turntable else None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for i in range(max(turntable, 1)):
+            view_i = cam.orbited(360.0 * i / turntable) if turntable else cam
+            renderer.render(view_i, framebuffer=fb, outputs=outputs)
+            frames.append(fb.image().copy())
+            for n in save:
+                extra[n].append(np.array(fb[n]))  # the values as rendered, not an image of them
+            times.append(renderer.last_seconds)
+            compiled |= renderer.last_compiled
+            if bar is not None:
+                bar.update()
+            for wmsg in caught:
+                if str(wmsg.message) not in warned:  # once, not once a frame
+                    warned.add(str(wmsg.message))
+                    print(f"pyraster: warning: {wmsg.message}", file=sys.stderr)
+            caught.clear()
+    if bar is not None:
+        bar.close()
     _write(path, frames, fps)
+    saved = save_outputs(path, extra, fps)
+    also = f"; also {', '.join(saved)}" if saved else ""
+    if not turntable:
+        return f"wrote {out}: {w}x{h}, {renderer.summary()}{also}"
     # The first frame loads (or compiles) the program: reported apart from the steady frame time.
     steady = sorted(times[1:])[len(times[1:]) // 2] if len(times) > 1 else times[0]
     return (f"wrote {out}: {turntable} frames {w}x{h}, {steady * 1000:.1f} ms/frame (median), "
-            f"first frame {times[0]:.2f} s ({'compiling' if compiled else 'loading'} the program)")
+            f"first frame {times[0]:.2f} s ({'compiling' if compiled else 'loading'} the program){also}")
+
+
+def _camera(camera, eye, target, fov):
+    """The view the options ask for: a file's camera, an orbit or fixed ``view.Camera``, or, when
+    nothing is given, the default orbit camera that frames the whole scene."""
+    from pyraster import view
+
+    if isinstance(camera, view.SceneCamera):
+        return camera
+    kw = {"fov": fov, "target": target, "eye": eye}
+    if camera is not None:
+        kw.update(azimuth=camera[0], elevation=camera[1], distance=camera[2] if len(camera) > 2 else None)
+    return view.Camera(**kw)
+
+
+def save_outputs(path: Path, outputs: dict, fps: float) -> list[str]:
+    """Write each built-in output beside ``path``: ``STEM.NAME.npy`` (the values as rendered: (H, W[,
+    C]), or (frames, H, W[, C]) for a turntable) and ``STEM.NAME`` + the image's suffix, visualised
+    (``pyraster.visualize``: ids in colours, depth as grey, vectors as RGB). Returns the file names."""
+    import numpy as np
+
+    from pyraster import visualize
+
+    written = []
+    for name, frames in outputs.items():
+        npy = path.with_name(f"{path.stem}.{name}.npy")
+        pic = path.with_name(f"{path.stem}.{name}{path.suffix}")
+        try:
+            np.save(npy, frames[0] if len(frames) == 1 else np.stack(frames))
+        except OSError as e:
+            raise _OutputError(f"{npy}: cannot write it ({e.strerror or e})") from None
+        _write(pic, [visualize(f) for f in frames], fps)
+        written += [npy.name, pic.name]
+    return written
 
 
 def info() -> str:
@@ -287,12 +361,13 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("mesh", nargs="?", help="OBJ, PLY, STL, OFF, GLB/glTF, ... (default: a built-in sphere)")
     r.add_argument("-o", "--output", default="pyraster.png",
                    help="image (.png, .jpg, ...) or, with --turntable, .gif/.mp4 (default pyraster.png)")
-    r.add_argument("--shader", choices=SHADERS, default="phong", help="shading set (default phong)")
+    r.add_argument("--shader", choices=SHADERS, help="shading set (default phong: view.default_shader)")
     r.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="default 800x600")
-    r.add_argument("--camera", type=_camera_arg, metavar="AZ,EL[,DIST]",
+    r.add_argument("--camera", type=_camera_arg, metavar="AZ,EL[,DIST]|scene[:NAME]",
                    help="orbit camera: azimuth and elevation in degrees, distance from the target "
-                        "(default 20,15 and a distance that fits the mesh); write --camera=-30,10 "
-                        "when the first number is negative")
+                        "(default 20,15 and a distance that frames the whole scene); write "
+                        "--camera=-30,10 when the first number is negative. 'scene' uses the file's "
+                        "first camera, 'scene:NAME' the one named NAME")
     r.add_argument("--eye", type=_vec3, metavar="X,Y,Z", help="explicit camera position (overrides --camera)")
     r.add_argument("--target", type=_vec3, metavar="X,Y,Z",
                    help="point looked at (default: the mesh's centre)")
@@ -301,7 +376,19 @@ def _parser() -> argparse.ArgumentParser:
                    help="a directional light towards X,Y,Z in camera space (x right, y up, z towards "
                         "you); repeat for up to 4 (default: a key and a fill light)")
     r.add_argument("--background", type=_color_arg, metavar="R,G,B[,A]", help="clear colour, 0..1")
-    r.add_argument("--cull", choices=("none", "back", "front"), default="back")
+    r.add_argument("--cull", choices=("none", "back", "front"), default="back",
+                   help="default back (a glTF double-sided material is never culled)")
+    r.add_argument("--samples", type=int, choices=(1, 4), default=DEFAULT_SAMPLES,
+                   help=f"MSAA samples per pixel (default {DEFAULT_SAMPLES}); 1 for exact single-sample "
+                        "pixels")
+    r.add_argument("--ssaa", type=int, default=1, metavar="N",
+                   help="supersample N x N per pixel (1 to 16; default 1), on top of --samples")
+    r.add_argument("--texture", metavar="IMAGE",
+                   help="an image (PNG, JPEG, ...) as the texture of a mesh that has texture coordinates "
+                        "and no texture of its own")
+    r.add_argument("--save", type=_save_arg, default=(), metavar="NAME[,NAME]",
+                   help="also write built-in outputs beside the image: OUT.NAME.npy (as rendered) and "
+                        "OUT.NAME.png (or the animation's format), e.g. depth_linear,triangle_id,normal")
     r.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="render N frames around the model into a .gif (or .mp4)")
     r.add_argument("--fps", type=float, default=25.0, help="turntable frames per second (default 25)")
@@ -362,10 +449,13 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         parser.error(f"--fov must be in (0, 180) degrees, got {args.fov}")
     if not 0 < args.fps <= 1000:
         parser.error(f"--fps must be in (0, 1000], got {args.fps}")
-    if args.camera is not None and not -90 < args.camera[1] < 90:
+    orbit = isinstance(args.camera, tuple)
+    if orbit and not -90 < args.camera[1] < 90:
         parser.error(f"--camera elevation must be in (-90, 90) degrees, got {args.camera[1]:g}")
-    if args.camera is not None and len(args.camera) == 3 and not args.camera[2] > 0:
+    if orbit and len(args.camera) == 3 and not args.camera[2] > 0:
         parser.error(f"--camera distance must be positive, got {args.camera[2]:g}")
+    if not 1 <= args.ssaa <= 16:
+        parser.error(f"--ssaa must be between 1 and 16, got {args.ssaa}")
     if args.eye is not None and args.target is not None and args.eye == args.target:
         parser.error("--eye and --target must differ")
     from pyraster import lighting
@@ -373,10 +463,14 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     if args.light and len(args.light) > lighting.MAX_LIGHTS:
         parser.error(f"at most {lighting.MAX_LIGHTS} --light options, got {len(args.light)}")
     try:
-        summary = render(args.mesh, args.output, args.size, args.cull, shader=args.shader,
+        from pyraster.view import default_shader
+
+        shader = args.shader or default_shader(args.mesh)
+        summary = render(args.mesh, args.output, args.size, args.cull, shader=shader,
                          camera=args.camera, eye=args.eye, target=args.target, fov=args.fov,
                          lights=args.light, background=args.background, turntable=args.turntable,
-                         fps=args.fps, progress=not args.quiet)
+                         fps=args.fps, progress=not args.quiet, samples=args.samples, ssaa=args.ssaa,
+                         texture=args.texture, save=args.save)
     except _OutputError as e:
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_OUTPUT

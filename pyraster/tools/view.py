@@ -25,11 +25,21 @@ import numpy as np
 from pyraster import DrawStats, Framebuffer, Program, draw, gltf, lighting, meshes, scene
 
 __all__ = ["SHADERS", "Camera", "SceneCamera", "Part", "Renderer", "load", "show", "default_lights",
-           "three_point_lights", "file_lights"]
+           "three_point_lights", "file_lights", "default_shader"]
 
 SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth")
 BACKGROUND = (0.08, 0.08, 0.1, 1.0)
 FIT_MARGIN = 1.08  # a fitted camera backs off this much further, so the mesh never touches the border
+
+
+def default_shader(mesh) -> str:
+    """The shading set a file is shown with when none is asked for (the command line's default).
+
+    Every file gets "phong" today. This is the one place where glTF files are to pick the
+    physically based set once it exists: return "pbr" here for ``.glb``/``.gltf`` paths (and
+    ``"pbr"`` must then be in ``SHADERS``)."""
+    del mesh  # the Blinn-Phong sets stay the default for OBJ/PLY/STL whatever happens here
+    return "phong"
 
 
 def default_lights() -> list[lighting.Light]:
@@ -349,12 +359,16 @@ class Renderer:
     material : lighting.Material, optional
         The material of every part (lit sets and a ``Program``'s lighting uniforms); by default
         each part's base colour with ka 0.15, kd 0.75, ks 0.35 and shininess 40.
+    texture : pyraster.Texture, image path or image array, optional
+        The texture of the parts that have texture coordinates and no texture of their own (a
+        mesh without a material); ``ValueError`` when no part has texture coordinates.
     """
 
     def __init__(self, mesh=None, shader: str | Program = "phong", *,
                  lights: Optional[Sequence[lighting.Light]] = None,
                  background: Sequence[float] = BACKGROUND, cull: str = "back",
-                 uniforms: Optional[dict] = None, material: Optional[lighting.Material] = None) -> None:
+                 uniforms: Optional[dict] = None, material: Optional[lighting.Material] = None,
+                 texture=None) -> None:
         if isinstance(shader, str):
             if shader not in SHADERS:
                 raise ValueError(f"shader must be one of {list(SHADERS)} or a pyraster.Program, "
@@ -370,6 +384,8 @@ class Renderer:
         if lights is not None and len(lights) > lighting.MAX_LIGHTS:
             raise ValueError(f"at most {lighting.MAX_LIGHTS} lights, got {len(lights)}")
         self.parts, self.scene_cameras, self.scene_lights, is_scene = _parts(mesh)
+        if texture is not None:
+            self._give_texture(texture)
         self.shader, self.background, self.cull = shader, tuple(float(x) for x in bg), cull
         self.uniforms = dict(uniforms or {})
         if material is not None and not isinstance(material, lighting.Material):
@@ -405,6 +421,26 @@ class Renderer:
         self.last_stats: list[DrawStats] = []
         self.last_seconds = 0.0
         self.last_compiled = False
+
+    def _give_texture(self, texture) -> None:
+        from pyraster.textures import Texture
+
+        takers = [i for i, p in enumerate(self.parts) if "uv" in p.mesh.attributes and p.mesh.texture is None]
+        if not takers:
+            raise ValueError("the texture needs a mesh with texture coordinates and no texture of its own; "
+                             + ("this one has none" if not any("uv" in p.mesh.attributes for p in self.parts)
+                                else "every part already has one"))
+        if isinstance(texture, (str, os.PathLike)):
+            import imageio.v3 as iio
+
+            try:
+                texture = iio.imread(texture)
+            except Exception as e:  # noqa: BLE001 - imageio raises many kinds for unreadable files
+                raise ValueError(f"{texture}: cannot read it as an image ({type(e).__name__}: {e})") from None
+        if not isinstance(texture, Texture):
+            texture = Texture(np.asarray(texture), mipmap=True, filter="linear", wrap="repeat")
+        for i in takers:
+            self.parts[i].mesh = self.parts[i].mesh._replace(texture=texture)
 
     def camera_matrices(self, camera, aspect: float) -> tuple[np.ndarray, np.ndarray]:
         """(view, projection): a ``Camera``'s, one of the file's (``SceneCamera``), or, for None,
@@ -593,10 +629,11 @@ class Renderer:
 
 
 def show(mesh=None, shader: str | Program = "phong", *, size: tuple[int, int] = (480, 360),
-         camera: Optional[Camera] = None, quiet: bool = False, **options) -> Framebuffer:
+         camera: Optional[Camera | SceneCamera] = None, quiet: bool = False, **options) -> Framebuffer:
     """Render ``mesh`` with ``shader`` and return the framebuffer (Jupyter displays it inline).
 
-    ``mesh`` and ``shader`` as for ``Renderer`` (``options``: its keyword arguments). When the
+    ``mesh`` and ``shader`` as for ``Renderer`` (``options``: its keyword arguments); ``camera``
+    None frames the whole scene, a ``SceneCamera`` looks through one of the file's. When the
     draw compiled a new program variant (a new or edited shader), the time it took is printed, so
     the cost of an edit is visible in the notebook.
 
