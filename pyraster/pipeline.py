@@ -158,7 +158,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         triangle farther by the key is in front of another); "exact" builds the occlusion graph
         of overlapping triangles and sorts it topologically (the z-buffer's image, ties aside).
         The depth test, if set, still runs. Nearer means smaller window depth, or larger when
-        ``depth_func`` is "greater" or "gequal" (reversed-Z).
+        ``depth_func`` is "greater" or "gequal" (reversed-Z). "exact" needs ``samples=1``
+        (supersampling works); "sort", an order only, works with MSAA too.
     painter_key : "far" or "centroid"
         The sort key: a triangle's farthest vertex depth, or its centroid's.
     on_cycle : "split", "zbuffer" or "error"
@@ -525,10 +526,12 @@ def _check_points_and_lines(primitive, point_size, line_width, painter,
 
 def _check_painter(framebuffer: Framebuffer, painter, painter_key, on_cycle, depth_func) -> None:
     painter_stage.check_options(painter, painter_key, on_cycle)
-    if painter is not None and framebuffer.samples > 1:
-        raise ValueError("painter= needs a single-sampled framebuffer (samples=1): it decides which "
-                         "triangle is in front at pixel centres, not at MSAA sample points; use "
-                         "supersample= for anti-aliasing with the painter")
+    # "sort" only reorders whole triangles (a stable sort of the set-up triangles, parents kept),
+    # which holds at every sample point; "exact" builds its occlusion graph at pixel centres.
+    if painter == "exact" and framebuffer.samples > 1:
+        raise ValueError("painter='exact' needs a single-sampled framebuffer (samples=1): it decides "
+                         "which triangle is in front at pixel centres, not at MSAA sample points; use "
+                         "supersample= for anti-aliasing with it (painter='sort' works with MSAA)")
     if painter == "exact" and on_cycle == "zbuffer" and depth_func is None:
         raise ValueError("on_cycle='zbuffer' resolves cycles with the depth test: set depth_func "
                          "(e.g. 'less') on a framebuffer with a depth attachment")

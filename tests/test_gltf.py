@@ -12,6 +12,7 @@ trimesh = pytest.importorskip("trimesh")
 from trimesh.visual import TextureVisuals  # noqa: E402
 from trimesh.visual.material import PBRMaterial, SimpleMaterial  # noqa: E402
 
+import pyraster as pr  # noqa: E402
 from pyraster import materials, meshes, view  # noqa: E402
 
 W, H = 200, 48
@@ -351,3 +352,39 @@ def test_khr_lights_punctual_are_read_and_used(tmp_path):
     assert top[24, 24, 0] > 60
     # without lights in the file: the three-point rig
     assert view.Renderer(box_file(tmp_path, "plain"), "phong").lights == view.three_point_lights()
+
+
+@pr.vertex
+def _vs_rgba(a, u):
+    return pr.vec4(a.position, 1.0), pr.varyings(color=a.color)
+
+
+@pr.fragment
+def _fs_rgba(v, u):
+    return v.color
+
+
+def test_painter_sort_works_with_msaa_as_an_order_only():
+    """BLEND parts are painter-sorted under the command line's default MSAA: "sort" must give the
+    bytes of the same triangles submitted far to near, at every sample, with their own ids."""
+    # two overlapping translucent triangles, the near one (z = 0) first in the indices
+    pos = np.array([[-0.8, -0.8, 0.0], [0.8, -0.6, 0.0], [0.0, 0.9, 0.0],
+                    [-0.6, 0.7, 0.5], [0.9, 0.8, 0.5], [0.1, -0.9, 0.5]], float)
+    color = np.array([[1, 0, 0, 0.5]] * 3 + [[0, 1, 0, 0.5]] * 3, float)
+    program = pr.Program(_vs_rgba, _fs_rgba)
+
+    def image(order, **extra):
+        fb = pr.Framebuffer(32, 32, attachments=("triangle_id",), samples=4).clear((0, 0, 0, 1))
+        idx = np.array([[0, 1, 2], [3, 4, 5]])[order]
+        pr.draw(fb, program, {"position": pos, "color": color}, idx, blend="alpha", depth_write=False,
+                outputs=("color", "triangle_id"), **extra)
+        return fb.color.copy(), fb["triangle_id"].copy()
+
+    by_hand, by_hand_ids = image([1, 0])  # far first
+    colour, ids = image([0, 1], painter="sort")
+    assert np.array_equal(colour, by_hand)
+    # the ids stay the user's: triangle 0 of [1, 0] is triangle 1 of [0, 1]
+    assert np.array_equal(ids, np.where(by_hand_ids >= 0, 1 - by_hand_ids, -1))
+    assert set(np.unique(ids)) == {-1, 0, 1}
+    near_first, _ = image([0, 1])
+    assert not np.array_equal(colour, near_first)
