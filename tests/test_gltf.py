@@ -388,3 +388,28 @@ def test_painter_sort_works_with_msaa_as_an_order_only():
     assert set(np.unique(ids)) == {-1, 0, 1}
     near_first, _ = image([0, 1])
     assert not np.array_equal(colour, near_first)
+
+
+def test_orthographic_camera_and_bad_files(tmp_path):
+    from pyraster import gltf
+
+    doc = {"scenes": [{"nodes": [0]}], "nodes": [{"translation": [0, 0, 3], "camera": 0}],
+           "cameras": [{"type": "orthographic", "name": "plan",
+                        "orthographic": {"xmag": 2.0, "ymag": 1.5, "znear": 0.1, "zfar": 10.0}}]}
+    (cam,) = gltf.cameras(doc)
+    assert (cam.kind, cam.name, cam.ymag, cam.znear, cam.zfar) == ("orthographic", "plan", 1.5, 0.1, 10.0)
+    r = view.Renderer(meshes.MeshData({"position": np.zeros((3, 3)) + [[0, 0, 0], [1, 0, 0], [0, 1, 0]],
+                                       "normal": np.tile([0.0, 0.0, 1.0], (3, 1))},
+                                      np.array([[0, 1, 2]]), None, (1, 1, 1, 1)))
+    r.scene_cameras = [cam]
+    v, p = r.camera_matrices(view.SceneCamera("plan"), 2.0)
+    assert np.allclose(v[:3, 3], (0, 0, -3)) and p[3, 3] == 1.0  # orthographic: no divide by w
+    assert p[1, 1] == pytest.approx(1 / 1.5) and p[0, 0] == pytest.approx(1 / 3.0)  # ymag x aspect
+    bad = tmp_path / "bad.gltf"
+    bad.write_text("not json")
+    with pytest.raises(ValueError, match="not a glTF file"):
+        gltf.read_json(bad)
+    short = tmp_path / "short.glb"
+    short.write_bytes(b"glTF" + b"\x02\x00\x00\x00" + b"\x10\x00\x00\x00")
+    with pytest.raises(ValueError, match="truncated"):
+        gltf.read_json(short)
