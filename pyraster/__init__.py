@@ -20,6 +20,7 @@ from .frontend.program import Program, as_attributes, as_uniforms, fragment, ver
 from .pipeline import DrawStats, draw  # noqa: E402
 from .resources.textures import Texture  # noqa: E402
 from .stages import painter  # noqa: E402
+from .stages.inputs import per_instance  # noqa: E402
 from .targets.blend import Blend  # noqa: E402
 from .targets.framebuffer import BUILTIN_OUTPUTS, Attachment, Framebuffer, visualize  # noqa: E402
 
@@ -44,5 +45,5 @@ def __getattr__(name: str):
 
 __all__ = ["Blend", "Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex",
            "fragment", "ShaderError", "Texture", "as_uniforms", "as_attributes", "cache_dir", "glsl",
-           "painter",
+           "painter", "per_instance",
            "BUILTIN_OUTPUTS"] + list(glsl.__all__)

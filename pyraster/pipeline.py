@@ -92,6 +92,9 @@ class DrawCall:
     line_width: Optional[float] = None  # pixels, for the line modes (then indices is (m, 2))
     viewport: Optional[tuple] = None  # (x, y, w, h) rendered pixels, y from the top; None: all
     scissor: Optional[tuple] = None  # (x0, y0, x1, y1) inclusive rendered pixels; None: all
+    instance_vertices: int = 0  # vertices per instance (instanced draws repeat them; 0: all)
+    nprim: int = 0  # primitives per instance: gl_PrimitiveID and triangle_id count modulo it
+    point_lower_left: bool = False  # gl_PointCoord's origin is GL_LOWER_LEFT
 
     @property
     def vertices(self) -> int:
@@ -120,7 +123,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
          draw_id: int = 0, projection: Optional[Any] = None, primitive: str = "triangles",
          restart_index: Optional[int] = None, point_size: float = 1.0,
          line_width: float = 1.0, viewport: Optional[Sequence[int]] = None,
-         scissor: Optional[Sequence[int]] = None) -> DrawStats:
+         scissor: Optional[Sequence[int]] = None, instances: Optional[int] = None,
+         point_coord_origin: str = "upper_left") -> DrawStats:
     """Draw triangles into ``framebuffer``.
 
     Parameters
@@ -224,7 +228,14 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         progress ends and a new strip, fan or triangle begins (an incomplete one is dropped).
     point_size : float
         ``glPointSize``: the side of a point's square in pixels, clamped to [1, 255] as
-        llvmpipe's range; of the final image when the framebuffer is supersampled.
+        llvmpipe's range; of the final image when the framebuffer is supersampled. A vertex
+        shader that writes the varying ``gl_PointSize`` (``pr.varyings(..., gl_PointSize=s)``)
+        sizes each point itself instead (GL_PROGRAM_POINT_SIZE), clamped the same way; a point
+        whose size is not finite is dropped.
+    point_coord_origin : {"upper_left", "lower_left"}
+        ``GL_POINT_SPRITE_COORD_ORIGIN``: where the fragment shader's ``gl_PointCoord`` has
+        (0, 0); (1, 1) is the opposite corner of the point's square. Outside "points" draws,
+        ``gl_PointCoord`` is (0, 0).
     line_width : float
         ``glLineWidth``, clamped to [1, 255]; rounded to whole pixels on single-sampled
         framebuffers (GL's non-antialiased wide lines), exact on multisampled ones (rectangles).
@@ -239,6 +250,15 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         written, ``y`` from the top as ``viewport``'s. An empty or off-screen rectangle draws
         nothing.
 
+    instances : int, optional
+        ``glDrawArraysInstanced`` / ``glDrawElementsInstanced``: draw everything this many times,
+        instance after instance (0 draws nothing; None is one, not instanced). The vertex shader
+        may take ``gl_InstanceID`` (0 to instances - 1; ``gl_VertexID`` stays the vertex's index
+        in the arrays); an attribute given as ``pyraster.per_instance(array)`` has one row per
+        instance (``glVertexAttribDivisor`` 1), every other one per vertex. As in GL,
+        ``gl_PrimitiveID`` and the ``triangle_id`` output count the primitives of each instance
+        from 0; ``DrawStats.triangles`` counts those of all instances.
+
     Returns
     -------
     DrawStats
@@ -249,7 +269,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      on_cycle=on_cycle, clip_depth=clip_depth, outputs=outputs, draw_id=draw_id,
                      projection=projection, primitive=primitive, restart_index=restart_index,
                      point_size=point_size, line_width=line_width, viewport=viewport,
-                     scissor=scissor)
+                     scissor=scissor, instances=instances, point_coord_origin=point_coord_origin)
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -261,7 +281,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     if call.viewport is not None and call.point_size is None and call.line_width is None:
         verts = Vertices(verts.pos_clip @ _viewport_map(call.size, call.viewport).T, verts.var)
     if call.point_size is not None or call.line_width is not None:
-        call, verts, point_ids = _expand_stage(call, verts)
+        call, verts, point_ids = _expand_stage(call, verts, variant.point_size_column,
+                                               "point_coord" in program.fragment_inputs)
+        if variant.needs_parent:  # the tile kernel's parent is the square's or band's triangle
+            call = dataclasses.replace(call, nprim=0)
         if point_ids.size == 0:
             stats.clipped = stats.triangles  # every point or segment clipped away
             return stats
@@ -321,16 +344,20 @@ def _scissor(tris: assembly.Triangles, box: tuple) -> assembly.Triangles:
                          parent=np.ascontiguousarray(parent))
 
 
-def _expand_stage(call: DrawCall, verts: Vertices) -> tuple[DrawCall, Vertices, np.ndarray]:
+def _expand_stage(call: DrawCall, verts: Vertices, column: Optional[int] = None,
+                  coord: bool = False) -> tuple[DrawCall, Vertices, np.ndarray]:
     """Each point's square or each segment's parallelogram as two triangles (``stages.points``,
     ``stages.lines``): the call and vertices that draw them, and the index of the point or
-    segment each pair of triangles belongs to."""
+    segment each pair of triangles belongs to. ``column``: the varying column of the vertex
+    shader's gl_PointSize; ``coord``: gl_PointCoord into the last two varying columns."""
     width, height = call.size
     f = call.framebuffer.supersample
     vp = None if call.viewport is None else _viewport_map(call.size, call.viewport)
     if call.point_size is not None:
-        pos, var, tris, kept = points.quads(verts.pos_clip, verts.var, call.indices[:, 0],
-                                            call.point_size * f, width, height, viewport=vp)
+        size = call.point_size if column is None else verts.var[:, column]  # the shader's gl_PointSize
+        pos, var, tris, kept = points.quads(verts.pos_clip, verts.var, call.indices[:, 0], size * f,
+                                            width, height, viewport=vp, coord=coord,
+                                            lower_left=call.point_lower_left)
     else:
         p0, p1, v0, v1, clipped = lines.clip(verts.pos_clip, verts.var, call.indices, width, height)
         if vp is not None:  # clipped to the view volume first, as GL: then onto the viewport
@@ -346,8 +373,12 @@ def _expand_stage(call: DrawCall, verts: Vertices) -> tuple[DrawCall, Vertices, 
 def _vertex_stage(call: DrawCall, variant: Variant, u) -> Vertices:
     n = call.vertices
     pos = np.empty((n, 4))
-    var = np.empty((n, variant.nvar))
-    variant.vertex(n, *(call.attributes[name] for name, _ in call.attr_spec), u, pos, var)
+    # gl_PointCoord: two columns after the varyings (set for points by stages/points.py, 0 else)
+    coord = 2 if "point_coord" in call.program.fragment_inputs else 0
+    var = np.empty((n, variant.nvar + coord))
+    var[:, variant.nvar:] = 0.0
+    variant.vertex(n, call.instance_vertices or n, *(call.attributes[name] for name, _ in call.attr_spec),
+                   u, pos, var)
     if call.zero_to_one:
         # z' = 2z - w maps 0 <= z <= w onto OpenGL's -w <= z' <= w, so assembly clips at z >= 0
         # and its z'/w/2 + 1/2 is z/w, up to a few float64 roundings (about 1e-16 absolute): far
@@ -396,7 +427,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
     variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
                    tris.tbox, tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets),
                    tris.parent, verts.pos_clip, call.indices, call.inv_proj, uv, call.draw_id,
-                   bins.work, tiles=bins.busy)
+                   call.nprim or 2**62, bins.work, tiles=bins.busy)
     return int(frags.sum())
 
 
@@ -407,7 +438,8 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, front_face, depth_func,
               depth_write, color_mask, blend, painter, painter_key, on_cycle, clip_depth, outputs,
               draw_id, projection, primitive="triangles", restart_index=None,
-              point_size=1.0, line_width=1.0, viewport=None, scissor=None) -> DrawCall:
+              point_size=1.0, line_width=1.0, viewport=None, scissor=None, instances=None,
+              point_coord_origin="upper_left") -> DrawCall:
     """Every argument of ``draw`` checked and converted, before anything compiles or is written."""
     if not isinstance(framebuffer, Framebuffer):
         raise TypeError(f"framebuffer must be a pyraster.Framebuffer, got {type(framebuffer).__name__}")
@@ -432,8 +464,15 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
     _check_painter(framebuffer, painter, painter_key, on_cycle, depth_func)
     size, lwidth = _check_points_and_lines(primitive, point_size, line_width, painter, outputs)
     attributes, indices, uniforms = _as_mesh(attributes, indices, uniforms)
-    arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms, primitive,
-                                                    restart_index)
+    if point_coord_origin not in ("upper_left", "lower_left"):
+        raise ValueError("point_coord_origin must be 'upper_left' or 'lower_left', "
+                         f"got {point_coord_origin!r}")
+    count = inputs.as_instances(instances)
+    arrays, attr_spec, tris, uvals, divisors = _vertex_inputs(program, attributes, indices, uniforms,
+                                                              primitive, restart_index, count)
+    nv, nprim = next(a.shape[0] for k, a in arrays.items() if k not in divisors), tris.shape[0]
+    if count != 1 or divisors:
+        arrays, tris = inputs.instanced(arrays, divisors, tris, count)
     out_spec, builtins = _output_spec(framebuffer, program, outputs)
     if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
             or not -2**31 <= int(draw_id) < 2**31):
@@ -464,7 +503,8 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
-                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box)
+                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box, nv, nprim,
+                    point_coord_origin == "lower_left")
 
 
 def _rectangle(name: str, rect) -> tuple[int, int, int, int]:
@@ -555,8 +595,9 @@ def _as_mesh(attributes, indices, uniforms) -> tuple[Mapping, Any, Mapping]:
 
 
 def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Mapping,
-                   primitive: str = "triangles", restart_index: Optional[int] = None):
-    """(arrays, attribute spec, triangles, uniform values): what the shaders read, converted."""
+                   primitive: str = "triangles", restart_index: Optional[int] = None, instances: int = 1):
+    """(arrays, attribute spec, primitives, uniform values, divisors of the per-instance
+    attributes): what the shaders read, converted; the primitives are one instance's."""
     want_attrs = sorted(attributes) if program.reads_all_attributes else sorted(program.attributes_read)
     missing = [a for a in want_attrs if a not in attributes]
     if missing:
@@ -567,14 +608,24 @@ def _vertex_inputs(program: Program, attributes: Mapping, indices, uniforms: Map
     if missing:
         raise KeyError(f"the shaders read uniform(s) {missing} that were not given; "
                        f"given: {sorted(uniforms)}")
-    arrays = {name: inputs.as_attribute(name, attributes[name]) for name in attributes}
-    lengths = {name: a.shape[0] for name, a in arrays.items()}
+    divisors = {name: a.divisor for name, a in attributes.items() if isinstance(a, inputs.PerInstance)}
+    arrays = {name: inputs.as_attribute(name, a.array if name in divisors else a)
+              for name, a in attributes.items()}
+    lengths = {name: a.shape[0] for name, a in arrays.items() if name not in divisors}
+    if not lengths:
+        raise ValueError("every attribute is per instance: give at least one per-vertex attribute "
+                         "(its rows are the vertices of each instance)")
     if len(set(lengths.values())) > 1:
         raise ValueError(f"attributes have different vertex counts: {lengths}")
+    for name, div in divisors.items():
+        need = -(-instances // div)
+        if arrays[name].shape[0] < need:
+            raise ValueError(f"per-instance attribute {name!r} has {arrays[name].shape[0]} rows; "
+                             f"{instances} instances with divisor {div} read {need}")
     tris = inputs.as_triangles(primitive, indices, next(iter(lengths.values())), restart_index)
     uvals = {name: compiler.as_uniform(name, uniforms[name], inputs.as_uniform) for name in want_unif}
     spec = tuple((name, 0 if arrays[name].ndim == 1 else arrays[name].shape[1]) for name in want_attrs)
-    return arrays, spec, tris, uvals
+    return arrays, spec, tris, uvals, divisors
 
 
 def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set]:

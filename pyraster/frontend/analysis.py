@@ -38,13 +38,14 @@ __all__ = ["ShaderError", "Source", "Line", "Func", "pyfunc", "where", "function
 # Built-in inputs, GLSL's names, taken by a shader as extra parameters of these names (after
 # (varyings, uniforms) or (attributes, uniforms)), in any order; generated only when taken.
 FS_INPUTS = {"gl_FragCoord": "frag_coord", "gl_FrontFacing": "front_facing",
-             "gl_PrimitiveID": "primitive_id", "dv": "derivatives"}
-VS_INPUTS = {"gl_VertexID": "vertex_id"}
+             "gl_PrimitiveID": "primitive_id", "gl_PointCoord": "point_coord", "dv": "derivatives"}
+VS_INPUTS = {"gl_VertexID": "vertex_id", "gl_InstanceID": "instance_id"}
 
 
 def shader_inputs(fdef: ast.FunctionDef, role: str, where_: str) -> tuple[str, ...]:
     """The built-in inputs a shader takes after its two parameters, in parameter order:
-    ("frag_coord", "derivatives", "front_facing", "primitive_id"; "vertex_id"). A fragment
+    ("frag_coord", "derivatives", "front_facing", "primitive_id", "point_coord"; "vertex_id",
+    "instance_id"). A fragment
     shader's third and fourth parameters under other names keep their old positional meaning
     (gl_FragCoord, then the derivatives)."""
     ps = params(fdef)[2:]

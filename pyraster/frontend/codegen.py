@@ -129,7 +129,7 @@ def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], m
 def _meta(info: ShaderInfo) -> dict:
     return {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
             "varyings": info.varyings_type, "used_groups": sorted(info.used_groups),
-            "needs_parent": info.needs_parent}
+            "needs_parent": info.needs_parent, "point_size_column": info.point_size_column}
 
 
 def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...], state,
@@ -176,13 +176,16 @@ def vertex_kernel(attr_spec, info: ShaderInfo) -> str:
         comps = "".join(f"A_{n}[i, {c}], " for c in range(w))
         return f"A_{n}[i]" if w == 0 else (f"_PrVec{w}({comps[:-2]})" if 2 <= w <= 4 else f"({comps})")
     fields = [field(n, w) for n, w in attr_spec]
-    extra = "".join(", i" for x in info.vs_inputs if x == "vertex_id")  # gl_VertexID
+    # Instanced draws shade nv vertices per instance, instance by instance (nv = n otherwise):
+    # gl_VertexID is the vertex's index in the user's arrays, gl_InstanceID the instance's.
+    ids = {"vertex_id": "i % nv", "instance_id": "i // nv"}
+    extra = "".join(f", {ids[x]}" for x in info.vs_inputs)
     body = [f"a = _PrAttributes({', '.join(fields)})", f"out = _pr_vs(a, u{extra})"]
     body += ["p = out"] if info.pos_only else ["p = out[0]", "vv = out[1]"]
     body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
     body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
     kernel = code("@_pr_njit(cache=True, nogil=True)",
-                  block(f"def _pr_vertex(part, nparts, n, {aparams}ut, pos_out, var_out):",
+                  block(f"def _pr_vertex(part, nparts, n, nv, {aparams}ut, pos_out, var_out):",
                         "u = _PrUniforms(*ut)",
                         "lo = n * part // nparts",
                         "hi = n * (part + 1) // nparts",
@@ -278,6 +281,10 @@ def fragment_inputs(info: ShaderInfo, front_ccw: bool = True) -> Code:
     lines = []
     if need & {"front_facing", "primitive_id"}:
         lines.append("pid = parent[ti]")
+    if "primitive_id" in need:  # counted per instance, as GL's (nprim: primitives per instance)
+        lines.append("gpid = pid % nprim")
+    if "point_coord" in need:  # gl_PointCoord (s, t) at the vertices: two columns after the varyings
+        lines += [f"pc{c}_{k} = var[i{k}, {info.nvar + c}]" for c in range(2) for k in range(3)]
     if "front_facing" in need:
         for k in range(3):
             lines.append(f"jf{k} = indices[pid, {k}]")
@@ -285,7 +292,7 @@ def fragment_inputs(info: ShaderInfo, front_ccw: bool = True) -> Code:
         lines.append("fdet = hx0 * (hy1 * hw2 - hw1 * hy2) + hy0 * (hw1 * hx2 - hx1 * hw2)"
                      " + hw0 * (hx1 * hy2 - hy1 * hx2)")
         lines.append(f"ff = (fdet > 0.0) == {bool(front_ccw)}")
-    return code(*lines, title="built-in inputs: gl_PrimitiveID, gl_FrontFacing")
+    return code(*lines, title="built-in inputs: gl_PrimitiveID, gl_FrontFacing, gl_PointCoord")
 
 
 def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
@@ -452,7 +459,7 @@ def builtin_outputs(names: set[str]) -> Builtins:
     rows = (0, 1, 2, 3) if "normal" in need else ((2, 3) if "dlin" in need else ())
     for r in rows:
         pro += [f"ip{r}{c} = inv_proj[{r}, {c}]" for c in range(4)]
-    comps = {"triangle_id": ["pid"], "draw_id": ["draw_id"], "depth_window": ["z"],
+    comps = {"triangle_id": ["tid"], "draw_id": ["draw_id"], "depth_window": ["z"],
              "depth_ndc": ["z * 2.0 - 1.0"], "depth_linear": ["dlin"], "normal": ["nx", "ny", "nz"],
              "barycentric": ["bc0", "bc1", "bc2"], "uv": ["ou", "ov"]}
     return Builtins(code(*pro, title="built-in outputs: per draw"),
@@ -464,6 +471,7 @@ def _builtin_triangle(need: set[str]) -> list[str]:
     tri = []
     if "pid" in need:
         tri.append("pid = parent[ti]  # the user's triangle, also for pieces of a clipped one")
+        tri.append("tid = pid % nprim  # its id: GL counts each instance's primitives from 0")
         if need & {"normal", "bary", "uv"}:
             tri += [f"j{k} = indices[pid, {k}]" for k in range(3)]
     if "normal" in need:
@@ -521,7 +529,7 @@ def k_nearest() -> Code:
                     "knn_id[py, px, kj] = knn_id[py, px, kj - 1]",
                     "kj -= 1"),
               "knn_depth[py, px, kj] = kd",
-              "knn_id[py, px, kj] = np.int32(pid)"),
+              "knn_id[py, px, kj] = np.int32(tid)"),
         title="K-nearest: the fragment into the pixel's sorted list")
 
 
@@ -548,9 +556,13 @@ def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64") -> Co
     discard, and the outputs that are written unpacked into o{n}_{c}."""
     frag = ("_PrVec4(px + 0.5, fy, z, ws)" if precision == "float64"
             else "_PrVec4(px + 0.5, fy, float(z), float(ws))")
-    inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "pid"}
+    inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "gpid",
+              "point_coord": "_PrVec2(pcs, pct)"}
     args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
-    lines = [f"res = _pr_fs({args})"]
+    lines = []
+    if "point_coord" in info.fs_inputs:  # affine in the window, as the point's square is
+        lines += [f"pc{n} = l0 * pc{c}_0 + l1 * pc{c}_1 + l2 * pc{c}_2" for c, n in enumerate("st")]
+    lines.append(f"res = _pr_fs({args})")
     if info.can_discard:
         lines.append(block("if res is None:", "continue"))
 

@@ -105,6 +105,7 @@ class Variant:
     can_discard: bool
     compiled_now: bool
     needs_parent: bool = False  # the tile kernel reads each triangle's user triangle (flat, built-ins)
+    point_size_column: Optional[int] = None  # the stored varying column of gl_PointSize, if written
 
     def vertex(self, n: int, *args) -> None:
         """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
@@ -266,7 +267,8 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
         raise RuntimeError(f"pyraster: the vertex kernel {vmod.__name__} stores {vmod._PR_META['nvar']} "
                            f"varying floats, the tile kernel {mod.__name__} reads {meta['nvar']}")
     return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
-                   generated is not None or vnew, meta.get("needs_parent", False))
+                   generated is not None or vnew, meta.get("needs_parent", False),
+                   meta.get("point_size_column"))
 
 
 def _run(mod, preset: dict, src: str, path: Optional[Path]) -> bool:

@@ -97,17 +97,19 @@ def as_uniforms(uniforms: Mapping[str, Any]) -> tuple:
     return cls(**{k: as_uniform(k, v, inputs.as_uniform) for k, v in uniforms.items()})
 
 
-def as_attributes(attributes: Mapping[str, Any], i: int = 0) -> tuple:
+def as_attributes(attributes: Mapping[str, Any], i: int = 0, instance: int = 0) -> tuple:
     """Vertex ``i``'s attributes as the vertex shader sees them, for calling it from Python:
     ``vs(pr.as_attributes(attrs, 5), pr.as_uniforms(u))``; rows of (n, 2..4) arrays as vectors.
+    A per-instance attribute (``pr.per_instance``) gives the row of instance ``instance``.
 
     >>> as_attributes({"position": np.zeros((3, 3))}, 1).position
     vec3(0.0, 0.0, 0.0)
     """
     out = {}
     for k, v in attributes.items():
-        a = inputs.as_attribute(k, v)
-        row = a[i]
+        per = isinstance(v, inputs.PerInstance)
+        a = inputs.as_attribute(k, v.array if per else v)
+        row = a[instance // v.divisor] if per else a[i]
         out[k] = float(row) if a.ndim == 1 else (VECTORS[len(row)](*row) if len(row) in VECTORS
                                                   else tuple(float(x) for x in row))
     return collections.namedtuple("attributes", sorted(out))(**out)

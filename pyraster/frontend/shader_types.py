@@ -87,6 +87,8 @@ class Node(list):
         return quals[self.cls._fields[g]] if quals else "smooth"
 
 
+POINT_SIZE = "gl_PointSize"  # the varying that sizes points (GLSL's output of that name)
+
 # A varying structure: None for a scalar, or a Node for a tuple.
 Struct = Any
 
@@ -153,6 +155,15 @@ class ShaderInfo:
     def nvar(self) -> int:
         """Stored varying floats per vertex."""
         return len(self.stored_varyings())
+
+    @property
+    def point_size_column(self) -> Optional[int]:
+        """The stored column of the vertex shader's ``gl_PointSize`` varying, if it writes one."""
+        names = self.vstruct.names if isinstance(self.vstruct, Node) and not self.pos_only else None
+        if not names or POINT_SIZE not in names:
+            return None
+        g = names.index(POINT_SIZE)
+        return sum(len(leaf_paths(self.vstruct[h], "")) for h in sorted(self.used_groups) if h < g)
 
 
 def _struct_of(t, what: str) -> Struct:
@@ -396,11 +407,13 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     fparams = params(fdef)
     fs_inputs = shader_inputs(fdef, "fs", where(fs))
     used_groups = set() if pos_only else _used_groups(fs, fdef, fparams[0], vstruct)
+    used_groups |= _point_size_group(vs, vstruct) if not pos_only else set()
     if "derivatives" in fs_inputs and not pos_only:  # the varyings read through dv.dx / dv.dy
         used_groups |= _derivative_groups(fdef, fparams[2 + fs_inputs.index("derivatives")], vstruct)
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
     builtin_types = {"frag_coord": vectors.nb_vector_type(4), "front_facing": nbtypes.boolean,
-                     "primitive_id": nbtypes.int64,  # (d/dx, d/dy) of the varyings:
+                     "primitive_id": nbtypes.int64, "point_coord": vectors.nb_vector_type(2),
+                     # (d/dx, d/dy) of the varyings:
                      "derivatives": nbtypes.BaseTuple.from_types([vstruct_t, vstruct_t], Derivatives)}
     ftypes = [vstruct_t, utype] + [builtin_types[x] for x in fs_inputs]
     fret = _type_function(fs, disps["_pr_fs"], tuple(ftypes), "fragment")
@@ -433,6 +446,19 @@ def _derivative_groups(fdef, param: str, vstruct: Struct) -> set[int]:
                 return everything
             out.add(names.index(q.attr))
     return out
+
+
+def _point_size_group(vs, vstruct: Struct) -> set[int]:
+    """The group of the varying ``gl_PointSize`` (GLSL's vertex-shader output of that name), which
+    is stored whether or not the fragment shader reads it: the points' stage reads it."""
+    names = vstruct.names if isinstance(vstruct, Node) else None
+    if not names or POINT_SIZE not in names:
+        return set()
+    g = names.index(POINT_SIZE)
+    if vstruct[g] is not None:
+        raise ShaderError(f"vertex shader {function_ast(vs).name!r} ({where(vs)}): {POINT_SIZE} must be "
+                          "a number (the point's size in pixels)")
+    return {g}
 
 
 def _used_groups(fs, fdef, param: str, vstruct: Struct) -> set[int]:

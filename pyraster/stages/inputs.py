@@ -14,14 +14,83 @@ from numba import njit
 
 from . import assembly
 
-__all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "as_attribute", "as_uniform", "check_name",
-           "as_indices", "as_triangles", "as_pixels"]
+__all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "PerInstance", "per_instance", "as_attribute",
+           "as_uniform", "check_name", "as_indices", "as_triangles", "as_pixels", "as_instances", "instanced"]
 
 MAX_ATTRIBUTE_WIDTH = 16
 # OpenGL's modes, as ``draw(primitive=...)`` names them.
 PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan", "points", "lines", "line_strip", "line_loop")
 LINE_MODES = ("lines", "line_strip", "line_loop")
 CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
+
+
+class PerInstance:
+    """An attribute with one row per instance (``per_instance``): row ``i // divisor`` for
+    instance ``i``, the same for all of an instance's vertices."""
+    __slots__ = ("array", "divisor")
+
+    def __init__(self, array: Any, divisor: int = 1) -> None:
+        if (isinstance(divisor, (bool, np.bool_)) or not isinstance(divisor, (int, np.integer))
+                or divisor < 1):
+            raise ValueError(f"per_instance divisor must be an integer >= 1, got {divisor!r}")
+        self.array = array
+        self.divisor = int(divisor)
+
+    def __repr__(self) -> str:
+        return f"per_instance(<{np.shape(self.array)}>, divisor={self.divisor})"
+
+
+def per_instance(array: Any, divisor: int = 1) -> PerInstance:
+    """Mark an attribute as per instance, as ``glVertexAttribDivisor(index, divisor)`` (or
+    moderngl's ``"/i"`` buffer format) does: ``draw(..., instances=N)`` gives instance ``i``'s
+    vertices row ``i // divisor`` of ``array``, which needs at least ``ceil(N / divisor)`` rows
+    (more are allowed and unused, as in GL).
+
+    Parameters
+    ----------
+    array : (k,) or (k, c) array
+        One row per instance (per ``divisor`` instances), read by the vertex shader as ``a.NAME``
+        like any attribute.
+    divisor : int
+        Instances per row, >= 1 (GL's divisor 0, per vertex, is a plain attribute).
+
+    Returns
+    -------
+    PerInstance
+        To be given as the attribute's value in ``draw``'s ``attributes`` mapping.
+    """
+    return PerInstance(array, divisor)
+
+
+def as_instances(instances: Any) -> int:
+    """``draw``'s instance count: None (one, not instanced) or an int >= 0 (0 draws nothing)."""
+    if instances is None:
+        return 1
+    if isinstance(instances, (bool, np.bool_)) or not isinstance(instances, (int, np.integer)):
+        raise TypeError(f"instances must be an integer >= 0 (or None), got {instances!r}")
+    if instances < 0:
+        raise ValueError(f"instances must be >= 0, got {instances}")
+    return int(instances)
+
+
+def instanced(arrays: dict, divisors: dict, prims: np.ndarray, count: int) -> tuple[dict, np.ndarray]:
+    """The arrays and primitives of ``count`` instances as one draw: the ``n`` per-vertex rows
+    repeated instance after instance (vertex ``i * n + j`` is vertex ``j`` of instance ``i``),
+    a per-instance attribute's row ``i // divisor`` repeated over instance ``i``'s vertices, and
+    the primitives' vertex indices offset by ``i * n`` for instance ``i``, in instance order (as
+    GL draws instances). ``divisors`` names the per-instance attributes; they were checked to
+    have enough rows."""
+    n = next(a.shape[0] for name, a in arrays.items() if name not in divisors)
+    out = {}
+    for name, a in arrays.items():
+        if name in divisors:
+            rows = np.arange(count) // divisors[name]
+            out[name] = np.ascontiguousarray(np.repeat(a[rows], n, axis=0))
+        else:
+            out[name] = np.ascontiguousarray(np.tile(a, (count,) + (1,) * (a.ndim - 1)))
+    offsets = n * np.arange(count, dtype=np.int64)
+    tiled = (prims[None, :, :] + offsets[:, None, None]).reshape(-1, prims.shape[1])
+    return out, np.ascontiguousarray(tiled)
 
 
 def as_attribute(name: str, value: Any) -> np.ndarray:

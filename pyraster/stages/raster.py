@@ -92,6 +92,10 @@ bdw                         the stored pixel, packed RGBA8                      
 ndc_sx, ndc_sy              NDC units per pixel                                           builtin_outputs
 ip{r}{c}                    inverse projection, row r, column c (clip to eye)             builtin_outputs
 pid, j{k}                   the user's triangle (row of ``indices``); its vertices        builtin_outputs
+tid                         its id, counted per instance (pid % nprim)                    builtin_outputs
+gpid                        gl_PrimitiveID: pid counted per instance (pid % nprim)        fragment_inputs
+pc{c}_{k}                   gl_PointCoord component c (s, t) at vertex k                  fragment_inputs
+pcs, pct                    gl_PointCoord at the pixel centre (affine in the window)      fragment_shader
 hc{k}_{c}, he{k}_{c}        vertex k: clip position; homogeneous eye position             builtin_outputs
 ex{k}, ey{k}, ez{k}         vertex k's eye position                                       builtin_outputs
 nx, ny, nz, nl              unit face normal (eye); 1 / its length                        builtin_outputs
@@ -264,12 +268,13 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {interp}   the interpolated varyings, the tuple ``v`` passed to the fragment shader, ``dv``
 #   {shade}    the fragment shader call, discard, late depth test and the output writes
 # The arguments after ``frags`` feed the built-in outputs (``codegen.builtin_outputs``); a draw
-# that requests none passes empty arrays, which the generated code never reads.
+# that requests none passes empty arrays, which the generated code never reads. ``nprim`` is the
+# number of primitives per instance: gl_PrimitiveID and the triangle ids are ``pid % nprim``.
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id, work):
+               draw_id, nprim, work):
     u = _PrUniforms(*ut)
     {prologue}
     for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work

@@ -146,7 +146,7 @@ from __future__ import annotations
 import functools
 import os
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
@@ -444,6 +444,7 @@ class GLRenderer:
         program: "moderngl.Program",
         buffers: Mapping[str, np.ndarray],
         indices: np.ndarray | None,
+        per_instance: Sequence[str] = (),
     ) -> Prepared:
         """Upload vertex attributes (and indices) into a reusable vertex array.
 
@@ -455,6 +456,9 @@ class GLRenderer:
             Attribute name -> ``(n,)`` or ``(n, c)`` array, ``c <= 4``.
         indices : ndarray or None
             ``(m, 3)`` triangle indices, or ``None`` to draw vertices in order.
+        per_instance : names in ``buffers``
+            Attributes with one row per instance (moderngl's ``"/i"`` format: divisor 1), for
+            :meth:`draw`'s ``instances``; they may have any number of rows.
 
         Returns
         -------
@@ -479,6 +483,11 @@ class GLRenderer:
             else:
                 a = np.ascontiguousarray(a, dtype=np.float32)
                 fmt = f"{a.shape[1]}f"
+            if name in per_instance:
+                buf = ctx.buffer(a.tobytes())
+                owned.append(buf)
+                content.append((buf, fmt + "/i", name))
+                continue
             if n_vertices is None:
                 n_vertices = a.shape[0]
             elif a.shape[0] != n_vertices:
@@ -551,6 +560,8 @@ class GLRenderer:
         line_width: float = 1.0,
         viewport: tuple[int, int, int, int] | None = None,
         scissor: tuple[int, int, int, int] | None = None,
+        instances: int | None = None,
+        program_point_size: bool = False,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Clear, draw a prepared vertex array (any of GL's modes but the adjacency ones) and read
         back.
@@ -589,6 +600,12 @@ class GLRenderer:
         viewport, scissor : (x, y, width, height), optional
             ``glViewport`` and ``glScissor`` (enabling the scissor test), with ``y`` counted from
             the top row as ``pyraster.draw``'s (converted here to GL's bottom-left origin).
+        instances : int, optional
+            ``glDrawArraysInstanced`` / ``glDrawElementsInstanced`` with this many instances
+            (per-instance attributes: :meth:`prepare`'s ``per_instance``).
+        program_point_size : bool
+            Enable GL_PROGRAM_POINT_SIZE: the vertex shader's ``gl_PointSize`` sizes each point
+            instead of ``point_size``.
 
         Returns
         -------
@@ -656,11 +673,15 @@ class GLRenderer:
                  "line_loop": moderngl.LINE_LOOP}
         if primitive not in modes:
             raise ValueError(f"primitive must be one of {sorted(modes)}, got {primitive!r}")
-        ctx.disable(moderngl.PROGRAM_POINT_SIZE)  # the size is glPointSize's
+        if program_point_size:
+            ctx.enable(moderngl.PROGRAM_POINT_SIZE)  # the vertex shader's gl_PointSize
+        else:
+            ctx.disable(moderngl.PROGRAM_POINT_SIZE)  # the size is glPointSize's
         ctx.point_size = float(point_size)
         ctx.line_width = float(line_width)
-        if handle.vertices > 0:
-            handle.vao.render(modes[primitive], vertices=handle.vertices)
+        count = 1 if instances is None else int(instances)
+        if handle.vertices > 0 and count > 0:
+            handle.vao.render(modes[primitive], vertices=handle.vertices, instances=count)
         fbo.scissor = None
         fbo.depth_mask = True
         return self.read(read_depth)
@@ -694,6 +715,7 @@ class GLRenderer:
         buffers: Mapping[str, np.ndarray],
         indices: np.ndarray | None,
         uniforms: Mapping[str, Any] | None = None,
+        per_instance: Sequence[str] = (),
         **state: Any,
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Upload, draw and read back in one call (``prepare`` + ``draw``).
@@ -702,7 +724,7 @@ class GLRenderer:
         ``front_face``, ``depth_func``, ``depth_write``, ``clear_color``,
         ``clear_depth``, ``read_depth``, ``clear``).
         """
-        handle = self.prepare(program, buffers, indices)
+        handle = self.prepare(program, buffers, indices, per_instance)
         try:
             return self.draw(handle, uniforms, **state)
         finally:

@@ -43,10 +43,10 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp'])
 
-_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4, 3], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False}
+_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4, 3], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
-def _pr_vertex(part, nparts, n, A_position, ut, pos_out, var_out):
+def _pr_vertex(part, nparts, n, nv, A_position, ut, pos_out, var_out):
     u = _PrUniforms(*ut)
     lo = n * part // nparts
     hi = n * (part + 1) // nparts
@@ -68,7 +68,7 @@ def _pr_vertex(part, nparts, n, A_position, ut, pos_out, var_out):
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id, work):
+               draw_id, nprim, work):
     u = _PrUniforms(*ut)
     # built-in outputs: per draw
     ndc_sx = 2.0 / width
@@ -158,6 +158,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             wq2, wr2, wg2, wh2, wd2 = edge_walk(a2, c2, d2)
             # built-in outputs: per triangle
             pid = parent[ti]  # the user's triangle, also for pieces of a clipped one
+            tid = pid % nprim  # its id: GL counts each instance's primitives from 0
             for py in range(by0, by1 + 1):
                 # coverage: the row's span
                 xl = bx0
@@ -226,7 +227,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                                 knn_id[py, px, kj] = knn_id[py, px, kj - 1]
                                 kj -= 1
                             knn_depth[py, px, kj] = kd
-                            knn_id[py, px, kj] = np.int32(pid)
+                            knn_id[py, px, kj] = np.int32(tid)
                         # depth test: less, float32
                         zb = np.float32(z)
                         if not (zb < depth[py, px]):

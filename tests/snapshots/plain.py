@@ -43,10 +43,10 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp'])
 
-_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False}
+_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
-def _pr_vertex(part, nparts, n, A_color, A_position, ut, pos_out, var_out):
+def _pr_vertex(part, nparts, n, nv, A_color, A_position, ut, pos_out, var_out):
     u = _PrUniforms(*ut)
     lo = n * part // nparts
     hi = n * (part + 1) // nparts
@@ -68,7 +68,7 @@ def _pr_vertex(part, nparts, n, A_color, A_position, ut, pos_out, var_out):
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id, work):
+               draw_id, nprim, work):
     u = _PrUniforms(*ut)
     for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work
         ty = t // ntx
