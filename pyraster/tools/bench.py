@@ -40,6 +40,14 @@ Scenes (1024x1024 by default; the GLSL beside each computes what the pyraster sh
                     times Lambert lighting, depth test, back faces culled.
     mesh-msaa4x     the mesh scene on 4x multisampled framebuffers (llvmpipe: multisampled
                     renderbuffers resolved by a blit before the read).
+    lines           100,000 random segments 5-100 px long, width 1, depth tested.
+    instancing      10,000 copies of an 80-triangle icosphere on a jittered 3D grid, each moved,
+                    scaled and coloured by per-instance attributes (``pr.per_instance``), diffuse,
+                    depth test, back faces culled: ``draw(..., instances=10000)`` against
+                    glDrawElementsInstanced.
+    instancing-merged  the same 800,000 triangles as one merged mesh built in numpy (the
+                    attributes repeated per vertex), non-instanced on both sides: what instancing
+                    must cost no more than.
 
 Pixel agreement per scene: the fraction of pixels whose coverage (alpha > 0 over a transparent
 clear) is the same in both images, and the fraction of colour channels within 2/255.
@@ -207,6 +215,34 @@ void main() {
 }
 """
 GL_UNIFORM_NAMES = {"texture": "u_texture"}
+# The instancing rows: each copy of the mesh moved, scaled and coloured by its instance's
+# attributes (per instance in "instancing", repeated per vertex in "instancing-merged").
+INSTANCED_VS = """#version 330
+uniform mat4 mvp;
+in vec3 in_position;
+in vec3 in_normal;
+in vec3 in_offset;
+in float in_scale;
+in vec3 in_color;
+out vec3 v_normal;
+out vec3 v_color;
+void main() {
+    gl_Position = mvp * vec4(in_position * in_scale + in_offset, 1.0);
+    v_normal = in_normal;
+    v_color = in_color;
+}
+"""
+INSTANCED_FS = """#version 330
+uniform vec3 light_dir;
+uniform float ambient;
+in vec3 v_normal;
+in vec3 v_color;
+out vec4 f_color;
+void main() {
+    vec3 n = normalize(v_normal);
+    f_color = vec4(v_color * (ambient + max(dot(n, light_dir), 0.0)), 1.0);
+}
+"""
 
 
 # Shaders of the textured rows that pyraster.shaders does not have; the GLSL above is the same.
@@ -229,6 +265,20 @@ def fs_textured_diffuse(v, u, frag, dv):
     texel = pr.texture_grad(u.texture, v[1], dv[0][1], dv[1][1])  # trilinear with a mip chain
     c = pr.mul(pr.vec3(texel), u.ambient + lambert)
     return (c[0], c[1], c[2], 1.0)
+
+
+@pr.vertex
+def vs_instanced(a, u):
+    return u.mvp @ pr.vec4(a.position * a.scale + a.offset, 1.0), pr.varyings(n=a.normal, c=a.color)
+
+
+@pr.fragment
+def fs_instanced(v, u):
+    n = pr.normalize(v.n)
+    return pr.vec4(v.c * (u.ambient + max(pr.dot(n, u.light_dir), 0.0)), 1.0)
+
+
+INSTANCED = pr.Program(vs_instanced, fs_instanced)
 
 
 # Run in a fresh interpreter for the compile-cost rows; prints one JSON line.
@@ -288,6 +338,8 @@ class SceneSpec:
     notes: list[str] = field(default_factory=list)  # shown beside the row
     primitive: str = "triangles"  # GL's mode, the same on both sides
     line_width: float = 1.0  # for the line modes
+    instances: Optional[int] = None  # glDraw*Instanced's count; None: not instanced
+    per_instance: tuple = ()  # the attributes with one row per instance
 
     def size(self, default: int) -> tuple[int, int]:
         """(width, height) of this scene's framebuffers."""
@@ -626,15 +678,21 @@ def pyraster_framebuffer(spec: SceneSpec, size: int, **options: Any) -> Any:
     return pr.Framebuffer(w, h, depth="depth24", samples=spec.samples, **options)
 
 
+def _pr_attributes(spec: SceneSpec, d: DrawSpec) -> dict:
+    if not spec.per_instance:
+        return d.attributes
+    return {k: pr.per_instance(a) if k in spec.per_instance else a for k, a in d.attributes.items()}
+
+
 def pyraster_frame(spec: SceneSpec, fb: Any, program: Any = None) -> Callable[[], np.ndarray]:
     """Clear + draw(s) into ``fb``; returns ``fb.color``. Stats of the last frame in ``.stats``."""
     prog = spec.program if program is None else program
 
     def frame() -> np.ndarray:
         fb.clear(CLEAR, 1.0)
-        frame.stats = [pr.draw(fb, prog, d.attributes, d.indices, d.uniforms, cull=spec.cull,
+        frame.stats = [pr.draw(fb, prog, _pr_attributes(spec, d), d.indices, d.uniforms, cull=spec.cull,
                                depth_func=spec.depth_func, primitive=spec.primitive,
-                               line_width=spec.line_width) for d in spec.draws]
+                               line_width=spec.line_width, instances=spec.instances) for d in spec.draws]
         return fb.color
 
     frame.stats = []
@@ -675,7 +733,8 @@ class GLBench:
         for d in spec.draws:  # repeated draws of one DrawSpec share one VAO
             if id(d) not in handles:
                 bufs = {d.gl_names[k]: np.asarray(a, np.float32) for k, a in d.attributes.items()}
-                handles[id(d)] = r.prepare(prog, bufs, d.indices)
+                handles[id(d)] = r.prepare(prog, bufs, d.indices,
+                                           per_instance=[d.gl_names[k] for k in spec.per_instance])
                 self._handles.append((r, handles[id(d)]))
         uniforms = {GL_UNIFORM_NAMES.get(k, k): v for k, v in spec.draws[0].uniforms.items()}
         rest, textures = r.bind_textures(prog, uniforms)  # one program: uniforms shared by the draws
@@ -705,7 +764,7 @@ class GLBench:
                 ctx.line_width = spec.line_width
                 mode = {"triangles": moderngl.TRIANGLES, "lines": moderngl.LINES}[spec.primitive]
                 for hd in seq:
-                    hd.vao.render(mode, vertices=hd.vertices)
+                    hd.vao.render(mode, vertices=hd.vertices, instances=spec.instances or 1)
                 if r.resolve_fbo is not fbo:
                     ctx.copy_framebuffer(r.resolve_fbo, fbo)  # the MSAA resolve
                 r.resolve_fbo.read_into(out, viewport=(0, 0, w, h), components=4, alignment=1)
@@ -1113,12 +1172,48 @@ def random_lines(size: int, count: int, seed: int = 3) -> SceneSpec:
     return spec
 
 
+def instanced_meshes(size: int, count: int, merged: bool = False, subdivisions: int = 1,
+                     seed: int = 7) -> SceneSpec:
+    """``count`` copies of a small mesh (icosphere(1), 80 triangles) on a jittered 3D grid in
+    front of the camera, each with its offset, scale and colour, diffuse, depth test, back faces
+    culled: drawn instanced (glDrawElementsInstanced, issue 16's row) or, ``merged``, as one mesh
+    of all the copies built in numpy (the same triangles, the same image)."""
+    from pyraster import scene
+
+    v, f = scene.icosphere(subdivisions)
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(count ** (1 / 3)))
+    cells = np.stack(np.unravel_index(np.arange(count), (side, side, side)), -1)
+    offset = (cells + rng.uniform(-0.2, 0.2, (count, 3)) - (side - 1) / 2) * (2.0 / side)
+    scale = rng.uniform(0.25, 0.45, count) * (2.0 / side)
+    color = rng.uniform(0.2, 1.0, (count, 3))
+    view = scene.look_at((0.6, 0.5, 3.2), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    mvp = scene.perspective(40.0, 1.0, 1.0, 6.0) @ view
+    uniforms = {"mvp": mvp, "light_dir": LIGHT_DIR, "ambient": 0.15}
+    names = {"position": "in_position", "normal": "in_normal", "offset": "in_offset", "scale": "in_scale",
+             "color": "in_color"}
+    name, per = ("instancing-merged", ()) if merged else ("instancing", ("offset", "scale", "color"))
+    if merged:
+        n = len(v)
+        attrs = {"position": np.tile(v, (count, 1)), "normal": np.tile(v, (count, 1)),
+                 "offset": np.repeat(offset, n, 0), "scale": np.repeat(scale, n),
+                 "color": np.repeat(color, n, 0)}
+        d = DrawSpec(attrs, (f[None] + n * np.arange(count)[:, None, None]).reshape(-1, 3), uniforms, names)
+    else:
+        d = DrawSpec({"position": v, "normal": v, "offset": offset, "scale": scale, "color": color},
+                     np.asarray(f), uniforms, names)
+    spec = SceneSpec(name, count * len(f), INSTANCED, (INSTANCED_VS, INSTANCED_FS), [d], "back", "less",
+                     instances=None if merged else count, per_instance=per)
+    spec.notes.append(f"{count} copies of a {len(f)}-triangle mesh, " + ("merged" if merged else "instanced"))
+    return spec
+
+
 def _div(a: Optional[float], b: Optional[float]) -> Optional[float]:
     return a / b if a is not None and b else None
 
 
 ROW_NAMES = ("small-tris", "mesh", "small-scene", "fill-8x", "overdraw-8x", "large-tris", "plane-bilinear",
-             "plane-trilinear", "textured-mesh", "mesh-msaa4x", "lines")
+             "plane-trilinear", "textured-mesh", "mesh-msaa4x", "lines", "instancing", "instancing-merged")
 SCALING_GOALS = (0.8, 1.8, 5.0)  # issue 13: ratio pr/gl at most 0.8; speed-up 1 -> 2 threads >= 1.8 over 5 ms
 
 
@@ -1138,6 +1233,8 @@ def scene_factories(args: argparse.Namespace, size: int) -> dict[str, Callable[[
         "textured-mesh": lambda: textured_mesh(args.meshes),
         "mesh-msaa4x": lambda: mesh_scene(size, subdiv, args.mesh, samples=4),
         "lines": lambda: random_lines(size, 10_000 if args.quick else 100_000),
+        "instancing": lambda: instanced_meshes(size, 1_000 if args.quick else 10_000),
+        "instancing-merged": lambda: instanced_meshes(size, 1_000 if args.quick else 10_000, merged=True),
     }
 
 
