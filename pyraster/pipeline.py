@@ -92,13 +92,16 @@ class DrawCall:
     line_width: Optional[float] = None  # pixels, for the line modes (then indices is (m, 2))
     viewport: Optional[tuple] = None  # (x, y, w, h) rendered pixels, y from the top; None: all
     scissor: Optional[tuple] = None  # (x0, y0, x1, y1) inclusive rendered pixels; None: all
-    instance_vertices: int = 0  # vertices per instance (instanced draws repeat them; 0: all)
+    instance_vertices: int = 0  # the vertices of one instance (rows of a per-vertex attribute)
+    instances: int = 1
+    divisors: dict = dataclasses.field(default_factory=dict)  # name -> divisor, per-instance ones
     nprim: int = 0  # primitives per instance: gl_PrimitiveID and triangle_id count modulo it
     point_lower_left: bool = False  # gl_PointCoord's origin is GL_LOWER_LEFT
 
     @property
     def vertices(self) -> int:
-        return next(iter(self.attributes.values())).shape[0]
+        """Vertices shaded: those of one instance times the instances."""
+        return self.instance_vertices * self.instances
 
     @property
     def size(self) -> tuple[int, int]:
@@ -377,7 +380,8 @@ def _vertex_stage(call: DrawCall, variant: Variant, u) -> Vertices:
     coord = 2 if "point_coord" in call.program.fragment_inputs else 0
     var = np.empty((n, variant.nvar + coord))
     var[:, variant.nvar:] = 0.0
-    variant.vertex(n, call.instance_vertices or n, *(call.attributes[name] for name, _ in call.attr_spec),
+    divs = np.array([call.divisors.get(name, 0) for name, _ in call.attr_spec] or [0], np.int64)
+    variant.vertex(n, call.instance_vertices, divs, *(call.attributes[name] for name, _ in call.attr_spec),
                    u, pos, var)
     if call.zero_to_one:
         # z' = 2z - w maps 0 <= z <= w onto OpenGL's -w <= z' <= w, so assembly clips at z >= 0
@@ -422,6 +426,8 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
         elif name != "color":
             targets.append(target(name))
     uv = call.attributes["uv"] if "uv" in call.builtins else np.zeros((0, 2))
+    if "uv" in call.builtins and (call.instances != 1 or "uv" in call.divisors):  # per shaded vertex
+        uv = inputs.instanced_rows(uv, call.instance_vertices, call.instances, call.divisors.get("uv", 0))
     width, height = call.size
     frags = np.zeros(bins.ntx * bins.nty, np.int64)
     variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
@@ -471,8 +477,8 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
     arrays, attr_spec, tris, uvals, divisors = _vertex_inputs(program, attributes, indices, uniforms,
                                                               primitive, restart_index, count)
     nv, nprim = next(a.shape[0] for k, a in arrays.items() if k not in divisors), tris.shape[0]
-    if count != 1 or divisors:
-        arrays, tris = inputs.instanced(arrays, divisors, tris, count)
+    if count != 1:  # the vertex kernel reads the attributes' rows per instance (divisors)
+        tris = inputs.instanced_primitives(tris, nv, count)
     out_spec, builtins = _output_spec(framebuffer, program, outputs)
     if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
             or not -2**31 <= int(draw_id) < 2**31):
@@ -503,7 +509,8 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
                   front_ccw=(front_face == "ccw") if "front_facing" in program.fragment_inputs else None)
     return DrawCall(framebuffer, program, arrays, attr_spec, tris, uvals, state, inputs.CULL_MODES[cull],
                     front_face == "ccw", painter, painter_key, on_cycle, clip_depth == "zero_to_one",
-                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box, nv, nprim,
+                    frozenset(builtins), inv_proj, int(draw_id), size, lwidth, vp, box, nv, count,
+                    divisors, nprim,
                     point_coord_origin == "lower_left")
 
 

@@ -172,20 +172,23 @@ def vertex_kernel(attr_spec, info: ShaderInfo) -> str:
     and the varying floats the fragment shader reads (``ShaderInfo.stored_varyings``)."""
     aparams = "".join(f"A_{n}, " for n, _ in attr_spec)
 
-    def field(n: str, w: int) -> str:  # (n, 2..4) arrays arrive as vec2..vec4
-        comps = "".join(f"A_{n}[i, {c}], " for c in range(w))
-        return f"A_{n}[i]" if w == 0 else (f"_PrVec{w}({comps[:-2]})" if 2 <= w <= 4 else f"({comps})")
-    fields = [field(n, w) for n, w in attr_spec]
-    # Instanced draws shade nv vertices per instance, instance by instance (nv = n otherwise):
+    def field(n: str, w: int, k: int) -> str:  # (n, 2..4) arrays arrive as vec2..vec4
+        comps = "".join(f"A_{n}[r{k}, {c}], " for c in range(w))
+        return f"A_{n}[r{k}]" if w == 0 else (f"_PrVec{w}({comps[:-2]})" if 2 <= w <= 4 else f"({comps})")
+    fields = [field(n, w, k) for k, (n, w) in enumerate(attr_spec)]
+    # Instanced draws shade the nv vertices instance after instance (nv = n otherwise), reading
+    # attribute k's row j of the vertex or, with divisor divs[k] > 0, the instance's row.
     # gl_VertexID is the vertex's index in the user's arrays, gl_InstanceID the instance's.
-    ids = {"vertex_id": "i % nv", "instance_id": "i // nv"}
+    ids = {"vertex_id": "j", "instance_id": "inst"}
     extra = "".join(f", {ids[x]}" for x in info.vs_inputs)
-    body = [f"a = _PrAttributes({', '.join(fields)})", f"out = _pr_vs(a, u{extra})"]
+    body = ["j = i", "inst = 0", block("if nv != n:", "j = i % nv", "inst = i // nv")]
+    body += [f"r{k} = j if divs[{k}] == 0 else inst // divs[{k}]" for k in range(len(attr_spec))]
+    body += [f"a = _PrAttributes({', '.join(fields)})", f"out = _pr_vs(a, u{extra})"]
     body += ["p = out"] if info.pos_only else ["p = out[0]", "vv = out[1]"]
     body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
     body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
     kernel = code("@_pr_njit(cache=True, nogil=True)",
-                  block(f"def _pr_vertex(part, nparts, n, nv, {aparams}ut, pos_out, var_out):",
+                  block(f"def _pr_vertex(part, nparts, n, nv, divs, {aparams}ut, pos_out, var_out):",
                         "u = _PrUniforms(*ut)",
                         "lo = n * part // nparts",
                         "hi = n * (part + 1) // nparts",

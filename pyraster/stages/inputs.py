@@ -15,7 +15,8 @@ from numba import njit
 from . import assembly
 
 __all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "PerInstance", "per_instance", "as_attribute",
-           "as_uniform", "check_name", "as_indices", "as_triangles", "as_pixels", "as_instances", "instanced"]
+           "as_uniform", "check_name", "as_indices", "as_triangles", "as_pixels", "as_instances",
+           "instanced_primitives", "instanced_rows"]
 
 MAX_ATTRIBUTE_WIDTH = 16
 # OpenGL's modes, as ``draw(primitive=...)`` names them.
@@ -73,24 +74,21 @@ def as_instances(instances: Any) -> int:
     return int(instances)
 
 
-def instanced(arrays: dict, divisors: dict, prims: np.ndarray, count: int) -> tuple[dict, np.ndarray]:
-    """The arrays and primitives of ``count`` instances as one draw: the ``n`` per-vertex rows
-    repeated instance after instance (vertex ``i * n + j`` is vertex ``j`` of instance ``i``),
-    a per-instance attribute's row ``i // divisor`` repeated over instance ``i``'s vertices, and
-    the primitives' vertex indices offset by ``i * n`` for instance ``i``, in instance order (as
-    GL draws instances). ``divisors`` names the per-instance attributes; they were checked to
-    have enough rows."""
-    n = next(a.shape[0] for name, a in arrays.items() if name not in divisors)
-    out = {}
-    for name, a in arrays.items():
-        if name in divisors:
-            rows = np.arange(count) // divisors[name]
-            out[name] = np.ascontiguousarray(np.repeat(a[rows], n, axis=0))
-        else:
-            out[name] = np.ascontiguousarray(np.tile(a, (count,) + (1,) * (a.ndim - 1)))
+def instanced_primitives(prims: np.ndarray, n: int, count: int) -> np.ndarray:
+    """The primitives of ``count`` instances of ``n`` vertices as one draw, in instance order (as
+    GL draws instances): instance ``i``'s vertex ``j`` is shaded as vertex ``i * n + j``."""
     offsets = n * np.arange(count, dtype=np.int64)
-    tiled = (prims[None, :, :] + offsets[:, None, None]).reshape(-1, prims.shape[1])
-    return out, np.ascontiguousarray(tiled)
+    return np.ascontiguousarray((prims[None, :, :] + offsets[:, None, None]).reshape(-1, prims.shape[1]))
+
+
+def instanced_rows(a: np.ndarray, n: int, count: int, divisor: int) -> np.ndarray:
+    """An attribute's rows per shaded vertex of ``count`` instances of ``n`` vertices: a per-vertex
+    one (``divisor`` 0) repeated instance after instance, a per-instance one's row
+    ``i // divisor`` repeated over instance ``i``'s vertices (the vertex kernel reads the rows
+    so without copying; this is for what reads them per shaded vertex after it)."""
+    if divisor:
+        return np.ascontiguousarray(np.repeat(a[np.arange(count) // divisor], n, axis=0))
+    return np.ascontiguousarray(np.tile(a, (count,) + (1,) * (a.ndim - 1)))
 
 
 def as_attribute(name: str, value: Any) -> np.ndarray:

@@ -46,12 +46,18 @@ _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp']
 _PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4, 3], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
-def _pr_vertex(part, nparts, n, nv, A_position, ut, pos_out, var_out):
+def _pr_vertex(part, nparts, n, nv, divs, A_position, ut, pos_out, var_out):
     u = _PrUniforms(*ut)
     lo = n * part // nparts
     hi = n * (part + 1) // nparts
     for i in range(lo, hi):
-        a = _PrAttributes(_PrVec3(A_position[i, 0], A_position[i, 1], A_position[i, 2]))
+        j = i
+        inst = 0
+        if nv != n:
+            j = i % nv
+            inst = i // nv
+        r0 = j if divs[0] == 0 else inst // divs[0]
+        a = _PrAttributes(_PrVec3(A_position[r0, 0], A_position[r0, 1], A_position[r0, 2]))
         out = _pr_vs(a, u)
         p = out[0]
         vv = out[1]
