@@ -14,14 +14,81 @@ from numba import njit
 
 from . import assembly
 
-__all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "as_attribute", "as_uniform", "check_name",
-           "as_indices", "as_triangles", "as_pixels"]
+__all__ = ["MAX_ATTRIBUTE_WIDTH", "CULL_MODES", "PRIMITIVES", "PerInstance", "per_instance", "as_attribute",
+           "as_uniform", "check_name", "as_indices", "as_triangles", "as_pixels", "as_instances",
+           "instanced_primitives", "instanced_rows"]
 
 MAX_ATTRIBUTE_WIDTH = 16
 # OpenGL's modes, as ``draw(primitive=...)`` names them.
 PRIMITIVES = ("triangles", "triangle_strip", "triangle_fan", "points", "lines", "line_strip", "line_loop")
 LINE_MODES = ("lines", "line_strip", "line_loop")
 CULL_MODES = {"none": assembly.CULL_NONE, "back": assembly.CULL_BACK, "front": assembly.CULL_FRONT}
+
+
+class PerInstance:
+    """An attribute with one row per instance (``per_instance``): row ``i // divisor`` for
+    instance ``i``, the same for all of an instance's vertices."""
+    __slots__ = ("array", "divisor")
+
+    def __init__(self, array: Any, divisor: int = 1) -> None:
+        if (isinstance(divisor, (bool, np.bool_)) or not isinstance(divisor, (int, np.integer))
+                or divisor < 1):
+            raise ValueError(f"per_instance divisor must be an integer >= 1, got {divisor!r}")
+        self.array = array
+        self.divisor = int(divisor)
+
+    def __repr__(self) -> str:
+        return f"per_instance(<{np.shape(self.array)}>, divisor={self.divisor})"
+
+
+def per_instance(array: Any, divisor: int = 1) -> PerInstance:
+    """Mark an attribute as per instance, as ``glVertexAttribDivisor(index, divisor)`` (or
+    moderngl's ``"/i"`` buffer format) does: ``draw(..., instances=N)`` gives instance ``i``'s
+    vertices row ``i // divisor`` of ``array``, which needs at least ``ceil(N / divisor)`` rows
+    (more are allowed and unused, as in GL).
+
+    Parameters
+    ----------
+    array : (k,) or (k, c) array
+        One row per instance (per ``divisor`` instances), read by the vertex shader as ``a.NAME``
+        like any attribute.
+    divisor : int
+        Instances per row, >= 1 (GL's divisor 0, per vertex, is a plain attribute).
+
+    Returns
+    -------
+    PerInstance
+        To be given as the attribute's value in ``draw``'s ``attributes`` mapping.
+    """
+    return PerInstance(array, divisor)
+
+
+def as_instances(instances: Any) -> int:
+    """``draw``'s instance count: None (one, not instanced) or an int >= 0 (0 draws nothing)."""
+    if instances is None:
+        return 1
+    if isinstance(instances, (bool, np.bool_)) or not isinstance(instances, (int, np.integer)):
+        raise TypeError(f"instances must be an integer >= 0 (or None), got {instances!r}")
+    if instances < 0:
+        raise ValueError(f"instances must be >= 0, got {instances}")
+    return int(instances)
+
+
+def instanced_primitives(prims: np.ndarray, n: int, count: int) -> np.ndarray:
+    """The primitives of ``count`` instances of ``n`` vertices as one draw, in instance order (as
+    GL draws instances): instance ``i``'s vertex ``j`` is shaded as vertex ``i * n + j``."""
+    offsets = n * np.arange(count, dtype=np.int64)
+    return np.ascontiguousarray((prims[None, :, :] + offsets[:, None, None]).reshape(-1, prims.shape[1]))
+
+
+def instanced_rows(a: np.ndarray, n: int, count: int, divisor: int) -> np.ndarray:
+    """An attribute's rows per shaded vertex of ``count`` instances of ``n`` vertices: a per-vertex
+    one (``divisor`` 0) repeated instance after instance, a per-instance one's row
+    ``i // divisor`` repeated over instance ``i``'s vertices (the vertex kernel reads the rows
+    so without copying; this is for what reads them per shaded vertex after it)."""
+    if divisor:
+        return np.ascontiguousarray(np.repeat(a[np.arange(count) // divisor], n, axis=0))
+    return np.ascontiguousarray(np.tile(a, (count,) + (1,) * (a.ndim - 1)))
 
 
 def as_attribute(name: str, value: Any) -> np.ndarray:
