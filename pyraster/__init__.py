@@ -17,7 +17,9 @@ from .frontend import glsl  # noqa: E402 - the finder above must be in place fir
 from .frontend.compiler import ShaderError, cache_dir  # noqa: E402
 from .frontend.glsl import *  # noqa: E402,F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
 from .frontend.program import Program, as_attributes, as_uniforms, fragment, vertex  # noqa: E402
+from .passes import fullscreen  # noqa: E402
 from .pipeline import DrawStats, draw  # noqa: E402
+from .resources.render_textures import RenderTexture  # noqa: E402
 from .resources.textures import Texture  # noqa: E402
 from .stages import painter  # noqa: E402
 from .targets.blend import Blend  # noqa: E402
@@ -43,6 +45,7 @@ def __getattr__(name: str):
 
 
 __all__ = ["Blend", "Framebuffer", "Attachment", "visualize", "Program", "DrawStats", "draw", "vertex",
-           "fragment", "ShaderError", "Texture", "as_uniforms", "as_attributes", "cache_dir", "glsl",
+           "fragment", "ShaderError", "Texture", "RenderTexture",
+           "fullscreen", "as_uniforms", "as_attributes", "cache_dir", "glsl",
            "painter",
            "BUILTIN_OUTPUTS"] + list(glsl.__all__)

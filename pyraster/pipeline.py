@@ -22,6 +22,7 @@ import numpy as np
 from .frontend import compiler
 from .frontend.compiler import State, Variant
 from .frontend.program import Program
+from .resources.render_textures import RenderTexture
 from .stages import assembly, binning, inputs, lines, points, raster
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
@@ -435,6 +436,7 @@ def _validate(framebuffer, program, attributes, indices, uniforms, *, cull, fron
     arrays, attr_spec, tris, uvals = _vertex_inputs(program, attributes, indices, uniforms, primitive,
                                                     restart_index)
     out_spec, builtins = _output_spec(framebuffer, program, outputs)
+    _check_feedback(framebuffer, uniforms, out_spec, any(mask), depth_func is not None and depth_write)
     if (isinstance(draw_id, bool) or not isinstance(draw_id, (int, np.integer))
             or not -2**31 <= int(draw_id) < 2**31):
         raise ValueError(f"draw_id must be a 32-bit integer, got {draw_id!r}")
@@ -610,6 +612,23 @@ def _output_spec(fb: Framebuffer, program: Program, outputs) -> tuple[tuple, set
                              f"(add it with Framebuffer(..., attachments=...))")
         spec.append((name, slot, fb.formats[name][0]))  # built-ins' formats: checked by Framebuffer
     return tuple(spec), builtins
+
+
+def _check_feedback(fb: Framebuffer, uniforms: Mapping, out_spec: tuple, color: bool, depth: bool) -> None:
+    """GL's rendering feedback loop as an error: a uniform samples an attachment this draw writes
+    (render textures read the attachment's memory in place, so the result would depend on the
+    order pixels are drawn in)."""
+    written = {"depth"} if depth else set()
+    for name, _, _ in out_spec:
+        if name == "knn":
+            written |= set(K_NEAREST_OUTPUTS)
+        elif name != "color" or color:
+            written.add(name)
+    for uname, value in uniforms.items():
+        if isinstance(value, RenderTexture) and value.framebuffer is fb and value.name in written:
+            raise ValueError(f"uniform {uname!r} samples the attachment {value.name!r} that this draw also "
+                             f"writes (a feedback loop, undefined in GL): render into another framebuffer, "
+                             f"or disable the write (depth_write=False, color_mask, outputs=)")
 
 
 def _inverse_projection(projection, why: set) -> np.ndarray:

@@ -30,6 +30,7 @@ from numba.core.errors import TypingError
 from numba.extending import NativeValue, intrinsic, models, overload, register_model, typeof_impl, unbox
 
 from ..resources.textures import TextureSpec
+from . import render_sampling as _rs
 from .vectors import (
     ERROR_MARK,
     MATRICES,
@@ -597,7 +598,11 @@ def _py_lambda(size, d_dx: tuple, d_dy: tuple) -> float:
 def texture(tex, coord):
     """RGBA of texture ``tex`` at normalized ``coord`` (s, (s, t) or (s, t, r); 0..1 across the
     texture, t = 0 at the bottom row), base level, with the texture's filter and wrap modes:
-    GLSL's ``texture`` without mipmapping (use ``texture_grad`` with derivatives for that)."""
+    GLSL's ``texture`` without mipmapping (use ``texture_grad`` with derivatives for that).
+    On a shadow sampler (``Framebuffer.texture(..., compare=)``), ``coord`` is (s, t, ref) and the
+    result the comparison's, a float in [0, 1] (``pyraster.frontend.render_sampling``)."""
+    if _rs.is_render_uniform(tex):
+        return _rs.py_texture(tex, coord)
     t = _py_tex(tex)
     return vec4(*_py_level(t, 0, _py_coord(coord, len(t[2]))))
 
@@ -605,6 +610,8 @@ def texture(tex, coord):
 def texture_lod(tex, coord, lod):
     """RGBA of ``tex`` at ``coord`` and level of detail ``lod`` (0 = base level; clamped to the
     last level; fractional lods blend two levels with filter "linear"), GLSL's ``textureLod``."""
+    if _rs.is_render_uniform(tex):
+        return _rs.py_texture_lod(tex, coord, lod)
     t = _py_tex(tex)
     lam = float(lod)
     return vec4(*_py_sample(t, _py_coord(coord, len(t[2])), 0.0 if lam != lam else lam))
@@ -614,13 +621,16 @@ def texture_grad(tex, coord, d_dx, d_dy):
     """RGBA of ``tex`` at ``coord``, the level of detail from the screen-space derivatives of the
     coordinates (``d_dx`` = d coord / dx, ``d_dy`` = d coord / dy, e.g. from a fragment shader's
     ``dv`` argument): lambda = log2(max(|d_dx * size|, |d_dy * size|)), GLSL's ``textureGrad``."""
+    if _rs.is_render_uniform(tex):
+        return _rs.py_texture_grad(tex, coord, d_dx, d_dy)
     t = _py_tex(tex)
     n = len(t[2])
     c = _py_coord(coord, n)
     return vec4(*_py_sample(t, c, _py_lambda(t[2], _py_coord(d_dx, n), _py_coord(d_dy, n))))
 
 
-__all__ += ["texture", "texture_lod", "texture_grad"]
+__all__ += ["texture", "texture_lod", "texture_grad", "shadow_pcf"]
+shadow_pcf = _rs.shadow_pcf
 
 
 # Numba side: one generated function per overload, dimension and TextureSpec, straight-line
@@ -909,6 +919,9 @@ def _sampler(tex, params: str, setup: str, n: int, lam: Optional[str], grad_setu
 
 @overload(texture, inline="always")
 def _ol_texture(tex, coord):
+    rt = _rs.render_sampler("texture", tex, _kind(coord)[1] if _kind(coord)[0] == "v" else 1)
+    if rt is not None:  # a render texture (an attachment sampled in place)
+        return rt
     n = _tex_dims(tex, "texture")
     setup = _tex_setup(_coord_refs(coord, n, "texture", "coord"))
     return _sampler(tex, "tex, coord", setup, n, None)
@@ -916,6 +929,9 @@ def _ol_texture(tex, coord):
 
 @overload(texture_lod, inline="always")
 def _ol_texture_lod(tex, coord, lod):
+    rt = _rs.render_sampler("texture_lod", tex, _kind(coord)[1] if _kind(coord)[0] == "v" else 1)
+    if rt is not None:
+        return rt
     n = _tex_dims(tex, "texture_lod")
     if _kind(lod)[0] != "s":
         raise TypingError(ERROR_MARK + f"texture_lod: lod must be a number, got {lod}")
@@ -925,8 +941,18 @@ def _ol_texture_lod(tex, coord, lod):
 
 @overload(texture_grad, inline="always")
 def _ol_texture_grad(tex, coord, d_dx, d_dy):
+    rt = _rs.render_sampler("texture_grad", tex, _kind(coord)[1] if _kind(coord)[0] == "v" else 1)
+    if rt is not None:
+        return rt
     n = _tex_dims(tex, "texture_grad")
     setup = _tex_setup(_coord_refs(coord, n, "texture_grad", "coord"))
     grad = _tex_lambda_src(_coord_refs(d_dx, n, "texture_grad", "d_dx"),
                            _coord_refs(d_dy, n, "texture_grad", "d_dy"))
     return _sampler(tex, "tex, coord, d_dx, d_dy", setup, n, "lam_grad", grad)
+
+
+@overload(shadow_pcf, inline="always")
+def _ol_shadow_pcf(tex, coord, radius):
+    if _kind(radius)[0] != "s":
+        raise TypingError(ERROR_MARK + f"shadow_pcf: radius must be a number, got {radius}")
+    return _rs.pcf_sampler(tex, _vec_len(coord, "shadow_pcf") if _kind(coord)[0] == "v" else 1)

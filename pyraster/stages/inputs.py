@@ -39,21 +39,22 @@ def as_attribute(name: str, value: Any) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.float64)
 
 
-_TEXTURE: list = []  # the Texture class, imported at the first uniform (not at import time)
+_TEXTURE: list = []  # the texture classes, imported at the first uniform (not at import time)
 
 
-def _texture_class() -> type:
+def _texture_class() -> tuple:
     # a function-level import statement per uniform cost 2-190 us per call here
     if not _TEXTURE:
+        from ..resources.render_textures import RenderTexture
         from ..resources.textures import Texture
 
-        _TEXTURE.append(Texture)
+        _TEXTURE.append((Texture, RenderTexture))
     return _TEXTURE[0]
 
 
 def as_uniform(name: str, value: Any):
     """Uniform values as shaders see them: numbers, vector tuples, matrices as tuples of rows,
-    larger arrays as float64 (or int64) arrays; a Texture as its tuple (``Texture.uniform``)."""
+    larger arrays as float64 (or int64) arrays; a Texture or RenderTexture as its tuple (``.uniform``)."""
     if isinstance(value, _texture_class()):
         return value.uniform
     if isinstance(value, (bool, np.bool_)):

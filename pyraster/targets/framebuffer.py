@@ -27,6 +27,7 @@ import numpy as np
 from numba import njit
 
 from ..resources.images import png_bytes
+from ..resources.render_textures import RenderTexture
 from ..stages import parallel
 
 MAX_SIZE = 32768  # per side; keeps window coordinates well inside the guard band's exact range
@@ -252,6 +253,21 @@ class Framebuffer:
         except KeyError:
             raise KeyError(f"this framebuffer has no attachment {name!r}; "
                            f"it has {sorted(self.attachments)}") from None
+
+    def texture(self, name: str = "color", filter: str = "linear", wrap="clamp", mipmap: bool = False,
+                compare: Optional[str] = None) -> RenderTexture:
+        """Attachment ``name`` as a texture for later draws, without a copy (render to texture):
+        its base level is ``fb[name]`` itself, so what the next draws into it, the texture shows.
+        ``compare`` (the depth attachment) makes a shadow sampler. A draw that writes an
+        attachment it also samples raises an error (GL's feedback loop). See
+        ``pyraster.resources.render_textures.RenderTexture``.
+
+        >>> fb = Framebuffer(4, 2)
+        >>> import numpy as np
+        >>> np.shares_memory(fb.texture("depth", compare="lequal").uniform[0], fb.depth)
+        True
+        """
+        return RenderTexture(self, name, filter=filter, wrap=wrap, mipmap=mipmap, compare=compare)
 
     def sample_data(self, name: str) -> np.ndarray:
         """Per-sample storage of ``name``: (H*f, W*f, samples, ...); the image itself when not
