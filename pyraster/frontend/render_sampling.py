@@ -190,7 +190,8 @@ def _compare(base, s, t, ref, filt, ws, wt, func, scale, clamp_ref):
     c10 = _passes(ref, _fetch_base(base, i1, j0, scale)[0], func)
     c01 = _passes(ref, _fetch_base(base, i0, j1, scale)[0], func)
     c11 = _passes(ref, _fetch_base(base, i1, j1, scale)[0], func)
-    return (1.0 - a) * (1.0 - b) * c00 + a * (1.0 - b) * c10 + (1.0 - a) * b * c01 + a * b * c11
+    r = (1.0 - a) * (1.0 - b) * c00 + a * (1.0 - b) * c10 + (1.0 - a) * b * c01 + a * b * c11
+    return min(max(r, 0.0), 1.0)  # the weights' sum may round past 1 by an ulp
 
 
 @_jit
