@@ -159,7 +159,10 @@ def test_shadow_pass_matches_llvmpipe(gl, filt, func):
         with gl.ctx:
             tex.release()
     diff = np.abs(out.color[..., 0].astype(int) - ref[..., 0].astype(int))
-    assert (diff <= 2).mean() >= 0.99, f"{filt} {func}: {(diff <= 2).mean():.4%} within 2/255, max {diff.max()}"
+    ok = (diff <= 2).mean()
+    print(f"shadow pass vs llvmpipe, {filt} {func}: {ok:.4%} within 2/255, {(diff == 0).mean():.4%} equal, "
+          f"max {diff.max()}")
+    assert ok >= 0.99, f"{filt} {func}: {ok:.4%} of pixels within 2/255, max diff {diff.max()}"
     # and the compiled shader equals the Python reference (texture and PCF channels)
     ys, xs = np.mgrid[0:gl.height, 0:gl.width]
     s, t = (xs + 0.5) / gl.width, (gl.height - ys - 0.5) / gl.height
