@@ -38,7 +38,7 @@ import numpy as np
 
 from pyraster.lighting import BLINN
 
-__all__ = ["Sphere", "Rectangle", "Hits", "pixel_rays", "cast", "shade", "render",
+__all__ = ["Sphere", "Rectangle", "Hits", "pixel_rays", "cast", "occluded", "shade", "render",
            "ErrorStats", "errors", "window_depth", "quantize_depth", "depth_step",
            "predicted_z_fighting", "z_fight_fraction"]
 
@@ -188,6 +188,37 @@ def cast(shapes: Sequence[Shape], view: np.ndarray, projection: np.ndarray, widt
     pos = d * np.where(hit, best, 0.0)[..., None]
     dist = np.where(hit, -pos[..., 2], np.inf)
     return Hits(sid, dist, pos, normal, uv)
+
+
+def occluded(shapes: Sequence[Shape], origins: np.ndarray, directions: np.ndarray,
+             max_distance=np.inf) -> np.ndarray:
+    """Whether each ray ``origins + t * directions`` (world coordinates, (..., 3); directions need
+    not be unit) hits any shape for 0 < t < ``max_distance`` (in units of |direction|; scalar or
+    (...)): exact shadow rays, e.g. towards a light. A hollow box is 6 Rectangles."""
+    o = np.asarray(origins, dtype=np.float64)
+    d = np.asarray(directions, dtype=np.float64)
+    tmax = np.broadcast_to(np.asarray(max_distance, dtype=np.float64), o.shape[:-1])
+    hit = np.zeros(o.shape[:-1], bool)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for s in shapes:
+            if isinstance(s, Sphere):
+                oc = o - np.asarray(s.center, dtype=np.float64)
+                a = np.einsum("...i,...i", d, d)
+                b = np.einsum("...i,...i", oc, d)
+                disc = b * b - a * (np.einsum("...i,...i", oc, oc) - float(s.radius) ** 2)
+                root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+                t0, t1 = (-b - root) / a, (-b + root) / a
+                hit |= ((t0 > 0) & (t0 < tmax)) | ((t1 > 0) & (t1 < tmax))
+            elif isinstance(s, Rectangle):
+                c, u, v = (np.asarray(x, dtype=np.float64) for x in (s.center, s.u_axis, s.v_axis))
+                nn = np.cross(u, v)
+                t = ((c - o) @ nn) / (d @ nn)
+                p = o + d * t[..., None] - c
+                inside = (np.abs(p @ u / (u @ u)) <= 1.0) & (np.abs(p @ v / (v @ v)) <= 1.0)
+                hit |= inside & (t > 0) & (t < tmax)
+            else:
+                raise TypeError(f"expected Sphere or Rectangle, got {type(s).__name__}")
+    return hit
 
 
 def _unit(x: np.ndarray) -> np.ndarray:

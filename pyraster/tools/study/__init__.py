@@ -11,6 +11,7 @@ machine and command) into ``DIR`` (default ``docs/study``), plus ``index.md`` li
     filtering      nearest, bilinear, mipmapped filters on a receding checkerboard
     versus_gl      pyraster vs Mesa llvmpipe on the benchmark scenes
     precision      float32 vs float64 interpolation: grazing plane, scene far from the origin
+    shadows        shadow maps vs ray-cast shadows: acne and peter-panning vs map size and bias
 
 The truth every study scores against is ``pyraster.truth`` (float64 ray casting). ``--quick``
 uses small sizes (a smoke test for CI, about a minute). ``recommend`` picks the cheapest shading
@@ -27,7 +28,8 @@ from .shading import ShadingScene
 __all__ = ["STUDIES", "run", "recommend", "recommend_depth", "z_fighting_risk", "CostModel",
            "Recommendation", "ShadingScene"]
 
-STUDIES = ("shading", "depth", "interpolation", "hidden", "filtering", "versus_gl", "precision")
+STUDIES = ("shading", "depth", "interpolation", "hidden", "filtering", "versus_gl", "precision",
+           "shadows")
 
 
 def run(out_dir: "str | os.PathLike", quick: bool = False,
