@@ -12,7 +12,8 @@ Slope-scaled depth bias: the point is moved towards the light by
 ``(bias_const + bias_slope * tan(theta)) * texel`` before the lookup, ``theta`` the angle between
 the normal and the light and ``texel`` a shadow-map texel's width in world units at that point.
 The map holds the depth at texel centres, and a receiver up to ~0.7 texel from one differs from
-it by up to 0.7 * texel * tan(theta): too little bias and surfaces shadow themselves (acne), too
+it by up to 0.7 * texel * tan(theta) (and PCF's taps, ``pcf`` texels away, by more: the slope
+term grows by 1.5 * pcf): too little bias and surfaces shadow themselves (acne), too
 much and shadows detach from their casters (peter-panning). ``pyraster.study.shadows`` measures
 both against exact ray-cast shadows (``pyraster.truth.occluded``).
 
@@ -43,7 +44,9 @@ def light_visibility(shadow_map, light_vp, p, n, l, texel, bias_const, bias_slop
     with unit normal ``n``: the biased point's depth from the light against the shadow map."""
     c = max(pr.dot(n, l), 1e-3)
     tan_theta = min(pr.sqrt(1.0 - c * c) / c, 10.0)
-    q = light_vp @ pr.vec4(p + l * ((bias_const + bias_slope * tan_theta) * texel), 1.0)
+    # PCF's taps reach up to 1.5 * pcf texels further along the slope: more bias, or they acne
+    slope = bias_slope + 1.5 * pcf
+    q = light_vp @ pr.vec4(p + l * ((bias_const + slope * tan_theta) * texel), 1.0)
     ndc = q.xyz / q.w
     coord = pr.vec3(0.5 * ndc.x + 0.5, 0.5 * ndc.y + 0.5, 0.5 * ndc.z + 0.5)  # window coordinates
     if pcf > 0:

@@ -2,7 +2,8 @@
 
 Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
 gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, and aux_color.png,
-aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of a coarse torus
+aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), and shadow.png,
+ssao.png and deferred.png (multi-pass: ``render_multipass``), of a coarse torus
 lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
 on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat
 shading shows its facets and Gouraud smears the highlight that Phong keeps.
@@ -95,6 +96,34 @@ def render_all(out_dir: str | Path) -> list[Path]:
         path = out / file
         fb.save(str(path), name)
         written.append(path)
+    return written + render_multipass(out)
+
+
+def render_multipass(out_dir: str | Path) -> list[Path]:
+    """The multi-pass images: shadow.png (``shaders.shadow``: two shadow maps of 2048^2, then the
+    lit pass sampling them, 3x3 PCF), ssao.png (``shaders.post.ssao`` of its scene's depth
+    and normals, a full-screen pass) and deferred.png (``shaders.deferred``: a G-buffer, then 32
+    point lights in a full-screen pass)."""
+    import pyraster as pr
+    from pyraster.shaders import deferred, post, shadow, unlit
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fb, _ = shadow.render(W, H, 2048, pcf=1)
+    written = [out / "shadow.png"]
+    fb.save(str(written[0]))
+    view, proj = shadow.camera(W, H)
+    gb = pr.Framebuffer(W, H, attachments=("depth_linear", "normal"))
+    for mesh, model, color, _ in shadow.default_scene():
+        pr.draw(gb, unlit.program_uniform_color, {"position": mesh.positions}, mesh.faces,
+                {"mvp": proj @ view @ model, "color": (*color, 1.0)}, outputs=("depth_linear", "normal"),
+                projection=proj, cull="back")
+    ao = post.ssao(gb, proj, radius=1.0)
+    written.append(out / "ssao.png")
+    ao.save(str(written[-1]))
+    _, lit = deferred.render(W, H, n_lights=32)
+    written.append(out / "deferred.png")
+    lit.save(str(written[-1]))
     return written
 
 
