@@ -11,7 +11,7 @@ import pytest
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 # Ours are expected to show pictures; other notebooks (a study with charts) only have to run.
-DISPLAY_IMAGES = {"first_image.ipynb", "tour.ipynb"}
+DISPLAY_IMAGES = {"first_image.ipynb", "tour.ipynb", "multipass.ipynb"}
 
 
 def _pngs(cells) -> int:
