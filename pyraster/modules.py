@@ -37,6 +37,7 @@ PUBLIC = {
     "notebook": "pyraster.tools.notebook",
     "testing": "pyraster.tools.testing",
     "bench": "pyraster.tools.bench",
+    "bench_multipass": "pyraster.tools.bench_multipass",
     "study": "pyraster.tools.study",
     "gallery": "pyraster.tools.gallery",
     "truth": "pyraster.tools.truth",

@@ -86,7 +86,8 @@ def light_uniforms(view, n_lights: int = 32, radius: float = 3.0):
             "ks": 0.4, "shininess": 32.0}
 
 
-def _draws(objects, view, proj):
+def draws(objects, view, proj):
+    """(mesh, uniforms of ``phong.vs``) of each object."""
     for mesh, model, color, _ in objects:
         mv = view @ model
         yield mesh, {"mvp": proj @ mv, "model_view": mv, "normal_matrix": scene.normal_matrix(mv),
@@ -97,29 +98,37 @@ def forward(width, height, objects, view, proj, n_lights=32):
     """One pass: every object lit by every light per fragment (rgba8)."""
     fb = pr.Framebuffer(width, height).clear(BACKGROUND)
     lu = light_uniforms(view, n_lights)
-    for mesh, u in _draws(objects, view, proj):
+    for mesh, u in draws(objects, view, proj):
         pr.draw(fb, forward_program, {"position": mesh.positions, "normal": mesh.normals}, mesh.faces,
                 dict(u, **lu), cull="back")
     return fb
 
 
-def gbuffer(width, height, objects, view, proj):
-    """Pass 1: albedo, eye-space normal and depth."""
-    gb = pr.Framebuffer(width, height, attachments={"albedo": "rgba32f", "n_eye": "rgb32f"})
-    for mesh, u in _draws(objects, view, proj):
+def gbuffer(width, height, objects, view, proj, gb=None):
+    """Pass 1: albedo, eye-space normal and depth (into ``gb``, cleared, when given)."""
+    if gb is None:
+        gb = pr.Framebuffer(width, height, attachments={"albedo": "rgba32f", "n_eye": "rgb32f"})
+    else:
+        gb.clear()
+    for mesh, u in draws(objects, view, proj):
         pr.draw(gb, gbuffer_program, {"position": mesh.positions, "normal": mesh.normals}, mesh.faces, u,
                 cull="back")
     return gb
 
 
-def lighting(gb, view, proj, n_lights=32):
-    """Pass 2: the full-screen lighting of the G-buffer ``gb`` (rgba8)."""
-    out = pr.Framebuffer(gb.width, gb.height, depth=None)
-    u = dict(light_uniforms(view, n_lights), depth=gb.texture("depth", filter="nearest"),
-             n_eye=gb.texture("n_eye", filter="nearest"), albedo=gb.texture("albedo", filter="nearest"),
-             inv_proj=np.linalg.inv(proj), background=BACKGROUND)
-    pr.fullscreen(out, fs_lighting, u)
+def lighting(gb, view, proj, n_lights=32, out=None, background=BACKGROUND):
+    """Pass 2: the full-screen lighting of the G-buffer ``gb`` (into a new rgba8 framebuffer, or
+    ``out``)."""
+    out = pr.Framebuffer(gb.width, gb.height, depth=None) if out is None else out
+    pr.fullscreen(out, fs_lighting, lighting_uniforms(gb, view, proj, n_lights, background))
     return out
+
+
+def lighting_uniforms(gb, view, proj, n_lights=32, background=BACKGROUND) -> dict:
+    """The lighting pass's uniforms: the G-buffer's attachments as textures, the lights."""
+    return dict(light_uniforms(view, n_lights), depth=gb.texture("depth", filter="nearest"),
+                n_eye=gb.texture("n_eye", filter="nearest"), albedo=gb.texture("albedo", filter="nearest"),
+                inv_proj=np.linalg.inv(proj), background=tuple(background))
 
 
 def render(width=320, height=240, n_lights=32):

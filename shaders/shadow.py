@@ -151,9 +151,10 @@ def default_scene():
     return objects
 
 
-def shadow_map(objects, light_vp: np.ndarray, size: int) -> pr.Framebuffer:
-    """Pass 1: the depth of the scene seen from a light (colour writes off)."""
-    fb = pr.Framebuffer(size, size, depth="float32")
+def shadow_map(objects, light_vp: np.ndarray, size: int, fb=None) -> pr.Framebuffer:
+    """Pass 1: the depth of the scene seen from a light (colour writes off), into a new
+    framebuffer or into ``fb`` (cleared first)."""
+    fb = pr.Framebuffer(size, size, depth="float32") if fb is None else fb.clear()
     for mesh, model, _, _ in objects:
         pr.draw(fb, unlit.program_uniform_color, {"position": mesh.positions}, mesh.faces,
                 {"mvp": light_vp @ model, "color": (0.0, 0.0, 0.0, 1.0)}, color_mask=(False,) * 4)
@@ -178,18 +179,35 @@ def render(width: int = 320, height: int = 240, map_size: int = 2048, bias=DEFAU
         maps = (shadow_map(objects, dir_vp, map_size), shadow_map(objects, spot_vp, map_size))
     view, proj = camera(width, height)
     fb = pr.Framebuffer(width, height, attachments={"shadow": "rg32f"}).clear((0.55, 0.65, 0.8, 1.0))
+    lit_pass(fb, objects, lit_uniforms(proj @ view, maps, lights, map_size, bias, pcf))
+    return fb, maps
+
+
+def lit_uniforms(view_proj, maps, lights, map_size: int, bias=DEFAULT_BIAS, pcf: int = 0) -> dict:
+    """The lit pass's uniforms (but ``model`` and ``color``, per object): the camera, both
+    lights and their shadow maps (``maps``: the two framebuffers of ``shadow_map``) as shadow
+    samplers."""
+    sun, spot = lights
+    dir_vp, dir_texel = sun.matrices(map_size)
+    spot_vp, spot_texel = spot.matrices(map_size)
     d = np.asarray(sun.direction, float) / np.linalg.norm(sun.direction)
-    u = {"view_proj": proj @ view, "dir_l": tuple(d), "dir_vp": dir_vp, "dir_texel": dir_texel,
-         "dir_map": maps[0].texture("depth", filter="nearest", compare="lequal"),
+    u = {"view_proj": view_proj, "dir_l": tuple(d), "dir_vp": dir_vp, "dir_texel": dir_texel,
+         "dir_map": maps and maps[0].texture("depth", filter="nearest", compare="lequal"),
          "dir_color": sun.color, "spot_pos": spot.position, "spot_axis": tuple(spot.axis()),
          "spot_cos": float(np.cos(np.radians(spot.cone))), "spot_vp": spot_vp, "spot_texel": spot_texel,
-         "spot_map": maps[1].texture("depth", filter="nearest", compare="lequal"),
+         "spot_map": maps and maps[1].texture("depth", filter="nearest", compare="lequal"),
          "spot_color": spot.color, "ambient": (0.18, 0.2, 0.24), "bias_const": float(bias[0]),
          "bias_slope": float(bias[1]), "pcf": int(pcf)}
+    if maps is None:  # the numbers alone (for equivalent GLSL, which binds its own maps)
+        del u["dir_map"], u["spot_map"]
+    return u
+
+
+def lit_pass(fb, objects, u: dict) -> None:
+    """Pass 2: every object drawn with the lit program (``u`` from ``lit_uniforms``)."""
     for mesh, model, color, _ in objects:
         pr.draw(fb, lit_program, {"position": mesh.positions, "normal": mesh.normals}, mesh.faces,
                 dict(u, model=model, color=color), cull="back")
-    return fb, maps
 
 
 def truth_visibility(width: int = 320, height: int = 240, objects=None, lights=(Directional(), Spot())):

@@ -1119,6 +1119,7 @@ def _div(a: Optional[float], b: Optional[float]) -> Optional[float]:
 
 ROW_NAMES = ("small-tris", "mesh", "small-scene", "fill-8x", "overdraw-8x", "large-tris", "plane-bilinear",
              "plane-trilinear", "textured-mesh", "mesh-msaa4x", "lines")
+MULTIPASS_ROWS = ("shadow", "deferred")  # several passes a frame (bench_multipass.py); only with --rows
 SCALING_GOALS = (0.8, 1.8, 5.0)  # issue 13: ratio pr/gl at most 0.8; speed-up 1 -> 2 threads >= 1.8 over 5 ms
 
 
@@ -1138,7 +1139,16 @@ def scene_factories(args: argparse.Namespace, size: int) -> dict[str, Callable[[
         "textured-mesh": lambda: textured_mesh(args.meshes),
         "mesh-msaa4x": lambda: mesh_scene(size, subdiv, args.mesh, samples=4),
         "lines": lambda: random_lines(size, 10_000 if args.quick else 100_000),
+        # several passes each (pyraster/tools/bench_multipass.py)
+        "shadow": lambda: _multipass().shadow_scene(size),
+        "deferred": lambda: _multipass().deferred_scene(size),
     }
+
+
+def _multipass():
+    from pyraster import bench_multipass  # built on this module's Row, time_frames, agreement
+
+    return bench_multipass
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -1151,7 +1161,8 @@ def _parser() -> argparse.ArgumentParser:
                          f"(default {SHARED_MESHES})")
     ap.add_argument("--rows", default=None,
                     help="comma-separated rows of the scene table to run (default all: "
-                         + ",".join(ROW_NAMES) + ")")
+                         + ",".join(ROW_NAMES) + "; also the multi-pass rows "
+                         + ",".join(MULTIPASS_ROWS) + ")")
     ap.add_argument("--quick", action="store_true",
                     help="256x256, 10k small triangles, icosphere(4), repeat 3 (smoke test)")
     ap.add_argument("--big", action="store_true",
@@ -1177,9 +1188,9 @@ def _selected(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[str
     if args.rows is None:
         return list(ROW_NAMES)
     names = [n.strip() for n in args.rows.split(",") if n.strip()]
-    unknown = [n for n in names if n not in ROW_NAMES]
+    unknown = [n for n in names if n not in ROW_NAMES + MULTIPASS_ROWS]
     if unknown or not names:
-        ap.error(f"--rows: unknown row(s) {unknown}; choose from {','.join(ROW_NAMES)}")
+        ap.error(f"--rows: unknown row(s) {unknown}; choose from {','.join(ROW_NAMES + MULTIPASS_ROWS)}")
     return names
 
 
@@ -1216,7 +1227,10 @@ def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional
         except Exception as e:  # noqa: BLE001
             rows.append(Row(name, 0, error=f"setup: {type(e).__name__}: {e}"))
             continue
-        rows.append(bench_scene(spec, size, repeat, gl))
+        if isinstance(spec, SceneSpec):
+            rows.append(bench_scene(spec, size, repeat, gl))
+        else:  # a multi-pass scene
+            rows.append(_multipass().bench_row(spec, repeat, gl))
         print(f"  done {spec.name}", file=sys.stderr, flush=True)
     if args.big:
         rows.append(bench_scene(small_tris(3840, 1_000_000, height=2160, name="big-4k"), 3840,
