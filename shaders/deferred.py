@@ -23,13 +23,14 @@ from pyraster.shaders import phong
 
 def shade_points(p_eye, n, base, u):
     """RGB of eye-space point ``p_eye`` with unit normal ``n`` and colour ``base`` under the point
-    lights ``u.light_pos`` (N, 3, eye space) and ``u.light_color`` (N, 3)."""
+    lights ``u.light_pos`` (3N,: x, y, z of each, eye space) and ``u.light_color`` (3N,)."""
     v = pr.normalize(-p_eye)  # towards the eye
     diffuse = pr.vec3(u.ka, u.ka, u.ka)
     specular = pr.vec3(0.0, 0.0, 0.0)
-    for i in range(len(u.light_pos)):  # an (N, 3) array; a tuple of vec3 for N <= 4
-        lp = pr.vec3(u.light_pos[i][0], u.light_pos[i][1], u.light_pos[i][2])
-        lc = pr.vec3(u.light_color[i][0], u.light_color[i][1], u.light_color[i][2])
+    # flat arrays: a row of an (N, 3) one would be a new array view per light and pixel (10x slower)
+    for i in range(u.light_pos.shape[0] // 3):
+        lp = pr.vec3(u.light_pos[3 * i], u.light_pos[3 * i + 1], u.light_pos[3 * i + 2])
+        lc = pr.vec3(u.light_color[3 * i], u.light_color[3 * i + 1], u.light_color[3 * i + 2])
         to_light = lp - p_eye
         d = pr.length(to_light)
         fade = max(1.0 - d / u.light_radius, 0.0)
@@ -82,8 +83,8 @@ def lights(n: int = 32, seed: int = 0, view=None):
 
 def light_uniforms(view, n_lights: int = 32, radius: float = 3.0):
     pos, col = lights(n_lights, view=view)
-    return {"light_pos": pos, "light_color": col, "light_radius": float(radius), "ka": 0.08, "kd": 0.8,
-            "ks": 0.4, "shininess": 32.0}
+    return {"light_pos": pos.ravel(), "light_color": col.ravel(), "light_radius": float(radius),
+            "ka": 0.08, "kd": 0.8, "ks": 0.4, "shininess": 32.0}
 
 
 def draws(objects, view, proj):

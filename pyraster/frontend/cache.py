@@ -58,7 +58,8 @@ def cache_dir() -> Path:
 # package): the code generators, the template and emitter, the blend code, the helpers kernels call.
 KERNEL_SOURCES = ("frontend/analysis.py", "frontend/shader_types.py", "frontend/codegen.py",
                   "frontend/compiler.py", "frontend/glsl.py", "stages/emitter.py", "stages/raster.py",
-                  "stages/assembly.py", "stages/parallel.py", "targets/blend.py")
+                  "stages/assembly.py", "stages/parallel.py", "targets/blend.py",
+                  "frontend/render_sampling.py")
 
 
 def _version() -> str:

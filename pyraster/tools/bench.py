@@ -963,6 +963,38 @@ def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) 
     return row
 
 
+def bench_multipass(spec: Any, repeat: int, gl: Optional[GLBench]) -> Row:
+    """The row of a multi-pass scene (``bench_multipass.MultiPassScene``): warm-up, alternating
+    timed frames, agreement of the images."""
+    row = Row(spec.name, spec.triangles, spec.width, spec.height)
+    try:
+        prf = spec.pyraster()
+        t = time.perf_counter()
+        pr_img = prf().copy()
+        row.pr_first_ms = (time.perf_counter() - t) * 1e3
+        prf()
+    except Exception as e:  # noqa: BLE001 - report and go on with the other scenes
+        row.error = f"pyraster: {type(e).__name__}: {e}"
+        return row
+    frames = [prf]
+    if gl is not None:
+        try:
+            glf = spec.gl(gl)
+            gl_img = glf().copy()
+            glf()
+            frames.append(glf)
+            row.coverage, row.channels = agreement(pr_img, gl_img)
+        except Exception as e:  # noqa: BLE001
+            row.notes.append(f"llvmpipe failed: {type(e).__name__}: {e}")
+    times = time_frames(frames, repeat)
+    row.pr_ms = statistics.median(times[0]) * 1e3
+    if len(times) > 1:
+        row.gl_ms = statistics.median(times[1]) * 1e3
+    row.covered = int(np.count_nonzero(pr_img[..., 3]))
+    row.notes = spec.notes + row.notes
+    return row
+
+
 # (label, framebuffer keyword arguments, draw outputs); None: the default colour-only draw
 OUTPUT_VARIANTS = [
     ("colour only", {}, None),
@@ -1146,7 +1178,7 @@ def scene_factories(args: argparse.Namespace, size: int) -> dict[str, Callable[[
 
 
 def _multipass():
-    from pyraster import bench_multipass  # built on this module's Row, time_frames, agreement
+    from pyraster import bench_multipass  # the scenes; their row is bench_multipass() below
 
     return bench_multipass
 
@@ -1230,7 +1262,7 @@ def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional
         if isinstance(spec, SceneSpec):
             rows.append(bench_scene(spec, size, repeat, gl))
         else:  # a multi-pass scene
-            rows.append(_multipass().bench_row(spec, repeat, gl))
+            rows.append(bench_multipass(spec, repeat, gl))
         print(f"  done {spec.name}", file=sys.stderr, flush=True)
     if args.big:
         rows.append(bench_scene(small_tris(3840, 1_000_000, height=2160, name="big-4k"), 3840,

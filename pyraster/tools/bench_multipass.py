@@ -274,7 +274,8 @@ def deferred_scene(size: int) -> MultiPassScene:
 
 
 def _light_uniforms(deferred, view, proj) -> dict:
-    return dict(deferred.light_uniforms(view, N_LIGHTS), inv_proj=np.linalg.inv(proj), background=CLEAR)
+    u = dict(deferred.light_uniforms(view, N_LIGHTS), inv_proj=np.linalg.inv(proj), background=CLEAR)
+    return dict(u, light_pos=u["light_pos"].reshape(-1, 3), light_color=u["light_color"].reshape(-1, 3))
 
 
 def _gl_deferred_frame(gl, draws, lu, w, h):
@@ -325,38 +326,3 @@ def _gl_deferred_frame(gl, draws, lu, w, h):
             return out[::-1]
     return frame
 
-
-def bench_row(spec: MultiPassScene, repeat: int, gl) -> Any:
-    """The bench's ``Row`` of a multi-pass scene: warm-up, alternating timed frames, agreement."""
-    import statistics
-    import time
-
-    from pyraster import bench
-
-    row = bench.Row(spec.name, spec.triangles, spec.width, spec.height)
-    try:
-        prf = spec.pyraster()
-        t = time.perf_counter()
-        pr_img = prf().copy()
-        row.pr_first_ms = (time.perf_counter() - t) * 1e3
-        prf()
-    except Exception as e:  # noqa: BLE001 - report and go on with the other scenes
-        row.error = f"pyraster: {type(e).__name__}: {e}"
-        return row
-    frames = [prf]
-    if gl is not None:
-        try:
-            glf = spec.gl(gl)
-            gl_img = glf().copy()
-            glf()
-            frames.append(glf)
-            row.coverage, row.channels = bench.agreement(pr_img, gl_img)
-        except Exception as e:  # noqa: BLE001
-            row.notes.append(f"llvmpipe failed: {type(e).__name__}: {e}")
-    times = bench.time_frames(frames, repeat)
-    row.pr_ms = statistics.median(times[0]) * 1e3
-    if len(times) > 1:
-        row.gl_ms = statistics.median(times[1]) * 1e3
-    row.covered = int(np.count_nonzero(pr_img[..., 3]))
-    row.notes = spec.notes + row.notes
-    return row
