@@ -1022,6 +1022,38 @@ def bench_scene(spec: SceneSpec, size: int, repeat: int, gl: Optional[GLBench]) 
     return row
 
 
+def bench_multipass(spec: Any, repeat: int, gl: Optional[GLBench]) -> Row:
+    """The row of a multi-pass scene (``bench_multipass.MultiPassScene``): warm-up, alternating
+    timed frames, agreement of the images."""
+    row = Row(spec.name, spec.triangles, spec.width, spec.height)
+    try:
+        prf = spec.pyraster()
+        t = time.perf_counter()
+        pr_img = prf().copy()
+        row.pr_first_ms = (time.perf_counter() - t) * 1e3
+        prf()
+    except Exception as e:  # noqa: BLE001 - report and go on with the other scenes
+        row.error = f"pyraster: {type(e).__name__}: {e}"
+        return row
+    frames = [prf]
+    if gl is not None:
+        try:
+            glf = spec.gl(gl)
+            gl_img = glf().copy()
+            glf()
+            frames.append(glf)
+            row.coverage, row.channels = agreement(pr_img, gl_img)
+        except Exception as e:  # noqa: BLE001
+            row.notes.append(f"llvmpipe failed: {type(e).__name__}: {e}")
+    times = time_frames(frames, repeat)
+    row.pr_ms = statistics.median(times[0]) * 1e3
+    if len(times) > 1:
+        row.gl_ms = statistics.median(times[1]) * 1e3
+    row.covered = int(np.count_nonzero(pr_img[..., 3]))
+    row.notes = spec.notes + row.notes
+    return row
+
+
 # (label, framebuffer keyword arguments, draw outputs); None: the default colour-only draw
 OUTPUT_VARIANTS = [
     ("colour only", {}, None),
@@ -1214,6 +1246,7 @@ def _div(a: Optional[float], b: Optional[float]) -> Optional[float]:
 
 ROW_NAMES = ("small-tris", "mesh", "small-scene", "fill-8x", "overdraw-8x", "large-tris", "plane-bilinear",
              "plane-trilinear", "textured-mesh", "mesh-msaa4x", "lines", "instancing", "instancing-merged")
+MULTIPASS_ROWS = ("shadow", "deferred")  # several passes a frame (bench_multipass.py); only with --rows
 SCALING_GOALS = (0.8, 1.8, 5.0)  # issue 13: ratio pr/gl at most 0.8; speed-up 1 -> 2 threads >= 1.8 over 5 ms
 
 
@@ -1235,7 +1268,16 @@ def scene_factories(args: argparse.Namespace, size: int) -> dict[str, Callable[[
         "lines": lambda: random_lines(size, 10_000 if args.quick else 100_000),
         "instancing": lambda: instanced_meshes(size, 1_000 if args.quick else 10_000),
         "instancing-merged": lambda: instanced_meshes(size, 1_000 if args.quick else 10_000, merged=True),
+        # several passes each (pyraster/tools/bench_multipass.py)
+        "shadow": lambda: _multipass().shadow_scene(size),
+        "deferred": lambda: _multipass().deferred_scene(size),
     }
+
+
+def _multipass():
+    from pyraster import bench_multipass  # the scenes; their row is bench_multipass() below
+
+    return bench_multipass
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -1248,7 +1290,8 @@ def _parser() -> argparse.ArgumentParser:
                          f"(default {SHARED_MESHES})")
     ap.add_argument("--rows", default=None,
                     help="comma-separated rows of the scene table to run (default all: "
-                         + ",".join(ROW_NAMES) + ")")
+                         + ",".join(ROW_NAMES) + "; also the multi-pass rows "
+                         + ",".join(MULTIPASS_ROWS) + ")")
     ap.add_argument("--quick", action="store_true",
                     help="256x256, 10k small triangles, icosphere(4), repeat 3 (smoke test)")
     ap.add_argument("--big", action="store_true",
@@ -1274,9 +1317,9 @@ def _selected(ap: argparse.ArgumentParser, args: argparse.Namespace) -> list[str
     if args.rows is None:
         return list(ROW_NAMES)
     names = [n.strip() for n in args.rows.split(",") if n.strip()]
-    unknown = [n for n in names if n not in ROW_NAMES]
+    unknown = [n for n in names if n not in ROW_NAMES + MULTIPASS_ROWS]
     if unknown or not names:
-        ap.error(f"--rows: unknown row(s) {unknown}; choose from {','.join(ROW_NAMES)}")
+        ap.error(f"--rows: unknown row(s) {unknown}; choose from {','.join(ROW_NAMES + MULTIPASS_ROWS)}")
     return names
 
 
@@ -1313,7 +1356,10 @@ def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional
         except Exception as e:  # noqa: BLE001
             rows.append(Row(name, 0, error=f"setup: {type(e).__name__}: {e}"))
             continue
-        rows.append(bench_scene(spec, size, repeat, gl))
+        if isinstance(spec, SceneSpec):
+            rows.append(bench_scene(spec, size, repeat, gl))
+        else:  # a multi-pass scene
+            rows.append(bench_multipass(spec, repeat, gl))
         print(f"  done {spec.name}", file=sys.stderr, flush=True)
     if args.big:
         rows.append(bench_scene(small_tris(3840, 1_000_000, height=2160, name="big-4k"), 3840,
