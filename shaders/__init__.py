@@ -10,11 +10,14 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
   material)`` (see ``pyraster.lighting``) and a ``program_vertex_color`` taking the base colour per
   vertex.
 - ``normals``: eye-space normals as colour. ``depth``: linear eye depth as grey.
+- ``wireframe``: the triangles' edges, a constant width in pixels and anti-aliased, over a
+  Phong-lit surface, from the rasterizer's barycentrics (hidden edges hidden by the surface).
 - ``textured``: a texture (``pyraster.Texture``) as the base colour, unlit (``program``) or with
   Phong lighting (``program_phong``); trilinear mipmapping from the exact uv derivatives.
 """
 from __future__ import annotations
 
-from . import blinn_phong, depth, diffuse, flat, gouraud, normals, phong, textured, unlit
+from . import blinn_phong, depth, diffuse, flat, gouraud, normals, phong, textured, unlit, wireframe
 
-__all__ = ["blinn_phong", "depth", "diffuse", "flat", "gouraud", "normals", "phong", "textured", "unlit"]
+__all__ = ["blinn_phong", "depth", "diffuse", "flat", "gouraud", "normals", "phong", "textured", "unlit",
+           "wireframe"]

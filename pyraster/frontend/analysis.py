@@ -33,12 +33,17 @@ from .vectors import ShaderError
 
 __all__ = ["ShaderError", "Source", "Line", "Func", "pyfunc", "where", "function_ast", "params",
            "attribute_uses", "subscript_uses", "source_for", "items_code", "merge", "FS_INPUTS",
+           "BARY_INPUTS",
            "VS_INPUTS", "shader_inputs"]
 
 # Built-in inputs, GLSL's names, taken by a shader as extra parameters of these names (after
 # (varyings, uniforms) or (attributes, uniforms)), in any order; generated only when taken.
 FS_INPUTS = {"gl_FragCoord": "frag_coord", "gl_FrontFacing": "front_facing",
-             "gl_PrimitiveID": "primitive_id", "dv": "derivatives"}
+             "gl_PrimitiveID": "primitive_id", "dv": "derivatives",
+             "gl_BaryCoord": "bary", "gl_BaryCoordNoPersp": "bary_noperspective",
+             "dBaryCoord": "bary_derivatives", "dBaryCoordNoPersp": "bary_noperspective_derivatives"}
+# The barycentric inputs (read the user's triangle through its parent; codegen.fragment_inputs).
+BARY_INPUTS = frozenset({"bary", "bary_noperspective", "bary_derivatives", "bary_noperspective_derivatives"})
 VS_INPUTS = {"gl_VertexID": "vertex_id"}
 
 

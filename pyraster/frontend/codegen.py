@@ -16,6 +16,7 @@ flat_loads          flat varyings: the provoking vertex's value, of the user's t
 interpolation       the interpolated varyings (per qualifier) and their tuple ``v``
 derivatives         exact screen-space derivatives ``dv`` (fragment shaders taking them)
 fragment_inputs     the built-in inputs gl_FrontFacing and gl_PrimitiveID, per triangle
+barycentric_inputs  the built-in inputs gl_BaryCoord, gl_BaryCoordNoPersp and their derivatives
 coverage            the row's span; per-sample offsets and the coverage mask (MSAA)
 depth_test          the depth test at the centre, or per sample (MSAA)
 builtin_outputs     triangle ids, draw id, depths, face normal, barycentrics, uv
@@ -44,13 +45,15 @@ from ..stages.emitter import Code, block, check_reads, code, emit, fill
 from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
 from ..targets.blend import blend_code, unorm8_code
 from ..targets.framebuffer import ATTACHMENT_FORMATS
+from .analysis import BARY_INPUTS as BARY_FS
 from .analysis import Item, items_code
 from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
-           "flat_loads", "fragment_inputs", "interpolation", "derivatives", "coverage", "depth_test",
+           "flat_loads", "fragment_inputs", "barycentric_inputs", "interpolation",
+           "derivatives", "coverage", "depth_test",
            "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
@@ -286,6 +289,54 @@ def fragment_inputs(info: ShaderInfo, front_ccw: bool = True) -> Code:
                      " + hw0 * (hx1 * hy2 - hy1 * hx2)")
         lines.append(f"ff = (fdet > 0.0) == {bool(front_ccw)}")
     return code(*lines, title="built-in inputs: gl_PrimitiveID, gl_FrontFacing")
+
+
+def barycentric_inputs(info: ShaderInfo) -> Staged:
+    """gl_BaryCoord (``gb``), gl_BaryCoordNoPersp (``gn``) and their exact derivatives per pixel
+    (``gbd``, ``gnd``: ``pr.Derivatives``, d/dx along a row, d/dy down the rows, as ``dv``), as
+    GL_EXT_fragment_shader_barycentric's, of the user's triangle (so clipping does not change them).
+
+    With the user's clip-space columns h_k = (x_k, y_k, w_k) and the cofactors c_k = h_a x h_b
+    ((a, b) the other two vertices, as ``builtin_outputs``), al_k = c_k . (xn, yn, 1) is affine in
+    NDC and the perspective-correct barycentrics are al_k / sum(al). Since c_k . h_j = det [h0 h1
+    h2] when j == k and 0 otherwise, sum_k w_k c_k = det (0, 0, 1): the screen-linear barycentrics
+    al_k w_k / det are affine in the window with constant slopes, so |l_k| / |grad l_k| is the
+    exact distance in pixels to the line of edge k (the wireframe set's edge width).
+    """
+    need = BARY_FS & set(info.fs_inputs)
+    if not need:
+        return Staged(Code(), Code())
+    tri = ["gpid = parent[ti]", "gsx = 2.0 / width", "gsy = 2.0 / height"]
+    for k in range(3):
+        tri.append(f"gj{k} = indices[gpid, {k}]")
+        tri += [f"g{c}{k} = pos_clip[gj{k}, {i}]" for c, i in (("x", 0), ("y", 1), ("w", 3))]
+    for k, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
+        tri += [f"gkx{k} = gy{a} * gw{b} - gw{a} * gy{b}", f"gky{k} = gw{a} * gx{b} - gx{a} * gw{b}",
+                f"gkw{k} = gx{a} * gy{b} - gy{a} * gx{b}"]
+    pix = ["gxn = (px + 0.5) * gsx - 1.0", "gyn = 1.0 - fy * gsy"]
+    pix += [f"ga{k} = gkx{k} * gxn + gky{k} * gyn + gkw{k}" for k in range(3)]
+    if need & {"bary", "bary_derivatives"}:
+        tri += ["gsumx = gkx0 + gkx1 + gkx2", "gsumy = gky0 + gky1 + gky2"]
+        pix += ["gs = ga0 + ga1 + ga2", "gi = 1.0 / gs if gs != 0.0 else 0.0"]
+        pix += [f"gb{k} = ga{k} * gi" for k in range(3)]
+        pix.append("gb = _PrVec3(gb0, gb1, gb2)")
+        if "bary_derivatives" in need:  # d(al_k / s) = (d al_k - b_k ds) / s, NDC to pixels
+            dx = ", ".join(f"(gkx{k} - gb{k} * gsumx) * gi * gsx" for k in range(3))
+            dy = ", ".join(f"(gb{k} * gsumy - gky{k}) * gi * gsy" for k in range(3))
+            pix.append(f"gbd = _PrDerivatives(_PrVec3({dx}), _PrVec3({dy}))")
+    if need & {"bary_noperspective", "bary_noperspective_derivatives"}:
+        tri += ["gdet = gx0 * gkx0 + gy0 * gky0 + gw0 * gkw0",
+                "gid = 1.0 / gdet if gdet != 0.0 else 0.0"]
+        tri += [f"gq{k} = gw{k} * gid" for k in range(3)]
+        pix.append("gn = _PrVec3(ga0 * gq0, ga1 * gq1, ga2 * gq2)")
+        if "bary_noperspective_derivatives" in need:  # constant per triangle
+            dx = ", ".join(f"gkx{k} * gq{k} * gsx" for k in range(3))
+            dy = ", ".join(f"-gky{k} * gq{k} * gsy" for k in range(3))
+            tri.append(f"gnd = _PrDerivatives(_PrVec3({dx}), _PrVec3({dy}))")
+            if need == {"bary_noperspective_derivatives"}:
+                pix = []
+    return Staged(code(*tri, title="built-in inputs: barycentrics, per triangle"),
+                  code(*pix, title="built-in inputs: barycentrics"))
 
 
 def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
@@ -548,7 +599,9 @@ def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64") -> Co
     discard, and the outputs that are written unpacked into o{n}_{c}."""
     frag = ("_PrVec4(px + 0.5, fy, z, ws)" if precision == "float64"
             else "_PrVec4(px + 0.5, fy, float(z), float(ws))")
-    inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "pid"}
+    inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "pid",
+              "bary": "gb", "bary_noperspective": "gn", "bary_derivatives": "gbd",
+              "bary_noperspective_derivatives": "gnd"}
     args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
     lines = [f"res = _pr_fs({args})"]
     if info.can_discard:
@@ -671,6 +724,7 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
     shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
     screen = screen_weights(state.precision)
+    bary = barycentric_inputs(info)
     stores = output_stores(info, state, builtins.comps, targets)
     # Built-in values are computed where the first consumer needs them: before the depth test for
     # the K-nearest list (it sees every fragment), else only for fragments that pass.
@@ -688,7 +742,7 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         "prologue": builtins.prologue + bindings,
         "load": (screen.triangle + varying_loads(info.nvar, state.precision) + flat_loads(info)
                  + deriv.triangle + cov.triangle + builtins.triangle
-                 + fragment_inputs(info, state.front_ccw is not False)),
+                 + fragment_inputs(info, state.front_ccw is not False) + bary.triangle),
         "span": cov.span,
         "row": screen.row,
         "barycentrics": screen.pixel,
@@ -696,7 +750,7 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         "window_depth": screen.depth,
         "early": early,
         "weights": weights(state.interpolation, state.precision),
-        "interp": interpolation(info, state.precision) + deriv.pixel if run_shader else Code(),
+        "interp": interpolation(info, state.precision) + deriv.pixel + bary.pixel if run_shader else Code(),
         "shade": shade,
     }
 

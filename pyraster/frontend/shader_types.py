@@ -32,6 +32,7 @@ from numba import types as nbtypes
 
 from . import vectors
 from .analysis import (
+    BARY_INPUTS,
     Func,
     Item,
     Line,
@@ -147,7 +148,7 @@ class ShaderInfo:
     def needs_parent(self) -> bool:
         """Whether the tile kernel reads the user's triangle of each (flat varyings, built-ins)."""
         return (any(q.startswith("flat") for q in self.stored_qualifiers())
-                or bool({"front_facing", "primitive_id"} & set(self.fs_inputs)))
+                or bool(({"front_facing", "primitive_id"} | BARY_INPUTS) & set(self.fs_inputs)))
 
     @property
     def nvar(self) -> int:
@@ -402,6 +403,10 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     builtin_types = {"frag_coord": vectors.nb_vector_type(4), "front_facing": nbtypes.boolean,
                      "primitive_id": nbtypes.int64,  # (d/dx, d/dy) of the varyings:
                      "derivatives": nbtypes.BaseTuple.from_types([vstruct_t, vstruct_t], Derivatives)}
+    vec3_t = vectors.nb_vector_type(3)
+    bary_d = nbtypes.BaseTuple.from_types([vec3_t, vec3_t], Derivatives)
+    builtin_types.update(bary=vec3_t, bary_noperspective=vec3_t, bary_derivatives=bary_d,
+                         bary_noperspective_derivatives=bary_d)
     ftypes = [vstruct_t, utype] + [builtin_types[x] for x in fs_inputs]
     fret = _type_function(fs, disps["_pr_fs"], tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
