@@ -55,6 +55,21 @@ def test_turntable_gif(tmp_path):
     assert all(np.abs(frames[i].astype(int) - frames[i + 1].astype(int)).max() > 100 for i in range(2))
 
 
+def test_wireframe_turntable(tmp_path):
+    # the default sphere, head on: edges (dark lines) over the lit surface, wider with --line-width
+    def edges(*args):
+        out = run("render", "--wireframe", "--turntable", "2", "--camera", "0,0", "--light", "0,0,1",
+                  "-o", tmp_path / "w.gif", "--size", "64x48", *args)
+        assert out.returncode == 0, out.stderr
+        assert "2 frames" in out.stdout
+        frames = iio.imread(tmp_path / "w.gif", index=None)[..., :3].astype(int)
+        assert frames.shape[1:3] == (48, 64)  # a GIF merges equal frames (a half turn of a sphere)
+        disc = frames[:, 14:34, 22:42].sum(axis=3)  # inside the sphere's silhouette
+        return np.mean(disc < 150)
+    thin, wide = edges(), edges("--line-width", "3")
+    assert 0.1 < thin < 0.6 and wide > thin * 1.5
+
+
 def test_textured_obj_with_its_material(tmp_path):
     mesh = require_shared_mesh("cube_uv.obj")
     out = run("render", mesh, "-o", tmp_path / "cube.png", "--size", "96x96",
@@ -148,6 +163,8 @@ def test_mp4_without_plugin_says_what_to_install(tmp_path, capsys):
     (["--fov", "190"], "--fov must be in (0, 180)"),
     (["--background", "red"], "3 or 4 comma-separated numbers"),
     (["--eye", "1,2,3", "--target", "1,2,3"], "--eye and --target must differ"),
+    (["--wireframe", "--shader", "flat"], "cannot be combined with --shader flat"),
+    (["--wireframe", "--line-width", "nan"], "--line-width must be in (0, 64]"),
 ])
 def test_bad_arguments_are_usage_errors(capsys, args, message):
     with pytest.raises(SystemExit) as e:

@@ -161,18 +161,20 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
            shader: str = "phong", camera: Optional[tuple] = None, eye: Optional[tuple] = None,
            target: Optional[tuple] = None, fov: float = 40.0, lights: Optional[list] = None,
            background: Optional[tuple] = None, turntable: int = 0, fps: float = 25.0,
-           progress: bool = True) -> str:
+           progress: bool = True, line_width: float = 1.0) -> str:
     """Render ``mesh`` (or the built-in scene) to ``out``; returns a one-line summary.
 
     Raises ``_MeshError`` for the mesh (exit code 3), ``_CameraError`` for a camera that gives no
     view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
-    ``pyraster.view.Renderer`` for the shading.
+    ``pyraster.view.Renderer`` for the shading (``line_width``: the wireframe set's, in pixels).
     """
     from pyraster import view
 
     path = Path(out)
     _check_output(path, turntable)
     opts = {} if background is None else {"background": background}
+    if shader == "wireframe":
+        opts["uniforms"] = {"line_width": line_width}
     try:
         renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, **opts)
     except (OSError, ValueError) as e:
@@ -287,7 +289,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("mesh", nargs="?", help="OBJ, PLY, STL, OFF, GLB/glTF, ... (default: a built-in sphere)")
     r.add_argument("-o", "--output", default="pyraster.png",
                    help="image (.png, .jpg, ...) or, with --turntable, .gif/.mp4 (default pyraster.png)")
-    r.add_argument("--shader", choices=SHADERS, default="phong", help="shading set (default phong)")
+    r.add_argument("--shader", choices=SHADERS, help="shading set (default phong)")
+    r.add_argument("--wireframe", action="store_true",
+                   help="draw the triangles' edges over the Phong-lit surface (--shader wireframe)")
+    r.add_argument("--line-width", type=float, default=1.0, metavar="PX",
+                   help="wireframe line width in pixels (default 1)")
     r.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="default 800x600")
     r.add_argument("--camera", type=_camera_arg, metavar="AZ,EL[,DIST]",
                    help="orbit camera: azimuth and elevation in degrees, distance from the target "
@@ -368,15 +374,20 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         parser.error(f"--camera distance must be positive, got {args.camera[2]:g}")
     if args.eye is not None and args.target is not None and args.eye == args.target:
         parser.error("--eye and --target must differ")
+    if args.wireframe and args.shader not in (None, "wireframe"):
+        parser.error(f"--wireframe draws the wireframe set; it cannot be combined with --shader {args.shader}")
+    shader = "wireframe" if args.wireframe else (args.shader or "phong")
+    if not 0 < args.line_width <= 64:  # NaN fails too
+        parser.error(f"--line-width must be in (0, 64] pixels, got {args.line_width}")
     from pyraster import lighting
 
     if args.light and len(args.light) > lighting.MAX_LIGHTS:
         parser.error(f"at most {lighting.MAX_LIGHTS} --light options, got {len(args.light)}")
     try:
-        summary = render(args.mesh, args.output, args.size, args.cull, shader=args.shader,
+        summary = render(args.mesh, args.output, args.size, args.cull, shader=shader,
                          camera=args.camera, eye=args.eye, target=args.target, fov=args.fov,
                          lights=args.light, background=args.background, turntable=args.turntable,
-                         fps=args.fps, progress=not args.quiet)
+                         fps=args.fps, progress=not args.quiet, line_width=args.line_width)
     except _OutputError as e:
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_OUTPUT

@@ -1,7 +1,7 @@
 """The README gallery: one scene through each shading set, rendered by pyraster itself.
 
 Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
-gouraud.png, phong.png, normals.png, depth.png and textured.png, 320x240 each, and aux_color.png,
+gouraud.png, phong.png, normals.png, depth.png, wireframe.png and textured.png, 320x240 each, and aux_color.png,
 aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of a coarse torus
 lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
 on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat
@@ -30,7 +30,7 @@ def render_all(out_dir: str | Path) -> list[Path]:
     """Render every image of the gallery into ``out_dir``; returns the files written."""
     import pyraster as pr
     from pyraster import lighting, scene
-    from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
+    from pyraster.shaders import depth, flat, gouraud, normals, phong, textured, wireframe
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -50,6 +50,8 @@ def render_all(out_dir: str | Path) -> list[Path]:
         "normals": (normals.program, smooth, mesh.faces, normals.uniforms(model, view, proj)),
         "depth": (depth.program, {"position": mesh.positions}, mesh.faces,
                   depth.uniforms(model, view, proj)),
+        "wireframe": (wireframe.program, smooth, mesh.faces,
+                      wireframe.uniforms(model, view, proj, lights, material, line_width=1.5)),
     }
     written = []
     for name, (program, attributes, faces, uniforms) in jobs.items():

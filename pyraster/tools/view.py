@@ -25,7 +25,7 @@ from pyraster import DrawStats, Framebuffer, Program, draw, lighting, meshes, sc
 
 __all__ = ["SHADERS", "Camera", "Part", "Renderer", "load", "show", "default_lights"]
 
-SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth")
+SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth", "wireframe")
 BACKGROUND = (0.08, 0.08, 0.1, 1.0)
 FIT_MARGIN = 1.08  # a fitted camera backs off this much further, so the mesh never touches the border
 
@@ -236,9 +236,11 @@ class Renderer:
         What to draw; None is the built-in default scene (a sphere). A ``trimesh.Scene`` is drawn
         as a whole: each node's geometry with its transform, material, texture and colours, seen
         by the scene's camera when it has one (``Renderer.scene_camera``).
-    shader : {"flat", "gouraud", "phong", "textured", "normals", "depth"} or pyraster.Program
+    shader : {"flat", "gouraud", "phong", "textured", "normals", "depth", "wireframe"} or Program
         A built-in set. flat, Gouraud and Phong are lit by ``lights`` (their base colour is the
-        mesh's texture, else its vertex or face colours, else its material colour); "textured" is
+        mesh's texture, else its vertex or face colours, else its material colour); "wireframe"
+        is the triangles' edges over a Phong-lit surface of the material colour (``uniforms`` may
+        set ``line_width`` in pixels and ``line_color``, see ``pyraster.shaders.wireframe``); "textured" is
         Phong with the texture, or a checkerboard on meshes that have texture coordinates but no
         image. A ``Program`` of your own gets the attributes ``position``, ``normal`` (and ``uv``,
         ``color`` when the mesh has them) and the uniforms of ``lighting.uniforms`` plus
@@ -249,7 +251,7 @@ class Renderer:
         Clear colour, RGBA in [0, 1].
     cull : {"back", "none", "front"}
     uniforms : mapping, optional
-        Extra uniforms for a ``Program`` of your own.
+        Extra uniforms for a ``Program`` of your own, or the wireframe set's line options.
     material : lighting.Material, optional
         The material of every part (lit sets and a ``Program``'s lighting uniforms); by default
         each part's base colour with ka 0.15, kd 0.75, ks 0.35 and shininess 40.
@@ -355,7 +357,7 @@ class Renderer:
         return fb
 
     def _draw_part(self, fb: Framebuffer, index: int, part: Part, view, proj, kw: dict) -> DrawStats:
-        from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
+        from pyraster.shaders import depth, flat, gouraud, normals, phong, textured, wireframe
 
         m = part.mesh
         a = m.attributes
@@ -382,6 +384,11 @@ class Renderer:
         if shader == "depth":
             return draw(fb, depth.program, {"position": a["position"]}, m.faces,
                         depth.uniforms(model, view, proj), **kw)
+        if shader == "wireframe":
+            lines = {k: v for k, v in self.uniforms.items() if k in ("line_width", "line_color")}
+            u = wireframe.uniforms(model, view, proj, self.lights, material, **lines)
+            return draw(fb, wireframe.program, {"position": a["position"], "normal": a["normal"]}, m.faces,
+                        u, **kw)
         u = lighting.uniforms(model, view, proj, self.lights, material)
         has_tex = texture is not None and "uv" in a
         if has_tex:
