@@ -6,7 +6,8 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
 - ``unlit``: per-vertex colour. ``diffuse``: Lambert, one directional light.
 - ``flat``, ``gouraud``, ``phong``: the classic three, one lighting model (``blinn_phong.shade``,
   ambient + diffuse + Blinn-Phong or Phong specular, up to 4 directional or point lights) evaluated
-  per triangle, per vertex or per fragment; each has ``uniforms(model, view, projection, lights,
+  per vertex and held flat over each triangle (``pr.flat``), per vertex and interpolated, or per
+  fragment; each has ``uniforms(model, view, projection, lights,
   material)`` (see ``pyraster.lighting``) and a ``program_vertex_color`` taking the base colour per
   vertex.
 - ``normals``: eye-space normals as colour. ``depth``: linear eye depth as grey.

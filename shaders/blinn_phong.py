@@ -15,7 +15,8 @@ does not reach the surface (n.l <= 0), so no highlight shows on the dark side. T
 
 Where the sets call it:
 
-    flat     once per triangle: its face normal, at its centroid (vertex shader, un-indexed mesh)
+    flat     once per vertex, held over the triangle (pr.flat: the provoking vertex's colour);
+             program_faces: once per triangle, its face normal at its centroid (un-indexed mesh)
     gouraud  once per vertex (vertex shader); the colour is interpolated
     phong    once per pixel (fragment shader), on the interpolated, renormalized normal
 """

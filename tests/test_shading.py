@@ -196,7 +196,7 @@ def test_gouraud_matches_float64_reference_per_pixel():
 def test_flat_gives_one_colour_per_triangle_from_its_face_normal_at_its_centroid():
     u = _uniforms()
     fb = _fb()
-    stats = pr.draw(fb, flat.program, flat.attributes(SPHERE_V, SPHERE_F), None, u, cull="back")
+    stats = pr.draw(fb, flat.program_faces, flat.attributes(SPHERE_V, SPHERE_F), None, u, cull="back")
     assert stats.triangles == len(SPHERE_F)
     p_eye = _eye(SPHERE_V)
     tri, bary = raycast(p_eye, SPHERE_F)
@@ -218,6 +218,31 @@ def test_flat_gives_one_colour_per_triangle_from_its_face_normal_at_its_centroid
     # the centroid the colours would differ far beyond the tolerance.
     at_vertex = ref_shade(p_eye[SPHERE_F[:, 0]], fn, MATERIAL.color, u)
     assert np.abs(img[inner][:, :3] - at_vertex[tri[inner]]).max() > 1e-2
+
+
+def test_flat_on_an_indexed_mesh_gives_each_triangle_its_provoking_vertex_colour():
+    """``flat.program``: pr.flat on the indexed mesh, GL's flat shading: every pixel of triangle t
+    has the colour lit at its last vertex ``faces[t, 2]`` with that vertex's normal."""
+    u = _uniforms()
+    fb = _fb()
+    stats = pr.draw(fb, flat.program, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
+    assert stats.triangles == len(SPHERE_F)
+    p_eye = _eye(SPHERE_V)
+    tri, bary = raycast(p_eye, SPHERE_F)
+    inner = _interior(tri, bary, 2e-3) & (fb.color[..., 3] > 0)
+    c_vertex = ref_shade(p_eye, _unit(SPHERE_V @ u["normal_matrix"].T), MATERIAL.color, u)
+    img = fb.color
+    seen = np.unique(tri[inner])
+    assert len(seen) > 100
+    for t in seen:
+        pix = img[inner & (tri == t)]
+        assert len(np.unique(pix, axis=0)) == 1, f"triangle {t}: {len(np.unique(pix, axis=0))} colours"
+    err = np.abs(img[inner][:, :3] - c_vertex[SPHERE_F[tri[inner], 2]]).max()
+    assert err < 1e-6, err
+    covered = img[..., 3] > 0
+    assert len(np.unique(img[covered], axis=0)) <= stats.drawn  # edges included
+    # the provoking vertex matters: the first vertex's colour is far off
+    assert np.abs(img[inner][:, :3] - c_vertex[SPHERE_F[tri[inner], 0]]).max() > 1e-2
 
 
 def test_per_vertex_base_colour_is_interpolated_and_lit_per_fragment():
@@ -501,12 +526,12 @@ def test_shared_mesh_agrees_with_llvmpipe(gl, name, mesh):
 
 
 def test_flat_agrees_with_llvmpipe(gl):
-    """Flat: the same un-indexed attributes (face normal and centroid at each corner) in GLSL."""
+    """Flat by face: the same un-indexed attributes (face normal and centroid at each corner) in GLSL."""
     v, f = scene.icosphere(2)
     attrs = flat.attributes(v, f)
     u = lighting.uniforms(MODEL, VIEW, PROJ, LIGHTS, MATERIAL)
     fb = pr.Framebuffer(GL_W, GL_H, color="rgba32f").clear((0.0, 0.0, 0.0, 0.0))
-    pr.draw(fb, flat.program, attrs, None, u, cull="back")
+    pr.draw(fb, flat.program_faces, attrs, None, u, cull="back")
     ours = np.rint(np.clip(fb.color, 0.0, 1.0) * 255.0).astype(np.int32)
     prog = gl.program(*GLSL["flat"])
     theirs, _ = gl.render(prog, {"in_position": attrs["position"], "in_normal": attrs["normal"],

@@ -625,7 +625,8 @@ def test_textured_gouraud_and_flat_equal_their_untextured_sets_for_a_one_colour_
         pr.draw(fb_b, textured.program_gouraud, {"position": mesh.positions, "normal": mesh.normals,
                                                  "uv": mesh.uvs}, mesh.faces, u_tex, cull="back")
     else:
-        pr.draw(fb_a, flat.program, flat.attributes(mesh.positions, mesh.faces), None, u_plain, cull="back")
+        pr.draw(fb_a, flat.program_faces, flat.attributes(mesh.positions, mesh.faces), None, u_plain,
+                cull="back")
         pr.draw(fb_b, textured.program_flat, textured.flat_attributes(mesh.positions, mesh.faces, mesh.uvs),
                 None, u_tex, cull="back")
     covered = fb_a.color[..., 3] > 0

@@ -1,8 +1,9 @@
 """The README gallery: one scene through each shading set, rendered by pyraster itself.
 
 Run ``python -m pyraster.gallery [OUTPUT_DIR]`` (default ``docs/gallery``): writes flat.png,
-gouraud.png, phong.png, normals.png, depth.png, wireframe.png and textured.png, 320x240 each, and aux_color.png,
-aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of a coarse torus
+gouraud.png, phong.png, normals.png, depth.png, wireframe.png and textured.png, 320x240 each, and
+aux_color.png, aux_depth.png, aux_ids.png, aux_normal.png (one MSAA draw writing four attachments), of
+a coarse torus
 lit by a directional and a point light (textured: a procedural checkerboard, trilinear mipmapped,
 on the torus and on a floor receding to the horizon). The torus is coarse on purpose, so that flat
 shading shows its facets and Gouraud smears the highlight that Phong keeps.
@@ -44,7 +45,7 @@ def render_all(out_dir: str | Path) -> list[Path]:
     lit = lighting.uniforms(model, view, proj, lights, material)
     smooth = {"position": mesh.positions, "normal": mesh.normals}
     jobs = {
-        "flat": (flat.program, flat.attributes(mesh.positions, mesh.faces), None, lit),
+        "flat": (flat.program, smooth, mesh.faces, lit),  # pr.flat on the indexed mesh
         "gouraud": (gouraud.program, smooth, mesh.faces, lit),
         "phong": (phong.program, smooth, mesh.faces, lit),
         "normals": (normals.program, smooth, mesh.faces, normals.uniforms(model, view, proj)),

@@ -393,17 +393,18 @@ class Renderer:
         has_tex = texture is not None and "uv" in a
         if has_tex:
             u["texture"] = texture
-        if shader == "flat":
+        if shader == "flat" and has_tex:  # the textured set's flat variant un-indexes the mesh
             attrs = self._flat_cache.get(index)
             if attrs is None:
-                if has_tex:
-                    attrs = textured.flat_attributes(a["position"], m.faces, a["uv"])
-                else:
-                    attrs = flat.attributes(a["position"], m.faces, a.get("color"))
+                attrs = textured.flat_attributes(a["position"], m.faces, a["uv"])
                 self._flat_cache[index] = attrs
-            program = (textured.program_flat if has_tex else
-                       flat.program_vertex_color if "color" in attrs else flat.program)
-            return draw(fb, program, attrs, None, u, **kw)
+            return draw(fb, textured.program_flat, attrs, None, u, **kw)
+        if shader == "flat":  # pr.flat on the indexed mesh: the provoking vertex's colour
+            attrs = {"position": a["position"], "normal": a["normal"]}
+            if "color" in a:
+                attrs["color"] = a["color"]
+            program = flat.program_vertex_color if "color" in a else flat.program
+            return draw(fb, program, attrs, m.faces, u, **kw)
         smooth = {"position": a["position"], "normal": a["normal"]}
         if has_tex:
             smooth["uv"] = a["uv"]

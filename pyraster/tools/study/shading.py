@@ -108,7 +108,7 @@ def _draw_args(method: str, v: np.ndarray, f: np.ndarray):
     from pyraster.shaders import flat, gouraud, phong
 
     if method == "flat":
-        return flat.program, flat.attributes(v, f), None
+        return flat.program_faces, flat.attributes(v, f), None  # the face normal: the study's flat
     prog = gouraud.program if method == "gouraud" else phong.program
     return prog, {"position": v, "normal": v}, f  # unit sphere: the normal is the position
 
