@@ -55,8 +55,9 @@ def fragment(fn: Optional[Callable] = None, *, outputs: Sequence[str] = ("color"
     triangle's index), ``gl_BaryCoord`` and ``gl_BaryCoordNoPersp`` (vec3s: the barycentrics of the
     input triangle's vertices, perspective-correct and screen-linear, as
     GL_EXT_fragment_shader_barycentric's), ``dBaryCoord`` and ``dBaryCoordNoPersp`` (their exact
-    derivatives, as ``dv``; see docs/shading-language.md) and ``dv``, the derivatives: ``dv.dx`` and ``dv.dy`` shaped like the
-    varyings (``dv.dx.uv``), their exact screen-space rates of change per pixel (GLSL's
+    derivatives, as ``dv``; see docs/shading-language.md) and ``dv``, the derivatives: ``dv.dx``
+    and ``dv.dy`` shaped like the varyings (``dv.dx.uv``), their exact screen-space rates of
+    change per pixel (GLSL's
     ``dFdx``/``dFdy``, e.g. for a texture's level of detail). A third and fourth parameter of
     other names keep their older meaning: gl_FragCoord, then the derivatives (``dv[0]`` is
     ``dv.dx``).

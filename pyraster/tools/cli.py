@@ -375,7 +375,8 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     if args.eye is not None and args.target is not None and args.eye == args.target:
         parser.error("--eye and --target must differ")
     if args.wireframe and args.shader not in (None, "wireframe"):
-        parser.error(f"--wireframe draws the wireframe set; it cannot be combined with --shader {args.shader}")
+        parser.error("--wireframe draws the wireframe set; it cannot be combined with "
+                     f"--shader {args.shader}")
     shader = "wireframe" if args.wireframe else (args.shader or "phong")
     if not 0 < args.line_width <= 64:  # NaN fails too
         parser.error(f"--line-width must be in (0, 64] pixels, got {args.line_width}")
