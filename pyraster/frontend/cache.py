@@ -57,7 +57,8 @@ def cache_dir() -> Path:
 # The modules whose code or constants end up inside generated kernel modules (relative to the
 # package): the code generators, the template and emitter, the blend code, the helpers kernels call.
 KERNEL_SOURCES = ("frontend/analysis.py", "frontend/shader_types.py", "frontend/codegen.py",
-                  "frontend/compiler.py", "frontend/glsl.py", "stages/emitter.py", "stages/raster.py",
+                  "frontend/compiler.py", "frontend/glsl.py", "frontend/vectors.py", "stages/emitter.py",
+                  "stages/raster.py",
                   "stages/assembly.py", "stages/parallel.py", "targets/blend.py")
 
 

@@ -29,6 +29,7 @@ from typing import Optional
 from llvmlite import ir
 from numba.core import types
 from numba.core.errors import TypingError
+from numba.core.imputils import impl_ret_borrowed
 from numba.core.typing.templates import AbstractTemplate, AttributeTemplate, infer_global, signature
 from numba.extending import infer_getattr, lower_builtin, lower_cast, lower_getattr, typeof_impl
 
@@ -627,6 +628,60 @@ def _register_lowering() -> None:
             lambda context, builder, typ, value, attr=name: swizzle(context, builder, typ, value, attr))
 
 
+# A runtime-indexed small homogeneous tuple (an array of struct uniforms read as ``u.lights[i]``, a
+# vector's ``v[i]``): Numba lowers ``t[i]`` as a switch whose default block raises IndexError, and
+# that branchy read kept the Phong set's per-pixel light loop 5.5% slower on ``lighting.lights[i]``
+# than on the numpy arrays of the tuple-style shaders (in-process A/B, one thread). Here the same
+# range check raises the same IndexError, and the element is a chain of selects on the index:
+# branch-free, which LLVM keeps in registers. Longer tuples keep Numba's switch (a select chain
+# is linear in the length).
+SELECT_GETITEM_MAX = 8
+
+
+def _getitem_select(fallback):
+    def impl(context, builder, sig, args):
+        tupty, ity = sig.args
+        tup, idx = args
+        if not 0 < tupty.count <= SELECT_GETITEM_MAX:
+            return fallback(context, builder, sig, args)
+        idx = context.cast(builder, idx, ity, types.intp)
+        n = context.get_constant(types.intp, tupty.count)
+        if ity.signed:  # negative indices count from the end, as Python's
+            neg = builder.icmp_signed("<", idx, context.get_constant(types.intp, 0))
+            idx = builder.select(neg, builder.add(idx, n), idx)
+        with builder.if_then(builder.icmp_unsigned(">=", idx, n), likely=False):
+            context.call_conv.return_user_exc(builder, IndexError, ("tuple index out of range",))
+        res = builder.extract_value(tup, tupty.count - 1)
+        for i in range(tupty.count - 2, -1, -1):
+            hit = builder.icmp_unsigned("==", idx, context.get_constant(types.intp, i))
+            res = builder.select(hit, builder.extract_value(tup, i), res)
+        return impl_ret_borrowed(context, builder, sig.return_type, res)
+    impl.pyraster_select_getitem = True
+    return impl
+
+
+def _register_tuple_getitem() -> None:
+    """Put ``_getitem_select`` in place of Numba's ``getitem_unituple`` (tuples and named tuples,
+    signed and unsigned indices): in the registry the CPU target loads, and in its context when
+    it is loaded already (Numba offers no way to override a lowering of the same signature)."""
+    from numba.core.imputils import builtin_registry
+    from numba.core.registry import cpu_target
+    from numba.cpython import tupleobj
+
+    base = tupleobj.getitem_unituple
+    ours = _getitem_select(base)
+    keys = {(t, i) for t in (types.UniTuple, types.NamedUniTuple) for i in (types.intp, types.uintp)}
+    fns = builtin_registry.functions
+    for k, (impl, func, argtys) in enumerate(fns):
+        if func is operator.getitem and impl is base and tuple(argtys) in keys:
+            fns[k] = (ours, func, argtys)
+    ctx = cpu_target.__dict__.get("_toplevel_target_context")  # only if created: no start-up cost
+    if ctx is not None and operator.getitem in ctx._defns:
+        sel = ctx._defns[operator.getitem]
+        sel.versions[:] = [(a, ours if v is base else v) for a, v in sel.versions]
+        sel._cache.clear()
+
+
 def _register_constructors() -> None:
     def ctor(n: int, matrix: bool):
         def impl(context, builder, sig, args):
@@ -702,3 +757,4 @@ _register_typing()
 _register_lowering()
 _register_constructors()
 _register_unification()
+_register_tuple_getitem()
