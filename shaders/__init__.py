@@ -6,10 +6,13 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
 - ``unlit``: per-vertex colour. ``diffuse``: Lambert, one directional light.
 - ``flat``, ``gouraud``, ``phong``: the classic three, one lighting model (``blinn_phong.shade``,
   ambient + diffuse + Blinn-Phong or Phong specular, up to 4 directional or point lights) evaluated
-  per triangle, per vertex or per fragment; each has ``uniforms(model, view, projection, lights,
+  per vertex and held flat over each triangle (``pr.flat``), per vertex and interpolated, or per
+  fragment; each has ``uniforms(model, view, projection, lights,
   material)`` (see ``pyraster.lighting``) and a ``program_vertex_color`` taking the base colour per
   vertex.
 - ``normals``: eye-space normals as colour. ``depth``: linear eye depth as grey.
+- ``wireframe``: the triangles' edges, a constant width in pixels and anti-aliased, over a
+  Phong-lit surface, from the rasterizer's barycentrics (hidden edges hidden by the surface).
 - ``textured``: a texture (``pyraster.Texture``) as the base colour, unlit (``program``) or with
   Phong lighting (``program_phong``); trilinear mipmapping from the exact uv derivatives.
 - ``gltf_phong``: a glTF material (base colour factor x texture x vertex colour, alpha modes,
@@ -18,7 +21,19 @@ ready ``pyraster.Program``. They are also the examples to copy when writing your
 """
 from __future__ import annotations
 
-from . import blinn_phong, depth, diffuse, flat, gltf_phong, gouraud, normals, phong, textured, unlit
+from . import (
+               blinn_phong,
+               depth,
+               diffuse,
+               flat,
+               gltf_phong,
+               gouraud,
+               normals,
+               phong,
+               textured,
+               unlit,
+               wireframe,
+)
 
 __all__ = ["blinn_phong", "depth", "diffuse", "flat", "gltf_phong", "gouraud", "normals", "phong", "textured",
-           "unlit"]
+           "unlit", "wireframe"]

@@ -183,13 +183,14 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
            target: Optional[tuple] = None, fov: float = 40.0, lights: Optional[list] = None,
            background: Optional[tuple] = None, turntable: int = 0, fps: float = 25.0,
            progress: bool = True, samples: int = DEFAULT_SAMPLES, ssaa: int = 1,
-           texture: Optional[str] = None, save: Sequence[str] = ()) -> str:
+           texture: Optional[str] = None, save: Sequence[str] = (), line_width: float = 1.0) -> str:
     """Render ``mesh`` (or the built-in scene) to ``out``; returns a one-line summary.
 
     ``camera`` is (azimuth, elevation[, distance]), a ``view.SceneCamera`` (one of the file's
     cameras) or None (frame the whole scene). ``samples`` (1 or 4, MSAA) and ``ssaa`` (supersampling
     per axis) anti-alias; ``texture`` is an image for the parts that have texture coordinates and
-    no texture; ``save`` names built-in outputs written beside ``out`` (``save_outputs``).
+    no texture; ``save`` names built-in outputs written beside ``out`` (``save_outputs``);
+    ``line_width`` is the wireframe set's, in pixels.
 
     Raises ``_MeshError`` for the mesh or the texture (exit code 3), ``_CameraError`` for a camera
     that gives no view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
@@ -204,6 +205,8 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
     path = Path(out)
     _check_output(path, turntable)
     opts = {} if background is None else {"background": background}
+    if shader == "wireframe":
+        opts["uniforms"] = {"line_width": line_width}
     try:
         renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, texture=texture, **opts)
     except (OSError, ValueError) as e:
@@ -214,7 +217,9 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
     try:
         cam = _camera(camera, eye, target, fov)
         renderer.camera_matrices(cam, w / h)
-        fb = Framebuffer(w, h, attachments=tuple(save), samples=samples, supersample=ssaa)
+        # pbr shades in linear colour: an sRGB framebuffer encodes it for display (as view.Renderer's)
+        fb = Framebuffer(w, h, attachments=tuple(save), samples=samples, supersample=ssaa,
+                         srgb=shader == "pbr")
     except ValueError as e:
         raise _CameraError(str(e)) from None
     outputs = ("color",) + tuple(save) if save else None
@@ -361,7 +366,12 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("mesh", nargs="?", help="OBJ, PLY, STL, OFF, GLB/glTF, ... (default: a built-in sphere)")
     r.add_argument("-o", "--output", default="pyraster.png",
                    help="image (.png, .jpg, ...) or, with --turntable, .gif/.mp4 (default pyraster.png)")
-    r.add_argument("--shader", choices=SHADERS, help="shading set (default phong: view.default_shader)")
+    r.add_argument("--shader", choices=SHADERS,
+                   help="shading set (default: pbr for glTF files, else phong; view.default_shader)")
+    r.add_argument("--wireframe", action="store_true",
+                   help="draw the triangles' edges over the Phong-lit surface (--shader wireframe)")
+    r.add_argument("--line-width", type=float, default=1.0, metavar="PX",
+                   help="wireframe line width in pixels (default 1)")
     r.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="default 800x600")
     r.add_argument("--camera", type=_camera_arg, metavar="AZ,EL[,DIST]|scene[:NAME]",
                    help="orbit camera: azimuth and elevation in degrees, distance from the target "
@@ -458,6 +468,12 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         parser.error(f"--ssaa must be between 1 and 16, got {args.ssaa}")
     if args.eye is not None and args.target is not None and args.eye == args.target:
         parser.error("--eye and --target must differ")
+    if args.wireframe and args.shader not in (None, "wireframe"):
+        parser.error("--wireframe draws the wireframe set; it cannot be combined with "
+                     f"--shader {args.shader}")
+    shader = "wireframe" if args.wireframe else args.shader  # None: view.default_shader, below
+    if not 0 < args.line_width <= 64:  # NaN fails too
+        parser.error(f"--line-width must be in (0, 64] pixels, got {args.line_width}")
     from pyraster import lighting
 
     if args.light and len(args.light) > lighting.MAX_LIGHTS:
@@ -465,12 +481,12 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
     try:
         from pyraster.view import default_shader
 
-        shader = args.shader or default_shader(args.mesh)
+        shader = shader or default_shader(args.mesh)
         summary = render(args.mesh, args.output, args.size, args.cull, shader=shader,
                          camera=args.camera, eye=args.eye, target=args.target, fov=args.fov,
                          lights=args.light, background=args.background, turntable=args.turntable,
                          fps=args.fps, progress=not args.quiet, samples=args.samples, ssaa=args.ssaa,
-                         texture=args.texture, save=args.save)
+                         texture=args.texture, save=args.save, line_width=args.line_width)
     except _OutputError as e:
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_OUTPUT

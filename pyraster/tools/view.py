@@ -27,7 +27,7 @@ from pyraster import DrawStats, Framebuffer, Program, colorspace, draw, gltf, li
 __all__ = ["SHADERS", "Camera", "SceneCamera", "Part", "Renderer", "load", "show", "default_lights",
            "three_point_lights", "file_lights", "default_shader"]
 
-SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth", "pbr")
+SHADERS = ("flat", "gouraud", "phong", "textured", "normals", "depth", "pbr", "wireframe")
 BACKGROUND = (0.08, 0.08, 0.1, 1.0)
 FIT_MARGIN = 1.08  # a fitted camera backs off this much further, so the mesh never touches the border
 
@@ -341,9 +341,11 @@ class Renderer:
         framed as a whole by default; its own cameras (``Renderer.scene_cameras``) on request, with
         ``render(SceneCamera(...))``; its KHR_lights_punctual lights (``file_lights``) when it has
         them and ``lights`` is not given, else ``three_point_lights()``.
-    shader : {"flat", "gouraud", "phong", "textured", "normals", "depth"} or pyraster.Program
+    shader : {"flat", "gouraud", "phong", "textured", "normals", "depth", "pbr", "wireframe"} or Program
         A built-in set. flat, Gouraud and Phong are lit by ``lights`` (their base colour is the
-        mesh's texture, else its vertex or face colours, else its material colour); "textured" is
+        mesh's texture, else its vertex or face colours, else its material colour); "wireframe"
+        is the triangles' edges over a Phong-lit surface of the material colour (``uniforms`` may
+        set ``line_width`` in pixels and ``line_color``, see ``pyraster.shaders.wireframe``); "textured" is
         Phong with the texture, or a checkerboard on meshes that have texture coordinates but no
         image. A ``Program`` of your own gets the attributes ``position``, ``normal`` (and ``uv``,
         ``color`` when the mesh has them) and the uniforms of ``lighting.uniforms`` plus
@@ -355,7 +357,7 @@ class Renderer:
         Clear colour, RGBA in [0, 1].
     cull : {"back", "none", "front"}
     uniforms : mapping, optional
-        Extra uniforms for a ``Program`` of your own.
+        Extra uniforms for a ``Program`` of your own, or the wireframe set's line options.
     material : lighting.Material, optional
         The material of every part (lit sets and a ``Program``'s lighting uniforms); by default
         each part's base colour with ka 0.15, kd 0.75, ks 0.35 and shininess 40.
@@ -550,7 +552,7 @@ class Renderer:
         return opaque + sorted(blended, key=lambda i: (depth[i], i))
 
     def _draw_part(self, fb: Framebuffer, index: int, part: Part, view, proj, kw: dict) -> DrawStats:
-        from pyraster.shaders import depth, flat, gouraud, normals, phong, textured
+        from pyraster.shaders import depth, flat, gouraud, normals, phong, textured, wireframe
 
         m = part.mesh
         a = m.attributes
@@ -580,6 +582,12 @@ class Renderer:
         if shader == "depth":
             return draw(fb, depth.program, {"position": a["position"]}, m.faces,
                         depth.uniforms(model, view, proj), **kw)
+        if shader == "wireframe":
+            lines = {k: v for k, v in self.uniforms.items() if k in ("line_width", "line_color")}
+            u = wireframe.uniforms(model, view, proj, self.lights, material, lights_in=self.lights_in,
+                                   **lines)
+            return draw(fb, wireframe.program, {"position": a["position"], "normal": a["normal"]}, m.faces,
+                        u, **kw)
         if part.gltf_material and m.material is not None and shader in ("phong", "textured"):
             return self._draw_gltf_phong(fb, part, texture, material, view, proj, kw)
         u = lighting.uniforms(model, view, proj, self.lights, material,
@@ -587,17 +595,18 @@ class Renderer:
         has_tex = texture is not None and "uv" in a
         if has_tex:
             u["texture"] = texture
-        if shader == "flat":
+        if shader == "flat" and has_tex:  # the textured set's flat variant un-indexes the mesh
             attrs = self._flat_cache.get(index)
             if attrs is None:
-                if has_tex:
-                    attrs = textured.flat_attributes(a["position"], m.faces, a["uv"])
-                else:
-                    attrs = flat.attributes(a["position"], m.faces, a.get("color"))
+                attrs = textured.flat_attributes(a["position"], m.faces, a["uv"])
                 self._flat_cache[index] = attrs
-            program = (textured.program_flat if has_tex else
-                       flat.program_vertex_color if "color" in attrs else flat.program)
-            return draw(fb, program, attrs, None, u, **kw)
+            return draw(fb, textured.program_flat, attrs, None, u, **kw)
+        if shader == "flat":  # pr.flat on the indexed mesh: the provoking vertex's colour
+            attrs = {"position": a["position"], "normal": a["normal"]}
+            if "color" in a:
+                attrs["color"] = a["color"]
+            program = flat.program_vertex_color if "color" in a else flat.program
+            return draw(fb, program, attrs, m.faces, u, **kw)
         smooth = {"position": a["position"], "normal": a["normal"]}
         if has_tex:
             smooth["uv"] = a["uv"]
