@@ -43,16 +43,19 @@ def _nb_sample3(tex, c, lod, dx, dy):
     return pr.texture(tex, c), pr.texture_lod(tex, c, lod), pr.texture_grad(tex, c, dx, dy)
 
 
-def _compiled(tex: pr.Texture, coord, lod=0.0, dx=None, dy=None):
-    """(texture, texture_lod, texture_grad) from compiled code."""
+def _compiled(tex: pr.Texture, coord, lod=0.0, dx=None, dy=None, generic=False):
+    """(texture, texture_lod, texture_grad) from compiled code: the sampler specialised for the
+    texture's TextureSpec, or with ``generic`` the one that reads filter and wrap at run time
+    (one compile per dimension instead of one per spec)."""
     n = tex.dims
     dx = (0.0,) * n if dx is None else dx
     dy = (0.0,) * n if dy is None else dy
+    uniform = tex.uniform[:4] + (tex.spec.filter,) if generic else tex.uniform
     if n == 1:
         c = coord[0] if isinstance(coord, tuple) else coord
-        return _nb_sample1(tex.uniform, float(c), float(lod), float(dx[0]), float(dy[0]))
+        return _nb_sample1(uniform, float(c), float(lod), float(dx[0]), float(dy[0]))
     f = _nb_sample2 if n == 2 else _nb_sample3
-    return f(tex.uniform, tuple(float(x) for x in coord), float(lod), tuple(float(x) for x in dx),
+    return f(uniform, tuple(float(x) for x in coord), float(lod), tuple(float(x) for x in dx),
              tuple(float(x) for x in dy))
 
 
@@ -195,9 +198,16 @@ def test_channel_expansion_and_dtypes():
     assert grid.dims == 2 and grid.channels == 1
 
 
+# The specs whose specialised sampler the random test compiles besides the generic one: each
+# filter, wrap mode and dimension once (a spec is a compile of ~20 s; all 18 took minutes of CI).
+SPECIALISED = {(1, "linear", "mirror"), (2, "nearest", "clamp"), (2, "linear", "repeat"),
+               (3, "nearest", "mirror"), (3, "linear", "clamp")}
+
+
 def test_compiled_matches_reference_on_random_inputs():
     """Non-power-of-two sizes, every filter, wrap and dimension, coordinates far outside [0, 1],
-    levels of detail and derivatives: compiled code equals the Python reference."""
+    levels of detail and derivatives: compiled code equals the Python reference (the generic
+    sampler for every combination, the specialised one for those in SPECIALISED)."""
     rng = np.random.default_rng(RNG_SEED)
     shapes = {1: (13, 3), 2: (7, 11, 4), 3: (3, 5, 6, 2)}
     for dims, shape in shapes.items():
@@ -205,12 +215,15 @@ def test_compiled_matches_reference_on_random_inputs():
         for filt in ("nearest", "linear"):
             for wrap in ("repeat", "clamp", "mirror"):
                 tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True, dims=dims)
+                specialised = (dims, filt, wrap) in SPECIALISED
                 for _ in range(60):
                     c = tuple(rng.uniform(-3.0, 3.0, dims))
                     lod = float(rng.uniform(-1.0, 5.0))
                     dx = tuple(rng.uniform(-1, 1, dims) * 10 ** rng.uniform(-3, 0.5))
                     dy = tuple(rng.uniform(-1, 1, dims) * 10 ** rng.uniform(-3, 0.5))
-                    got = _compiled(tex, c, lod, dx, dy)
+                    got = _compiled(tex, c, lod, dx, dy, generic=True)
+                    if specialised:
+                        assert _compiled(tex, c, lod, dx, dy) == got
                     ref = _reference(tex, c, lod, dx, dy)
                     np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
                     lo, hi = data.min(), data.max()
@@ -330,27 +343,33 @@ def test_mip_level_selection():
 # Non-finite and huge inputs: defined results, no out-of-bounds reads
 
 def test_nonfinite_and_huge_coordinates():
+    """Every filter, wrap and dimension through the generic sampler; the specialised one for the
+    random test's SPECIALISED specs (the same shapes, so the same compiled code) and for a
+    power-of-two repeat axis (its bit mask)."""
     rng = np.random.default_rng(RNG_SEED)
-    for dims, shape in ((1, (5, 4)), (2, (3, 5, 4)), (3, (2, 3, 5, 4))):
+    cases = [(dims, shape, filt, wrap) for dims, shape in ((1, (13, 3)), (2, (7, 11, 4)), (3, (3, 5, 6, 2)))
+             for filt in ("nearest", "linear") for wrap in ("repeat", "clamp", "mirror")]
+    cases.append((2, (8, 16, 4), "linear", ("repeat", "clamp")))
+    for dims, shape, filt, wrap in cases:
         data = rng.random(shape).astype(np.float32)
-        for filt in ("nearest", "linear"):
-            for wrap in ("repeat", "clamp", "mirror"):
-                tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True, dims=dims)
-                at0 = _reference(tex, (0.0,) * dims)
-                for bad in (NAN, INF, -INF):
-                    c = (bad,) + (0.0,) * (dims - 1)
-                    got = _compiled(tex, c, bad, (bad,) * dims, (bad,) * dims)
-                    ref = _reference(tex, c, bad, (bad,) * dims, (bad,) * dims)
-                    np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
-                    assert got[0] == at0[0]  # a non-finite coordinate reads as 0
-                for huge in (1e300, -1e300, 1e17, -3.5e12, 2.0 ** 62):
-                    c = (huge,) * dims
-                    got = _compiled(tex, c, 1.0, (huge,) * dims, (0.0,) * dims)
-                    ref = _reference(tex, c, 1.0, (huge,) * dims, (0.0,) * dims)
-                    np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
-                    assert np.isfinite(np.array(got)).all()
-                    assert (np.array(got)[:, :3] >= data.min() - 1e-6).all()
-                    assert (np.array(got)[:, :3] <= data.max() + 1e-6).all()
+        tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True, dims=dims)
+        kinds = [True] + ([False] if (dims, filt, wrap) in SPECIALISED or tex.spec.pow2 else [])
+        for generic in kinds:
+            at0 = _reference(tex, (0.0,) * dims)
+            for bad in (NAN, INF, -INF):
+                c = (bad,) + (0.0,) * (dims - 1)
+                got = _compiled(tex, c, bad, (bad,) * dims, (bad,) * dims, generic=generic)
+                ref = _reference(tex, c, bad, (bad,) * dims, (bad,) * dims)
+                np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
+                assert got[0] == at0[0]  # a non-finite coordinate reads as 0
+            for huge in (1e300, -1e300, 1e17, -3.5e12, 2.0 ** 62):
+                c = (huge,) * dims
+                got = _compiled(tex, c, 1.0, (huge,) * dims, (0.0,) * dims, generic=generic)
+                ref = _reference(tex, c, 1.0, (huge,) * dims, (0.0,) * dims)
+                np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
+                assert np.isfinite(np.array(got)).all()
+                assert (np.array(got)[:, :3] >= data.min() - 1e-6).all()
+                assert (np.array(got)[:, :3] <= data.max() + 1e-6).all()
 
 
 def test_inconsistent_uniform_tuple_reads_in_bounds():
