@@ -102,6 +102,9 @@ class DrawCall:
     divisors: dict = dataclasses.field(default_factory=dict)  # name -> divisor, per-instance ones
     nprim: int = 0  # primitives per instance: gl_PrimitiveID and triangle_id count modulo it
     point_lower_left: bool = False  # gl_PointCoord's origin is GL_LOWER_LEFT
+    # points and lines drawn as triangle pairs: (T,) the point's or segment's index (in the
+    # instanced list) of each expanded triangle, the kernel's indices' 4th column (gl_PrimitiveID)
+    primitive_ids: Optional[np.ndarray] = None
 
     @property
     def vertices(self) -> int:
@@ -316,9 +319,8 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         verts = Vertices(verts.pos_clip @ _viewport_map(call.size, call.viewport).T, verts.var)
     if call.point_size is not None or call.line_width is not None:
         call, verts, point_ids = _expand_stage(call, verts, variant.point_size_column,
-                                               "point_coord" in program.fragment_inputs)
-        if variant.needs_parent:  # the tile kernel's parent is the square's or band's triangle
-            call = dataclasses.replace(call, nprim=0)
+                                               "point_coord" in program.fragment_inputs,
+                                               variant.flat_columns)
         if point_ids.size == 0:
             stats.clipped = stats.triangles  # every point or segment clipped away
             return stats
@@ -328,10 +330,6 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                                                    or call.painter is not None or call.stencil is not None))
     if point_ids is not None:
         stats.clipped = stats.triangles - len(point_ids)  # points or segments clipped away
-        # The built-in ids name the point or segment; flat varyings and gl_PrimitiveID read the
-        # triangle's own corners through the parent, so those keep the triangle's index.
-        if call.builtins & _NEEDS_PARENT and not variant.needs_parent:
-            tris = tris._replace(parent=point_ids[tris.parent // 2].astype(tris.parent.dtype))
     else:
         stats.count_setup(tris.status_counts)
     if call.painter is not None and tris.tri.shape[0]:
@@ -409,11 +407,12 @@ def _scissor(tris: assembly.Triangles, box: tuple) -> assembly.Triangles:
 
 
 def _expand_stage(call: DrawCall, verts: Vertices, column: Optional[int] = None,
-                  coord: bool = False) -> tuple[DrawCall, Vertices, np.ndarray]:
+                  coord: bool = False, flat: Optional[dict] = None) -> tuple[DrawCall, Vertices, np.ndarray]:
     """Each point's square or each segment's parallelogram as two triangles (``stages.points``,
     ``stages.lines``): the call and vertices that draw them, and the index of the point or
     segment each pair of triangles belongs to. ``column``: the varying column of the vertex
-    shader's gl_PointSize; ``coord``: gl_PointCoord into the last two varying columns."""
+    shader's gl_PointSize; ``coord``: gl_PointCoord into the last two varying columns;
+    ``flat``: the flat varying columns (``Variant.flat_columns``)."""
     width, height = call.size
     f = call.framebuffer.supersample
     vp = None if call.viewport is None else _viewport_map(call.size, call.viewport)
@@ -430,7 +429,14 @@ def _expand_stage(call: DrawCall, verts: Vertices, column: Optional[int] = None,
                                             rectangular=call.framebuffer.samples > 1,
                                             perspective=call.state.interpolation == "perspective")
         kept = clipped[drawn]
-    call = dataclasses.replace(call, indices=tris, cull=assembly.CULL_NONE, front_ccw=True)
+        for which, end in (("flat_last", 1), ("flat_first", 0)):  # GL's provoking vertex, unclipped
+            cols = (flat or {}).get(which, [])
+            if cols:
+                var[:, cols] = np.repeat(verts.var[call.indices[kept, end]][:, cols], 4, axis=0)
+    # The parent stays the expanded triangle, whose corners carry the provoking vertex's flat
+    # values; gl_PrimitiveID and triangle_id read the point's or segment's index from the table.
+    call = dataclasses.replace(call, indices=tris, cull=assembly.CULL_NONE, front_ccw=True,
+                               primitive_ids=np.repeat(kept, 2))
     return call, Vertices(pos, var), kept
 
 
@@ -497,9 +503,19 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
     frags = np.zeros(bins.ntx * bins.nty, np.int64)
     variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
                    tris.tbox, tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets),
-                   tris.parent, verts.pos_clip, call.indices, call.inv_proj, uv, call.draw_id,
+                   tris.parent, verts.pos_clip, _kernel_indices(call), call.inv_proj, uv, call.draw_id,
                    call.nprim or 2**62, bins.work, tiles=bins.busy)
     return int(frags.sum())
+
+
+def _kernel_indices(call: DrawCall) -> np.ndarray:
+    """The tile kernel's ``indices``: the draw's triangles, and for points and lines a 4th
+    column, the point's or segment's index of each expanded triangle (``codegen``'s gl_PrimitiveID
+    and triangle_id read it when there is one)."""
+    if call.primitive_ids is None:
+        return call.indices
+    ids = call.primitive_ids.astype(call.indices.dtype)[:, None]
+    return np.ascontiguousarray(np.concatenate([call.indices, ids], axis=1))
 
 
 # ----------------------------------------------------------------------------------------------

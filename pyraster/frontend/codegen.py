@@ -133,7 +133,16 @@ def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], m
 def _meta(info: ShaderInfo) -> dict:
     return {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
             "varyings": info.varyings_type, "used_groups": sorted(info.used_groups),
-            "needs_parent": info.needs_parent, "point_size_column": info.point_size_column}
+            "needs_parent": info.needs_parent, "point_size_column": info.point_size_column,
+            **_flat_meta(info)}
+
+
+def _flat_meta(info: ShaderInfo) -> dict:
+    # the flat columns, for lines: their corners take the provoking vertex's value, not one
+    # interpolated along the segment (pipeline._expand_stage); only where there are some
+    quals = info.stored_qualifiers()
+    flat = {q: [j for j, x in enumerate(quals) if x == q] for q in ("flat_last", "flat_first")}
+    return {"flat_columns": flat} if any(flat.values()) else {}
 
 
 def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...], state,
@@ -310,7 +319,8 @@ def fragment_inputs(info: ShaderInfo, front_ccw: bool = True) -> Code:
     if need & {"front_facing", "primitive_id"}:
         lines.append("pid = parent[ti]")
     if "primitive_id" in need:  # counted per instance, as GL's (nprim: primitives per instance)
-        lines.append("gpid = pid % nprim")
+        # points and lines: the point's or segment's index, the 4th column (pipeline._kernel_indices)
+        lines.append("gpid = (indices[pid, 3] if indices.shape[1] > 3 else pid) % nprim")
     if "point_coord" in need:  # gl_PointCoord (s, t) at the vertices: two columns after the varyings
         lines += [f"pc{c}_{k} = var[i{k}, {info.nvar + c}]" for c in range(2) for k in range(3)]
     if "front_facing" in need:
@@ -319,7 +329,8 @@ def fragment_inputs(info: ShaderInfo, front_ccw: bool = True) -> Code:
             lines += [f"h{c}{k} = pos_clip[jf{k}, {i}]" for c, i in (("x", 0), ("y", 1), ("w", 3))]
         lines.append("fdet = hx0 * (hy1 * hw2 - hw1 * hy2) + hy0 * (hw1 * hx2 - hx1 * hw2)"
                      " + hw0 * (hx1 * hy2 - hy1 * hx2)")
-        lines.append(f"ff = (fdet > 0.0) == {bool(front_ccw)}")
+        # points and lines (indices' 4th column) are front faces, whatever their squares' winding
+        lines.append(f"ff = (fdet > 0.0) == {bool(front_ccw)} or indices.shape[1] > 3")
     return code(*lines, title="built-in inputs: gl_PrimitiveID, gl_FrontFacing, gl_PointCoord")
 
 
@@ -338,9 +349,9 @@ def barycentric_inputs(info: ShaderInfo) -> Staged:
     need = BARY_FS & set(info.fs_inputs)
     if not need:
         return Staged(Code(), Code())
-    tri = ["gpid = parent[ti]", "gsx = 2.0 / width", "gsy = 2.0 / height"]
+    tri = ["gbt = parent[ti]", "gsx = 2.0 / width", "gsy = 2.0 / height"]
     for k in range(3):
-        tri.append(f"gj{k} = indices[gpid, {k}]")
+        tri.append(f"gj{k} = indices[gbt, {k}]")
         tri += [f"g{c}{k} = pos_clip[gj{k}, {i}]" for c, i in (("x", 0), ("y", 1), ("w", 3))]
     for k, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
         tri += [f"gkx{k} = gy{a} * gw{b} - gw{a} * gy{b}", f"gky{k} = gw{a} * gx{b} - gx{a} * gw{b}",
@@ -569,7 +580,8 @@ def _builtin_triangle(need: set[str]) -> list[str]:
     tri = []
     if "pid" in need:
         tri.append("pid = parent[ti]  # the user's triangle, also for pieces of a clipped one")
-        tri.append("tid = pid % nprim  # its id: GL counts each instance's primitives from 0")
+        # its id (GL counts each instance's primitives from 0); a point's or segment's: column 3
+        tri.append("tid = (indices[pid, 3] if indices.shape[1] > 3 else pid) % nprim")
         if need & {"normal", "bary", "uv"}:
             tri += [f"j{k} = indices[pid, {k}]" for k in range(3)]
     if "normal" in need:

@@ -112,6 +112,7 @@ class Variant:
     compiled_now: bool
     needs_parent: bool = False  # the tile kernel reads each triangle's user triangle (flat, built-ins)
     point_size_column: Optional[int] = None  # the stored varying column of gl_PointSize, if written
+    flat_columns: Optional[dict] = None  # {"flat_last": [columns], "flat_first": [...]}, if any
 
     def vertex(self, n: int, *args) -> None:
         """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
@@ -274,7 +275,7 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
                            f"varying floats, the tile kernel {mod.__name__} reads {meta['nvar']}")
     return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
                    generated is not None or vnew, meta.get("needs_parent", False),
-                   meta.get("point_size_column"))
+                   meta.get("point_size_column"), meta.get("flat_columns"))
 
 
 def _run(mod, preset: dict, src: str, path: Optional[Path]) -> bool:

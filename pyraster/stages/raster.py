@@ -92,8 +92,8 @@ bdw                         the stored pixel, packed RGBA8                      
 ndc_sx, ndc_sy              NDC units per pixel                                           builtin_outputs
 ip{r}{c}                    inverse projection, row r, column c (clip to eye)             builtin_outputs
 pid, j{k}                   the user's triangle (row of ``indices``); its vertices        builtin_outputs
-tid                         its id, counted per instance (pid % nprim)                    builtin_outputs
-gpid                        gl_PrimitiveID: pid counted per instance (pid % nprim)        fragment_inputs
+tid                         its id, per instance (pid, or indices[pid, 3] for points/lines, % nprim) builtin_outputs
+gpid                        gl_PrimitiveID: as tid                                        fragment_inputs
 pc{c}_{k}                   gl_PointCoord component c (s, t) at vertex k                  fragment_inputs
 pcs, pct                    gl_PointCoord at the pixel centre (affine in the window)      fragment_shader
 hc{k}_{c}, he{k}_{c}        vertex k: clip position; homogeneous eye position             builtin_outputs
@@ -277,7 +277,8 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {shade}    the fragment shader call, discard, late depth test and the output writes
 # The arguments after ``frags`` feed the built-in outputs (``codegen.builtin_outputs``); a draw
 # that requests none passes empty arrays, which the generated code never reads. ``nprim`` is the
-# number of primitives per instance: gl_PrimitiveID and the triangle ids are ``pid % nprim``.
+# number of primitives per instance: gl_PrimitiveID and the triangle ids are ``pid % nprim``
+# (for points and lines ``indices`` has a 4th column, the point's or segment's index, read instead).
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,

@@ -164,7 +164,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             wq2, wr2, wg2, wh2, wd2 = edge_walk(a2, c2, d2)
             # built-in outputs: per triangle
             pid = parent[ti]  # the user's triangle, also for pieces of a clipped one
-            tid = pid % nprim  # its id: GL counts each instance's primitives from 0
+            tid = (indices[pid, 3] if indices.shape[1] > 3 else pid) % nprim
             for py in range(by0, by1 + 1):
                 # coverage: the row's span
                 xl = bx0
