@@ -90,7 +90,8 @@ def test_primitive_ids_of_points_and_lines_match_llvmpipe(primitive, instances, 
     assert diff.max() <= 1, (diff.max(), np.argwhere(np.abs(fb.color.astype(int) - gl_color.astype(int))
                                                      .max(-1) > 1)[:8])
     # the triangle_id output is the same id, GL's decoded from its colour
-    gl_id = np.rint(gl_color[..., 0] / 255 * 7).astype(int) + 8 * np.rint(gl_color[..., 1] / 255 * 7).astype(int)
+    digits = np.rint(gl_color[..., :2] / 255 * 7).astype(int)
+    gl_id = digits[..., 0] + 8 * digits[..., 1]
     ids = fb.target("triangle_id")
     np.testing.assert_array_equal(ids[ours] % 64, gl_id[ours])
     assert (ids[~ours] == -1).all()
@@ -126,7 +127,8 @@ def test_ids_name_the_point_after_clipping():
 
 @pr.vertex
 def tri_vs(a, u, gl_InstanceID):
-    return pr.vec4(a.position.x + gl_InstanceID * 0.9 - 0.9, a.position.y, 0.0, 1.0), pr.varyings(c=a.position)
+    x = a.position.x + gl_InstanceID * 0.9 - 0.9
+    return pr.vec4(x, a.position.y, 0.0, 1.0), pr.varyings(c=a.position)
 
 
 @pr.fragment

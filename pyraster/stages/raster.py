@@ -92,7 +92,7 @@ bdw                         the stored pixel, packed RGBA8                      
 ndc_sx, ndc_sy              NDC units per pixel                                           builtin_outputs
 ip{r}{c}                    inverse projection, row r, column c (clip to eye)             builtin_outputs
 pid, j{k}                   the user's triangle (row of ``indices``); its vertices        builtin_outputs
-tid                         its id, per instance (pid, or indices[pid, 3] for points/lines, % nprim) builtin_outputs
+tid                         its id per instance: (pid, or indices[pid, 3]) % nprim        builtin_outputs
 gpid                        gl_PrimitiveID: as tid                                        fragment_inputs
 pc{c}_{k}                   gl_PointCoord component c (s, t) at vertex k                  fragment_inputs
 pcs, pct                    gl_PointCoord at the pixel centre (affine in the window)      fragment_shader
