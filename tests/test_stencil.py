@@ -251,7 +251,6 @@ def test_stencil_bytes_do_not_depend_on_threads_or_tiles(monkeypatch):
     (lambda: pr.Stencil(ref=1.5), ValueError, "stencil ref must be an int"),
     (lambda: pr.Stencil(write_mask=-1), ValueError, "write_mask must be an int"),
     (lambda: pr.Stencil(front="equal"), TypeError, "StencilFace"),
-    (lambda: pr.Framebuffer(8, 8, stencil=True, samples=4), ValueError, "single-sampled"),
     (lambda: pr.Framebuffer(8, 8, stencil=True).clear(stencil=256), ValueError, "clear stencil"),
 ])
 def test_bad_stencil_state_is_a_clear_error(make, error, match):

@@ -55,7 +55,8 @@ __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_r
            "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
            "flat_loads", "fragment_inputs", "barycentric_inputs", "depth_offset", "interpolation",
-           "derivatives", "coverage", "depth_test", "stencil_depth_test", "builtin_outputs", "k_nearest",
+           "derivatives", "coverage", "depth_test", "stencil_depth_test", "stencil_depth_test_samples",
+           "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
@@ -516,15 +517,19 @@ def depth_test(func, write: bool, fmt, samples: int) -> Code:
     return code(*lines, title=f"depth test per sample: {func}, {fmt}")
 
 
-def stencil_depth_test(func, write: bool, fmt) -> Staged:
-    """The stencil test, then the depth test ``func`` (None: none), single-sampled, in GL's
-    order: a fragment failing the stencil test takes the face's sfail operation and is dropped,
-    one failing the depth test takes dpfail and is dropped, one passing both takes dppass (and
-    writes depth). Per triangle: the numbers of its face (``sface``: 0 front, 1 back) out of the
-    draw's (2, 8) ``stencil_state`` (``targets.stencil.StencilFace.row``)."""
+def stencil_depth_test(func, write: bool, fmt, samples: int = 1) -> Staged:
+    """The stencil test, then the depth test ``func`` (None: none), in GL's order: a fragment
+    failing the stencil test takes the face's sfail operation and is dropped, one failing the
+    depth test takes dpfail and is dropped, one passing both takes dppass (and writes depth).
+    Under MSAA each covered sample has its own stencil value and takes its own operation, as
+    GL's (``stencil_depth_test_samples``). Per triangle: the numbers of its face (``sface``: 0
+    front, 1 back) out of the draw's (2, 8) ``stencil_state`` (``targets.stencil.StencilFace.row``)."""
     tri = ["sfc = sface[ti]", "sfn = stencil_state[sfc, 0]", "sref = stencil_state[sfc, 1]",
            "srm = stencil_state[sfc, 2]", "swm = stencil_state[sfc, 3]",
            *(f"sop{k} = stencil_state[sfc, {4 + k}]" for k in range(3)), "srr = sref & srm"]
+    if samples > 1:
+        return Staged(code(*tri, title="stencil: the face's state"),
+                      stencil_depth_test_samples(func, write, fmt, samples))
     pix = ["sv = np.int64(stencil[py, px])", "svm = sv & srm",
            block(f"if not {stencil_test_code()}:", *stencil_op_code("sop0", "py, px"), "continue")]
     if func is not None:
@@ -536,6 +541,28 @@ def stencil_depth_test(func, write: bool, fmt) -> Staged:
         pix.append("depth[py, px] = zb")
     return Staged(code(*tri, title="stencil: the face's state"),
                   code(*pix, title=f"stencil test, then depth test: {func}, {fmt}"))
+
+
+def stencil_depth_test_samples(func, write: bool, fmt, samples: int) -> Code:
+    """Per covered sample s (``cv``): the stencil test on ``stencil[py, px, s]``, then the depth
+    test at the sample's depth (as ``depth_test``'s), each sample taking sfail, dpfail or dppass
+    on its own value; ``m`` marks those passing both (a fragment with none is dropped)."""
+    lines = ["m = 0"]
+    for s in range(samples):
+        idx = f"py, px, {s}"
+        passed = [*stencil_op_code("sop2", idx), f"m |= {1 << s}"]
+        if func is None:
+            after = passed
+        else:
+            cond = DEPTH_FUNCS[func].format(z="zb", d=f"depth[{idx}]")
+            after = [f"zs = min(max(zr + zo{s}, 0.0), 1.0)", f"zb = {DEPTH_ENCODE[fmt].format(z='zs')}",
+                     block(f"if {cond}:", *passed, *([f"depth[{idx}] = zb"] if write else [])),
+                     block("else:", *stencil_op_code("sop1", idx))]
+        lines.append(block(f"if cv & {1 << s}:", f"sv = np.int64(stencil[{idx}])", "svm = sv & srm",
+                           block(f"if not {stencil_test_code()}:", *stencil_op_code("sop0", idx)),
+                           block("else:", *after)))
+    lines.append(block("if m == 0:", "continue"))
+    return code(*lines, title=f"stencil test, then depth test, per sample: {func}, {fmt}")
 
 
 class Builtins(NamedTuple):
@@ -801,7 +828,8 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
     stencil_load = Code()
     if state.stencil:
-        stencil_load, depth = stencil_depth_test(state.depth_func, state.depth_write, state.depth_format)
+        stencil_load, depth = stencil_depth_test(state.depth_func, state.depth_write, state.depth_format,
+                                                 state.samples)
     shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
     screen = screen_weights(state.precision, state.depth_offset)
     # Fixed-function numbers that change per draw, not per variant, come after the render targets

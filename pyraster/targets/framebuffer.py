@@ -155,9 +155,11 @@ class Framebuffer:
         With K > 0, the attachments ``knn_id`` (H, W, K) int32 and ``knn_depth`` (H, W, K) float32
         hold the K nearest fragments of each pixel (draw output ``"knn"``), nearest first.
     stencil : bool
-        An 8-bit stencil buffer, ``fb.stencil`` (H, W) uint8, for ``draw(..., stencil=
-        pr.Stencil(...))``; cleared by ``clear(..., stencil=0)``. Single-sampled framebuffers
-        only (no ``samples`` or ``supersample``).
+        An 8-bit stencil buffer, ``fb.stencil`` uint8, for ``draw(..., stencil=
+        pr.Stencil(...))``; cleared by ``clear(..., stencil=0)``. One value per sample, as GL's,
+        never resolved: (H, W) single-sampled, (H, W, 4) with ``samples=4``, (f H, f W) with
+        ``supersample=f`` and (f H, f W, 4) with both (the shape of ``sample_data`` without a
+        sample axis of length 1).
     srgb : bool
         An sRGB colour attachment (``rgba8`` only), as GL_SRGB8_ALPHA8 with GL_FRAMEBUFFER_SRGB
         enabled: shaders write linear colour, which is encoded to sRGB on write (RGB; alpha stays
@@ -203,9 +205,6 @@ class Framebuffer:
                              "with samples or supersample")
         if not isinstance(stencil, (bool, np.bool_)):
             raise TypeError(f"stencil must be a bool, got {stencil!r}")
-        if stencil and (samples > 1 or supersample > 1):
-            raise ValueError("the stencil buffer is single-sampled: it cannot be combined with "
-                             "samples or supersample")
         if not isinstance(srgb, (bool, np.bool_)):
             raise TypeError(f"srgb must be True or False, got {srgb!r}")
         if srgb and color != "rgba8":
@@ -248,7 +247,8 @@ class Framebuffer:
         self.color = self.attachments["color"]
         self.depth = self.attachments.get("depth")
         # not an attachment: nothing writes it but the stencil test, and it never resolves
-        self.stencil: Optional[np.ndarray] = np.zeros((H, W), np.uint8) if stencil else None
+        shape = (H * self.supersample, W * self.supersample) + ((self.samples,) if self.samples > 1 else ())
+        self.stencil: Optional[np.ndarray] = np.zeros(shape, np.uint8) if stencil else None
         self.clear()
 
     def _layout(self, name: str, fmt: str) -> tuple[tuple[int, ...], type]:

@@ -313,7 +313,9 @@ class GLRenderer:
     depth_format : {"depth24", "float32", "depth16"}
         The depth buffer's format, as pyraster's ``Framebuffer(depth=...)``.
     stencil : bool
-        Attach an 8-bit stencil buffer too (with "depth24" or "float32" depth; single-sampled).
+        Attach an 8-bit stencil buffer too (with "depth24" or "float32" depth). With
+        ``samples`` it is multisampled (a value per sample, as pyraster's); GL cannot read a
+        multisampled stencil or depth buffer back, so only the resolved colour is read then.
     srgb : bool
         The colour attachments are ``GL_SRGB8_ALPHA8`` and draws run with
         ``GL_FRAMEBUFFER_SRGB`` enabled (encoded on write, blended in linear); read back as the
@@ -331,8 +333,8 @@ class GLRenderer:
         if depth_format not in _GL_DEPTH_FORMATS:
             raise ValueError(f"depth_format must be one of {sorted(_GL_DEPTH_FORMATS)}, got {depth_format!r}")
         raw = depth and (depth_format != "depth24" or stencil)
-        if raw and (samples or (stencil and depth_format not in _GL_DEPTH_STENCIL_FORMATS)):
-            raise ValueError("other depth formats and the stencil buffer are single-sampled, with "
+        if raw and ((samples and not stencil) or (stencil and depth_format not in _GL_DEPTH_STENCIL_FORMATS)):
+            raise ValueError("other depth formats are single-sampled, and the stencil buffer needs "
                              f"depth24 or float32 depth (got samples={samples}, {depth_format})")
         self.srgb = bool(srgb)
         self.ctx = _create_context()
@@ -351,15 +353,16 @@ class GLRenderer:
         self._attachments += [color] + ([depth_rb] if depth_rb is not None else [])
         self.fbo = ctx.framebuffer(color_attachments=[color], depth_attachment=depth_rb)
         self.gl = _RawGL()
-        if raw:
-            self._attach_raw_depth(depth_format, stencil)
         if self.samples > 0:
             rcolor = color_buffer(0)
-            rdepth = ctx.depth_renderbuffer(size) if depth else None
+            # none beside a raw depth-stencil buffer: the resolve's blit then skips depth
+            rdepth = ctx.depth_renderbuffer(size) if depth and not raw else None
             self._attachments += [rcolor] + ([rdepth] if rdepth is not None else [])
             self.resolve_fbo = ctx.framebuffer(color_attachments=[rcolor], depth_attachment=rdepth)
         else:
             self.resolve_fbo = self.fbo
+        if raw:  # last: leaving its ``with ctx`` releases the context moderngl's calls above need
+            self._attach_raw_depth(depth_format, stencil)
         self.fbo.viewport = (0, 0, self.width, self.height)
         self._programs: dict[tuple[str, str], Any] = {}
         self._textures: dict[int, tuple[Any, Any]] = {}  # id(pyraster.Texture) -> (it, GL texture)
@@ -373,7 +376,10 @@ class GLRenderer:
             gl.GenRenderbuffers(1, ctypes.addressof(name))
             gl.BindRenderbuffer(0x8D41, name.value)  # GL_RENDERBUFFER
             fmt = (_GL_DEPTH_STENCIL_FORMATS if stencil else _GL_DEPTH_FORMATS)[depth_format]
-            gl.RenderbufferStorage(0x8D41, fmt, self.width, self.height)
+            if self.samples:
+                gl.RenderbufferStorageMultisample(0x8D41, self.samples, fmt, self.width, self.height)
+            else:
+                gl.RenderbufferStorage(0x8D41, fmt, self.width, self.height)
             gl.BindFramebuffer(0x8D40, self.fbo.glo)  # GL_FRAMEBUFFER
             # GL_DEPTH_STENCIL_ATTACHMENT or GL_DEPTH_ATTACHMENT
             gl.FramebufferRenderbuffer(0x8D40, 0x821A if stencil else 0x8D00, 0x8D41, name.value)
@@ -776,6 +782,8 @@ class GLRenderer:
         """The stencil buffer, (H, W) uint8, row 0 at the top."""
         if not self.has_stencil:
             raise ValueError("read_stencil needs a renderer created with stencil=True")
+        if self.samples:
+            raise ValueError("GL cannot read a multisampled stencil buffer back (glReadPixels)")
         out = np.zeros((self.height, self.width), np.uint8)
         self.fbo.use()
         self.gl.ReadPixels(0, 0, self.width, self.height, 0x1901, 0x1401, out.ctypes.data)
@@ -800,6 +808,8 @@ class GLRenderer:
         if read_depth:
             if not self.has_depth:
                 raise ValueError("read_depth=True needs a renderer created with depth=True")
+            if self.samples and self._raw_depth is not None:
+                raise ValueError("GL cannot read a multisampled depth-stencil buffer back")
             if self._raw_depth is not None:  # GL_DEPTH_COMPONENT as GL_FLOAT
                 depth = np.zeros((self.height, self.width), np.float32)
                 src.use()
@@ -913,6 +923,7 @@ class _RawGL:
     _SIGNATURES = {
         "glGenRenderbuffers": ("i", "p"), "glDeleteRenderbuffers": ("i", "p"),
         "glBindRenderbuffer": ("u", "u"), "glRenderbufferStorage": ("u", "u", "i", "i"),
+        "glRenderbufferStorageMultisample": ("u", "i", "u", "i", "i"),
         "glBindFramebuffer": ("u", "u"), "glFramebufferRenderbuffer": ("u", "u", "u", "u"),
         "glReadPixels": ("i", "i", "i", "i", "u", "u", "p"), "glClearStencil": ("i",),
         "glClearDepth": ("d",), "glClear": ("u",), "glEnable": ("u",), "glDisable": ("u",),
