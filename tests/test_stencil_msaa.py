@@ -29,7 +29,8 @@ def _theirs(state, passes, clear_stencil=5, depth="depth24", fs=gl_reference.PAS
     prog = r.program(gl_reference.PASSTHROUGH_VS, gl_reference.PASSTHROUGH_FS)
     r.render(prog, {"in_pos": bp.astype(np.float32), "in_color": bc.astype(np.float32)}, None,
              stencil=BUILD, depth_func="less", clear_stencil=clear_stencil)
-    color, _ = r.render(r.program(gl_reference.PASSTHROUGH_VS, fs), {"in_pos": tp.astype(np.float32), "in_color": tc.astype(np.float32)}, None,
+    color, _ = r.render(r.program(gl_reference.PASSTHROUGH_VS, fs),
+                        {"in_pos": tp.astype(np.float32), "in_color": tc.astype(np.float32)}, None,
                         stencil=state, depth_func="less", clear=False, **kw)
     return color
 
