@@ -86,7 +86,7 @@ class OrbitView:
     distance (2 is twice as close).
     """
 
-    def __init__(self, mesh=None, shader="phong", *, size: tuple[int, int] = (480, 360),
+    def __init__(self, mesh=None, shader=None, *, size: tuple[int, int] = (480, 360),
                  camera: Optional[Camera] = None, **options) -> None:
         self.renderer = mesh if isinstance(mesh, Renderer) else Renderer(mesh, shader, **options)
         self.size = size
@@ -142,7 +142,7 @@ def _ipywidgets():
     return ipywidgets
 
 
-def orbit(mesh=None, shader="phong", *, size: tuple[int, int] = (480, 360),
+def orbit(mesh=None, shader=None, *, size: tuple[int, int] = (480, 360),
           azimuth_range: Sequence[float] = (-180.0, 180.0), **options):
     """An interactive view in Jupyter: drag the sliders to orbit; each change draws one frame.
 

@@ -341,7 +341,8 @@ class Renderer:
         framed as a whole by default; its own cameras (``Renderer.scene_cameras``) on request, with
         ``render(SceneCamera(...))``; its KHR_lights_punctual lights (``file_lights``) when it has
         them and ``lights`` is not given, else ``three_point_lights()``.
-    shader : {"flat", "gouraud", "phong", "textured", "normals", "depth", "pbr", "wireframe"} or Program
+    shader : {"flat", "gouraud", "phong", "textured", "normals", "depth", "pbr", "wireframe"}, Program or None
+        None (the default) is ``default_shader(mesh)``: "pbr" for a glTF file, else "phong".
         A built-in set. flat, Gouraud and Phong are lit by ``lights`` (their base colour is the
         mesh's texture, else its vertex or face colours, else its material colour); "wireframe"
         is the triangles' edges over a Phong-lit surface of the material colour (``uniforms`` may
@@ -366,11 +367,13 @@ class Renderer:
         mesh without a material); ``ValueError`` when no part has texture coordinates.
     """
 
-    def __init__(self, mesh=None, shader: str | Program = "phong", *,
+    def __init__(self, mesh=None, shader: str | Program | None = None, *,
                  lights: Optional[Sequence[lighting.Light]] = None,
                  background: Sequence[float] = BACKGROUND, cull: str = "back",
                  uniforms: Optional[dict] = None, material: Optional[lighting.Material] = None,
                  texture=None) -> None:
+        if shader is None:
+            shader = default_shader(mesh)
         if isinstance(shader, str):
             if shader not in SHADERS:
                 raise ValueError(f"shader must be one of {list(SHADERS)} or a pyraster.Program, "
@@ -684,7 +687,7 @@ class Renderer:
         return f"{tris} triangles, {frags} fragments, {self.last_seconds * 1000:.0f} ms{note}"
 
 
-def show(mesh=None, shader: str | Program = "phong", *, size: tuple[int, int] = (480, 360),
+def show(mesh=None, shader: str | Program | None = None, *, size: tuple[int, int] = (480, 360),
          camera: Optional[Camera | SceneCamera] = None, quiet: bool = False, **options) -> Framebuffer:
     """Render ``mesh`` with ``shader`` and return the framebuffer (Jupyter displays it inline).
 
