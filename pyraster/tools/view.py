@@ -633,7 +633,9 @@ class Renderer:
         if part.gltf_material and m.material is not None:
             mat = m.material
             opts = {"lights_in": self.lights_in}
-            if "uv" not in a:  # factors only: the file's textures need texture coordinates
+            # factors only: the file's textures need texture coordinates, and COLOR_0 (vertex
+            # colours, a file's face colours) needs the full program's colour attribute
+            if "uv" not in a and "color" not in a:
                 u = pbr.uniforms(model, view, proj, self.lights, pbr.factors_of(mat), **opts)
                 return draw(fb, pbr.program_untextured, {"position": a["position"], "normal": a["normal"]},
                             m.faces, u, **kw)
@@ -645,7 +647,7 @@ class Renderer:
                 u = pbr.uniforms(model, view, proj, self.lights, pbr.factors_of(mat), textures, **opts)
             attrs = self._flat_cache.get(("pbr", index))  # tangents cost a pass over the faces
             if attrs is None:
-                attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a["uv"],
+                attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a.get("uv"),
                                        tangents_=a.get("tangent"), colors=a.get("color"))
                 self._flat_cache[("pbr", index)] = attrs
             return draw(fb, pbr.program, attrs, m.faces, u, **kw)
@@ -653,13 +655,18 @@ class Renderer:
         base = tuple(float(c) for c in colorspace.srgb_to_linear(color[:3])) + (float(color[3]),)
         factors = pbr.Factors(base_color=base, metallic=0.0, roughness=pbr.DEFAULT_ROUGHNESS,
                               alpha_mode=pbr.BLEND if color[3] < 1.0 else pbr.OPAQUE)
-        if texture is None or "uv" not in a:
+        textured = texture is not None and "uv" in a
+        if not textured and "color" not in a:
             u = pbr.uniforms(model, view, proj, self.lights, factors)
             return draw(fb, pbr.program_untextured, {"position": a["position"], "normal": a["normal"]},
                         m.faces, u, **kw)
         u = pbr.uniforms(model, view, proj, self.lights, factors,
-                         {"base_color_texture": pbr.as_srgb(texture)})
-        attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a["uv"], colors=a.get("color"))
+                         {"base_color_texture": pbr.as_srgb(texture)} if textured else {})
+        colors = None
+        if "color" in a:  # display colours, as the classic sets show them: decoded to linear
+            colors = _rgba(a["color"]).copy()
+            colors[:, :3] = colorspace.srgb_to_linear(colors[:, :3])
+        attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a.get("uv"), colors=colors)
         return draw(fb, pbr.program, attrs, m.faces, u, **kw)
 
     def _draw_gltf_phong(self, fb: Framebuffer, part: Part, texture, material: lighting.Material,
