@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import ast
 import collections
+import contextlib
 import dataclasses
 import threading
 import warnings
@@ -40,6 +41,7 @@ from pathlib import Path
 from typing import Any, Optional
 
 import numba
+import numba.core.errors
 import numpy as np
 
 from ..stages import assembly, parallel
@@ -117,11 +119,21 @@ class Variant:
         """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
         # ``args`` end with the uniforms as a plain tuple: the vertex kernel makes the vertex
         # module's own ``_PrUniforms`` from it (see ``uniforms``).
-        parallel.run(self.vertex_module._pr_vertex, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
+        kernel = self.vertex_module._pr_vertex
+        if getattr(kernel, "signatures", True):  # compiled already (or a plain function: no JIT)
+            parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
+            return
+        with quiet_inlining():  # the first call compiles (or loads) the kernel
+            parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
 
     def raster(self, *args, tiles: int) -> None:
         """Run the tile kernel; ``tiles`` is the number of tiles with work."""
-        parallel.run(self.module._pr_raster, *args, items=tiles)
+        kernel = self.module._pr_raster
+        if getattr(kernel, "signatures", True):
+            parallel.run(kernel, *args, items=tiles)
+            return
+        with quiet_inlining():
+            parallel.run(kernel, *args, items=tiles)
 
     def uniforms(self, values: dict) -> tuple:
         """The uniforms as the kernels take them: a plain tuple in ``uniform_names`` order (the
@@ -131,6 +143,24 @@ class Variant:
         program after the first with these uniform names) missed the fast path and took
         80-260 us per kernel call to resolve in Python."""
         return tuple(as_shader_value(values[k]) for k in self.uniform_names)
+
+
+@contextlib.contextmanager
+def quiet_inlining():
+    """Ignore Numba's ``NumbaIRAssumptionWarning`` "variable '...' is not in scope" while pyraster
+    compiles its own kernels, and nothing else.
+
+    Numba's IR inlining (``overload(..., inline="always")``, glsl.py's samplers) renames the
+    callee's SSA phi variables (``impl_v185__vphi466_0_2.3``) into the caller without declaring
+    them in its scope; the caller's SSA pass then reports each as a pedantic-check warning, a
+    dozen for ``shaders/pbr.py``'s five samplers. The variables are assigned before use (the
+    check is about the scope's bookkeeping), and the kernels' output is tested pixel by pixel,
+    so the warning says nothing to a user; other warnings still show.
+    """
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r"variable '.*' is not in scope",
+                                category=numba.core.errors.NumbaIRAssumptionWarning)
+        yield
 
 
 _lock = threading.Lock()
@@ -204,7 +234,8 @@ def compile_variant(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_valu
     with _lock:
         if key in _loaded:
             return dataclasses.replace(_loaded[key], compiled_now=False)
-        var = _build(vs, fs, attr_spec, uniform_values, state, key, vkey)
+        with quiet_inlining():  # typing the shaders compiles them too
+            var = _build(vs, fs, attr_spec, uniform_values, state, key, vkey)
         _loaded[key] = var
         if memo is not None:
             _memo[memo] = dataclasses.replace(var, compiled_now=False)
