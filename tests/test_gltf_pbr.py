@@ -150,3 +150,20 @@ def test_normal_mapped_quad_through_the_loader(tmp_path, tilt):
     assert np.abs(got - want).max() <= 1.5, (got[0], want)
     flat = expected_srgb((0, 0, 1), l, base)
     assert np.abs(want - flat).max() > 15.0  # the map matters: the flat normal is far off
+
+
+def test_the_gallery_gltf_model(tmp_path):
+    """The gallery's textured glTF model: its three textures load into the material, the viewer
+    picks pbr for it, and the image shows the base-colour texture's gold and blue tiles."""
+    from pyraster.tools import gallery
+
+    path = gallery.write_textured_gltf(tmp_path / "tiles.glb")
+    r = view.Renderer(str(path))
+    (part,) = r.parts
+    mat = part.mesh.material
+    assert r.shader == "pbr" and part.gltf_material and "uv" in part.mesh.attributes
+    assert all(t is not None for t in (mat.base_color_texture, mat.metallic_roughness_texture,
+                                       mat.normal_texture))
+    img = r.render(view.Camera(azimuth=30.0, elevation=20.0), (64, 48)).image()[..., :3].astype(int)
+    r_, b_ = img[..., 0], img[..., 2]
+    assert (r_ > b_ + 40).mean() > 0.05 and (b_ > r_ + 40).mean() > 0.05

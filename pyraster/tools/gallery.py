@@ -100,6 +100,7 @@ def render_all(out_dir: str | Path) -> list[Path]:
         fb.save(str(path), name)
         written.append(path)
     written.append(_pbr_grid(out / "pbr_grid.png"))
+    written.append(gltf_model(out / "gltf_model.png"))
     return written + render_multipass(out)
 
 
@@ -154,6 +155,57 @@ def _pbr_grid(path: Path) -> Path:
                                   roughness=rough)
             pr.draw(fb, pbr.program_untextured, attrs, sphere.faces,
                     pbr.uniforms(model, view, proj, lights, factors), cull="back")
+    fb.save(str(path))
+    return path
+
+
+def write_textured_gltf(path: str | Path) -> Path:
+    """Write a textured glTF 2.0 model (``.glb``, built with trimesh): a sphere with a base-colour
+    texture (sRGB tiles with dark grout), a metallic-roughness texture (the tiles are polished
+    metal, the grout rough dielectric) and a tangent-space normal map that bevels each tile's
+    edges. ``tests/test_gltf_pbr.py`` builds and checks the same file."""
+    import trimesh
+    from PIL import Image
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    from pyraster import scene
+
+    n = 128
+    s, t = np.meshgrid((np.arange(n) + 0.5) / n * 8.0 % 1.0, (np.arange(n) + 0.5) / n * 4.0 % 1.0)
+    grout = (np.minimum(s, 1.0 - s) < 0.08) | (np.minimum(t, 1.0 - t) < 0.08)
+    base = np.where(grout[..., None], [40, 36, 32], np.where(((np.arange(n) * 8 // n)[None, :] + (
+        np.arange(n) * 4 // n)[:, None])[..., None] % 2 == 0, [230, 170, 60], [70, 120, 200]))
+    mr = np.zeros((n, n, 3), np.uint8)
+    mr[..., 1] = np.where(grout, 230, 60)  # G: roughness
+    mr[..., 2] = np.where(grout, 0, 255)  # B: metallic
+    # bevels: the normal leans out of each tile near its edges (x along u, y along v)
+    tilt_x = np.clip((0.2 - s) / 0.12, 0, 1) - np.clip((s - 0.8) / 0.12, 0, 1)
+    tilt_y = np.clip((0.2 - t) / 0.12, 0, 1) - np.clip((t - 0.8) / 0.12, 0, 1)
+    nrm = np.stack([-0.6 * tilt_x, 0.6 * tilt_y, np.ones_like(s)], -1)
+    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
+    material = PBRMaterial(baseColorTexture=Image.fromarray(base.astype(np.uint8), "RGB"),
+                           metallicRoughnessTexture=Image.fromarray(mr, "RGB"),
+                           normalTexture=Image.fromarray(np.round((nrm + 1) * 127.5).astype(np.uint8), "RGB"),
+                           metallicFactor=1.0, roughnessFactor=1.0)
+    sphere = scene.uv_sphere(64, 32, radius=1.0)
+    mesh = trimesh.Trimesh(sphere.positions, sphere.faces, vertex_normals=sphere.normals, process=False)
+    mesh.visual = TextureVisuals(uv=sphere.uvs, material=material)
+    path = Path(path)
+    path.write_bytes(trimesh.Scene(mesh).export(file_type="glb"))
+    return path
+
+
+def gltf_model(path: Path) -> Path:
+    """``write_textured_gltf``'s model as ``pyraster render model.glb`` shows it: the pbr set by
+    default (its five textures, an sRGB framebuffer, MSAA 4x), framed, three-point lights."""
+    from pyraster import Framebuffer, view
+
+    with tempfile.TemporaryDirectory() as tmp:
+        model = write_textured_gltf(Path(tmp) / "tiles.glb")
+        r = view.Renderer(str(model))
+        fb = r.render(view.Camera(azimuth=30.0, elevation=20.0),
+                      framebuffer=Framebuffer(W, H, samples=4, srgb=True))
     fb.save(str(path))
     return path
 
