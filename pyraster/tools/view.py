@@ -662,11 +662,14 @@ class Renderer:
                         m.faces, u, **kw)
         u = pbr.uniforms(model, view, proj, self.lights, factors,
                          {"base_color_texture": pbr.as_srgb(texture)} if textured else {})
-        colors = None
-        if "color" in a:  # display colours, as the classic sets show them: decoded to linear
-            colors = _rgba(a["color"]).copy()
-            colors[:, :3] = colorspace.srgb_to_linear(colors[:, :3])
-        attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a.get("uv"), colors=colors)
+        attrs = self._flat_cache.get(("pbr", index))  # tangents cost a pass over the faces
+        if attrs is None:
+            colors = None
+            if "color" in a:  # display colours, as the classic sets show them: decoded to linear
+                colors = _rgba(a["color"]).copy()
+                colors[:, :3] = colorspace.srgb_to_linear(colors[:, :3])
+            attrs = pbr.attributes(a["position"], a["normal"], m.faces, uvs=a.get("uv"), colors=colors)
+            self._flat_cache[("pbr", index)] = attrs
         return draw(fb, pbr.program, attrs, m.faces, u, **kw)
 
     def _draw_gltf_phong(self, fb: Framebuffer, part: Part, texture, material: lighting.Material,
