@@ -30,6 +30,7 @@ PUBLIC = {
     "lighting": "pyraster.resources.lighting",
     "images": "pyraster.resources.images",
     "colorspace": "pyraster.resources.colorspace",
+    "environment": "pyraster.resources.environment",
     # frontend: the shading language, and the compiled-kernel cache (``pyraster cache``)
     "glsl": "pyraster.frontend.glsl",
     "cache": "pyraster.frontend.cache",

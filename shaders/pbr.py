@@ -16,23 +16,33 @@ term. For unit vectors ``n`` (normal), ``l`` (to the light), ``v`` (to the eye) 
 
 (X is the Heaviside step: 1 for a positive argument, else 0). The one liberty taken: ``alpha``
 is at least ``ALPHA_MIN`` (1e-3), so that a roughness of 0 gives a very sharp highlight instead
-of 0 / 0 where ``n.h = 1``. The appendix's fresnel_mix weights the diffuse lobe by 1 - F(v.h)
-light by light, so the dielectric is not exactly energy conserving: its directional albedo
+of 0 / 0 where ``n.h = 1``.
+
+Energy. The appendix's fresnel_mix weights the diffuse lobe by 1 - F(v.h) light by light, so
+the dielectric under direct light is not exactly energy conserving: its directional albedo
 (white, roughness 0.3) is at most 1 up to 45 degrees from the normal, but 1.22 at 80 degrees
-(``tests/test_pbr.py``); the metal never exceeds 1.
+(``tests/test_pbr.py``); the metal never exceeds 1. This set keeps the appendix's formula for
+lights on purpose: it is what the Khronos sample viewer and the other glTF viewers evaluate, so
+a file looks here as it looks there. The image-based term (below), where a grazing excess would
+show over a whole surface, is energy conserving instead: its diffuse lobe gets what the specular
+lobe's albedo leaves, and a white material in a white furnace reflects at most what it receives
+at every view angle (tested).
 
 The shaded colour, lit by the lights of the other sets (``pyraster.lighting``: directional and
-point lights, no attenuation)::
+point lights, no attenuation) and optionally by an environment map::
 
     c = sum over lights of  pi f(l, v) light_colour max(n.l, 0)
-        + ambient base occlusion + emissive
+        + ambient base occlusion + image_light(n, v) occlusion + emissive
 
 Light colours are scaled by pi (the light's irradiance is ``pi light_colour``), so a white matte
 (roughness 1, metallic 0) surface facing a light of colour 1 is about as bright as the
 Blinn-Phong sets' ``kd = 1``: the same lights look alike in every set. ``ambient`` is a constant
-environment (a uniform; glTF's occlusion texture darkens only this term, as the specification
-says it affects indirect light). The result is linear: draw into ``Framebuffer(..., srgb=True)``
-to see it as viewers show it.
+term (a uniform); ``image_light`` is the light of a ``pyraster.environment.Environment``
+(``uniforms(..., environment=...)``), prefiltered once and read by the split sum: diffuse from
+its irradiance, specular from its GGX-prefiltered map, so smooth metals mirror their
+surroundings. glTF's occlusion texture darkens only these two indirect terms, as the
+specification says. Without an environment the image term is 0 and costs nothing per pixel.
+The result is linear: draw into ``Framebuffer(..., srgb=True)`` to see it as viewers show it.
 
 Inputs, as glTF gives them (``from_material`` builds them from a material object):
 
@@ -53,19 +63,21 @@ Programs:
     ``program``: every texture, attributes ``position``, ``normal``, ``uv``, ``tangent`` (x, y, z,
     w) and ``color`` (RGBA); ``attributes(...)`` fills the missing ones.
     ``program_untextured``: factors only, attributes ``position`` and ``normal`` (any mesh).
-Uniforms: ``uniforms(model, view, projection, lights, factors, textures)``, or
-``from_material(material, model, view, projection, lights)``.
+Uniforms: ``uniforms(model, view, projection, lights, factors, textures, environment=...)``, or
+``from_material(material, model, view, projection, lights, environment=...)``.
 """
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Optional, Sequence
+from typing import Any, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 
 import pyraster as pr
+from pyraster import environment as _environment
 from pyraster import lighting as _lighting
+from pyraster.environment import ROUGH_LEVELS
 
 PI = math.pi
 ALPHA_MIN = 1e-3  # smallest alpha = roughness**2 (see the module's docstring)
@@ -158,14 +170,49 @@ def brdf(n, l, v, base, metallic, roughness):
     return pr.mix(dielectric_brdf, metal_brdf, metallic)
 
 
-def shade(p_eye, n, base, metallic, roughness, occlusion, emissive, ambient, lighting):
+def equirect(d):
+    """The (s, t) of unit direction ``d`` (world space) in an equirectangular environment map
+    (``pyraster.environment``: s the longitude, 0.5 towards -z; t = 1 the zenith)."""
+    return pr.vec2(0.5 + math.atan2(d.x, -d.z) * (0.5 / PI),
+                   0.5 + math.asin(min(max(d.y, -1.0), 1.0)) * (1.0 / PI))
+
+
+def image_light(n, v, base, metallic, roughness, env, env_map, brdf_lut):
+    """Light from the environment reflected towards ``v`` (unit vectors, eye space), by the
+    split sum (``pyraster.environment``)::
+
+        E_spec   = F0 A(n.v, roughness) + B(n.v, roughness),  F0 = mix(0.04, base, metallic)
+        specular = L_prefiltered(r, roughness) E_spec,  r = reflect(-v, n)
+        diffuse  = base (1 - metallic) (1 - E_spec(0.04)) E(n) / pi
+
+    The diffuse lobe gets what the dielectric's specular lobe leaves (albedo scaling), so a white
+    material in a white furnace reflects at most what it receives at every view angle. Zero
+    when the environment's intensity is 0 (no image-based light), without sampling."""
+    if env.intensity <= 0.0:
+        return pr.vec3(0.0)
+    m = pr.vec4(env.rotation @ n, 1.0)
+    irradiance = pr.vec3(pr.dot(m, env.irradiance_r @ m), pr.dot(m, env.irradiance_g @ m),
+                         pr.dot(m, env.irradiance_b @ m))
+    prefiltered = pr.texture_lod(env_map, equirect(env.rotation @ pr.reflect(-v, n)),
+                                 roughness * ROUGH_LEVELS).rgb
+    ab = pr.texture_lod(brdf_lut, pr.vec2(max(pr.dot(n, v), 0.0), roughness), 0.0)
+    e_specular = pr.mix(pr.vec3(0.04), base, metallic) * ab.r + ab.g
+    e_dielectric = 0.04 * ab.r + ab.g
+    diffuse = base * ((1.0 - metallic) * (1.0 - e_dielectric)) * irradiance
+    return (diffuse + prefiltered * e_specular) * env.intensity
+
+
+def shade(p_eye, n, base, metallic, roughness, occlusion, emissive, ambient, lighting,
+          env, env_map, brdf_lut):
     """Linear RGB of a point ``p_eye`` with unit normal ``n`` (eye space): the lights through
-    ``brdf``, plus ``ambient * base * occlusion`` and ``emissive`` (the module's docstring)."""
+    ``brdf``, plus ``ambient * base * occlusion``, the environment's light through
+    ``image_light`` times ``occlusion``, and ``emissive`` (the module's docstring)."""
     if lighting.local_viewer != 0:
         v = pr.normalize(-p_eye)  # towards the eye, at the origin of eye space
     else:
         v = pr.vec3(0.0, 0.0, 1.0)
-    c = ambient * base * occlusion + emissive
+    c = (ambient * base * occlusion + emissive
+         + image_light(n, v, base, metallic, roughness, env, env_map, brdf_lut) * occlusion)
     for i in range(lighting.num_lights):
         light = lighting.lights[i]
         lp = light.position
@@ -228,7 +275,7 @@ def fs(v, u, dv, gl_FrontFacing):
     if alpha < 0.0:
         return None  # MASK: below the cutoff
     c = shade(v.p_eye, n, base.rgb, metallic, roughness, occlusion, emissive, pr.vec3(m.ambient),
-              u.lighting)
+              u.lighting, u.environment, u.environment_map, u.brdf_lut)
     return pr.vec4(c, alpha)
 
 
@@ -252,7 +299,7 @@ def fs_untextured(v, u, gl_FrontFacing):
     if alpha < 0.0:
         return None
     c = shade(v.p_eye, n, base.rgb, m.metallic, m.roughness, 1.0, pr.vec3(m.emissive),
-              pr.vec3(m.ambient), u.lighting)
+              pr.vec3(m.ambient), u.lighting, u.environment, u.environment_map, u.brdf_lut)
     return pr.vec4(c, alpha)
 
 
@@ -264,19 +311,45 @@ program_untextured = pr.Program(vs_untextured, fs_untextured)
 # The Python side: uniforms, textures from a material, attributes
 
 
+class EnvironmentLight(NamedTuple):
+    """The numbers of an environment as the shaders read them (``u.environment``)."""
+    rotation: np.ndarray  # 3x3: eye space to the environment's (world) space
+    irradiance_r: np.ndarray  # 4x4 each: E(n) / pi = (n, 1) . (M (n, 1)), per channel
+    irradiance_g: np.ndarray
+    irradiance_b: np.ndarray
+    intensity: float
+
+
+def environment_uniforms(environment, view) -> dict:
+    """``environment``, ``environment_map`` and ``brdf_lut``: what ``image_light`` reads of a
+    ``pyraster.environment.Environment`` (None: no image-based light) seen through ``view``."""
+    env = _environment.none() if environment is None else environment
+    if not isinstance(env, _environment.Environment):
+        raise TypeError(f"environment must be a pyraster.environment.Environment or None, got "
+                        f"{type(environment).__name__}")
+    r = np.asarray(view, np.float64)[:3, :3]
+    u_, _, vt = np.linalg.svd(r)  # the view's rotation (a scale, if any, left out)
+    rot = (u_ @ vt).T  # its inverse: eye to world
+    irr = env.irradiance
+    return {"environment": EnvironmentLight(rot, irr[0], irr[1], irr[2], float(env.intensity)),
+            "environment_map": env.specular, "brdf_lut": _environment.brdf_lut()}
+
+
 def uniforms(model, view, projection, lights=(), factors: Optional[Factors] = None,
-             textures: Optional[Mapping[str, Any]] = None, **options) -> dict:
+             textures: Optional[Mapping[str, Any]] = None, environment=None, **options) -> dict:
     """The uniforms of ``program`` (with ``textures``) or ``program_untextured`` (without).
 
     ``factors``: a ``Factors`` (default: white, metallic 1, roughness 1, glTF's defaults);
     ``textures``: name (``TEXTURES``) -> ``pyraster.Texture``; missing ones are the neutral
-    1x1 texture of each (white; a flat normal). ``options``: ``viewer``, ``lights_in``
-    (``pyraster.lighting.uniforms``)."""
+    1x1 texture of each (white; a flat normal). ``environment``: a
+    ``pyraster.environment.Environment`` lighting the surface (None: none). ``options``:
+    ``viewer``, ``lights_in`` (``pyraster.lighting.uniforms``)."""
     u = _lighting.uniforms(model, view, projection, lights, **options)
     factors = Factors() if factors is None else factors
     if not isinstance(factors, Factors):
         raise TypeError(f"factors must be a pyraster.shaders.pbr.Factors, got {type(factors).__name__}")
     u["factors"] = factors
+    u.update(environment_uniforms(environment, view))
     if textures is not None:
         unknown = set(textures) - set(TEXTURES)
         if unknown:
@@ -352,7 +425,7 @@ def factors_of(material, ambient: Sequence[float] = (0.03, 0.03, 0.03)) -> Facto
 
 
 def from_material(material, model, view, projection, lights=(), ambient=(0.03, 0.03, 0.03),
-                  **options) -> dict:
+                  environment=None, **options) -> dict:
     """The uniforms of ``program`` for a glTF-like material object (duck-typed: the fields of
     ``factors_of`` and the images ``base_color_texture``, ``metallic_roughness_texture``,
     ``normal_texture``, ``occlusion_texture``, ``emissive_texture``, each an (H, W, 3 or 4) uint8
@@ -363,7 +436,8 @@ def from_material(material, model, view, projection, lights=(), ambient=(0.03, 0
         image = getattr(material, name, None)
         if image is not None:
             textures[name] = texture_of(image, srgb=name in ("base_color_texture", "emissive_texture"))
-    return uniforms(model, view, projection, lights, factors_of(material, ambient), textures, **options)
+    return uniforms(model, view, projection, lights, factors_of(material, ambient), textures,
+                    environment, **options)
 
 
 def tangents(positions, normals, uvs, faces) -> np.ndarray:

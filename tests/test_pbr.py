@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import pyraster as pr
-from pyraster import colorspace, gl_reference, lighting, scene
+from pyraster import colorspace, environment, gl_reference, lighting, scene
 from pyraster.shaders import pbr
 
 needs_gl = pytest.mark.skipif(not gl_reference.available(),
@@ -238,6 +238,66 @@ def test_compiled_shader_per_pixel_against_the_reference(metallic, rough):
 
 
 # ----------------------------------------------------------------------------------------------
+# Image-based light (pyraster.environment): a white furnace and a mirror, compiled
+
+
+def _ortho_sphere(factors, env, size=64):
+    """A unit sphere filling an orthographic view down -z, lit only by ``env`` (no lights, no
+    ambient), with v = (0, 0, 1) everywhere; the colour (rgba32f) and the true normal per pixel."""
+    mesh = scene.uv_sphere(96, 48, radius=1.0)
+    view = scene.look_at((0.0, 0.0, 3.0), (0.0, 0.0, 0.0))
+    proj = scene.orthographic(-1.05, 1.05, -1.05, 1.05, 0.5, 6.0)
+    fb = pr.Framebuffer(size, size, color="rgba32f")
+    u = pbr.uniforms(np.eye(4), view, proj, (), factors, environment=env, viewer="infinite")
+    pr.draw(fb, pbr.program_untextured, {"position": mesh.positions, "normal": mesh.normals}, mesh.faces,
+            u, cull="back")
+    xy = ((np.arange(size) + 0.5) / size * 2.0 - 1.0) * 1.05
+    x, y = np.meshgrid(xy, xy[::-1])  # row 0 on top
+    nz = np.sqrt(np.clip(1.0 - x * x - y * y, 0.0, None))
+    return fb.color.astype(np.float64), np.stack([x, y, nz], -1), fb.color[..., 3] > 0
+
+
+def test_image_light_white_furnace():
+    """Radiance 1 from everywhere: a white dielectric reflects all of it at every view angle
+    (its diffuse lobe gets what the specular one leaves), a white metal at most all of it."""
+    white = environment.Environment.uniform((1.0, 1.0, 1.0))
+    for metallic in (0.0, 1.0):
+        for rough in (0.1, 0.5, 1.0):
+            factors = pbr.Factors(base_color=(1.0, 1.0, 1.0, 1.0), metallic=metallic, roughness=rough,
+                                  ambient=(0.0, 0.0, 0.0))
+            c, _, covered = _ortho_sphere(factors, white)
+            got = c[covered][:, :3]
+            assert covered.sum() > 2000
+            assert got.max() <= 1.0 + 5e-4, (metallic, rough, got.max())
+            if metallic == 0.0:
+                assert got.min() >= 0.995, (rough, got.min())
+            else:
+                assert got.min() > 0.3  # single scattering loses energy at roughness 1
+
+
+def test_image_light_mirror_reflects_the_environment():
+    """A smooth white metal shows the environment in the reflection direction r = reflect(-v, n):
+    the map's level 0 read at r (numpy), times the split sum's A + B (about 1)."""
+    d = environment.directions(128, 64)
+    sky = np.stack([1.0 + 0.6 * d[..., 0] + 0.3 * d[..., 1] ** 2, 0.8 + 0.5 * d[..., 1],
+                    0.6 + 0.4 * d[..., 2] * d[..., 0] + 0.2 * d[..., 2]], -1)
+    env = environment.Environment(sky)
+    factors = pbr.Factors(base_color=(1.0, 1.0, 1.0, 1.0), metallic=1.0, roughness=0.0,
+                          ambient=(0.0, 0.0, 0.0))
+    c, n, covered = _ortho_sphere(factors, env)
+    inner = covered & (n[..., 2] > 0.3)
+    r = 2.0 * n[..., 2:] * n - np.array([0.0, 0.0, 1.0])
+    lut = environment.brdf_lut().level(0)
+    ab = lut[-1, np.clip((n[..., 2] * 32).astype(int), 0, 31)]  # roughness 0: the bottom row
+    want = env.radiance(r) * (ab[..., 0] + ab[..., 1])[..., None]
+    err = np.abs(c[..., :3] - want)[inner] / want[inner]
+    print(f"mirror: {inner.sum()} pixels, max relative error {err.max():.2e}")
+    assert inner.sum() > 1500 and err.max() < 0.02
+    # the sky's brighter +x side shows on the sphere's right (x > 0 there reflects towards +x)
+    assert c[32, 44, 0] > c[32, 20, 0] + 0.3
+
+
+# ----------------------------------------------------------------------------------------------
 # A metallic x roughness sphere grid against llvmpipe
 
 GL_VS = """#version 330
@@ -262,6 +322,10 @@ uniform int num_lights;
 uniform vec4 base_color;
 uniform float metallic, roughness;
 uniform vec3 emissive, ambient;
+uniform mat3 env_rotation;
+uniform mat4 irradiance_r, irradiance_g, irradiance_b;
+uniform float env_intensity;
+uniform sampler2D environment_map, brdf_lut;
 in vec3 v_p_eye;
 in vec3 v_n_eye;
 out vec4 f_color;
@@ -286,11 +350,24 @@ vec3 brdf(vec3 n, vec3 l, vec3 v, vec3 base, float metallic, float roughness) {
     vec3 dielectric = mix(base / PI, vec3(spec), 0.04 + 0.96 * w);
     return mix(dielectric, metal, metallic);
 }
+vec2 equirect(vec3 d) {
+    return vec2(0.5 + atan(d.x, -d.z) * (0.5 / PI), 0.5 + asin(clamp(d.y, -1.0, 1.0)) / PI);
+}
+vec3 image_light(vec3 n, vec3 v, vec3 base, float metallic, float roughness) {
+    if (env_intensity <= 0.0) return vec3(0.0);
+    vec4 m = vec4(env_rotation * n, 1.0);
+    vec3 irradiance = vec3(dot(m, irradiance_r * m), dot(m, irradiance_g * m), dot(m, irradiance_b * m));
+    vec3 pre = textureLod(environment_map, equirect(env_rotation * reflect(-v, n)), roughness * 5.0).rgb;
+    vec2 ab = textureLod(brdf_lut, vec2(max(dot(n, v), 0.0), roughness), 0.0).rg;
+    vec3 e_specular = mix(vec3(0.04), base, metallic) * ab.x + ab.y;
+    float e_dielectric = 0.04 * ab.x + ab.y;
+    return (base * ((1.0 - metallic) * (1.0 - e_dielectric)) * irradiance + pre * e_specular) * env_intensity;
+}
 void main() {
     vec3 n = normalize(v_n_eye);
     if (!gl_FrontFacing) n = -n;
     vec3 v = normalize(-v_p_eye);
-    vec3 c = ambient * base_color.rgb + emissive;
+    vec3 c = ambient * base_color.rgb + emissive + image_light(n, v, base_color.rgb, metallic, roughness);
     for (int i = 0; i < num_lights; i++) {
         vec4 lp = light_position[i];
         vec3 l = lp.w == 0.0 ? normalize(lp.xyz) : normalize(lp.xyz / lp.w - v_p_eye);
@@ -307,9 +384,10 @@ GRID_LIGHTS = (lighting.directional((-0.4, 0.6, 1.0), (1.0, 0.95, 0.9)),
                lighting.point((3.0, 2.0, 4.0), (0.4, 0.45, 0.6)))
 
 
-def sphere_grid(size: int = 200, srgb: bool = True, gl: Optional[object] = None):
+def sphere_grid(size: int = 200, srgb: bool = True, gl: Optional[object] = None, env=None):
     """The metallic (rows, top 0 to bottom 1) x roughness (columns, left 0.05 to right 1) grid
-    of red-orange spheres, drawn by pyraster, or by llvmpipe (``gl``: a GLRenderer) with GL_FS."""
+    of red-orange spheres, drawn by pyraster, or by llvmpipe (``gl``: a GLRenderer) with GL_FS;
+    lit by ``env`` (an Environment) too when given."""
     mesh = scene.uv_sphere(48, 24, radius=0.42)
     view = scene.look_at((0.0, 0.0, 9.0), (0.0, 0.0, 0.0))
     proj = scene.perspective(30.0, 1.0, 1.0, 20.0)
@@ -325,7 +403,7 @@ def sphere_grid(size: int = 200, srgb: bool = True, gl: Optional[object] = None)
             model = np.eye(4)
             model[:3, 3] = ((j - 2) * 1.0, (2 - i) * 1.0, 0.0)
             factors = pbr.Factors(base_color=(0.9, 0.35, 0.15, 1.0), metallic=metallic, roughness=rough)
-            u = pbr.uniforms(model, view, proj, GRID_LIGHTS, factors)
+            u = pbr.uniforms(model, view, proj, GRID_LIGHTS, factors, environment=env)
             if gl is None:
                 pr.draw(fb, pbr.program_untextured, {"position": mesh.positions, "normal": mesh.normals},
                         mesh.faces, u, cull="back")
@@ -335,7 +413,11 @@ def sphere_grid(size: int = 200, srgb: bool = True, gl: Optional[object] = None)
                 "light_position": u["light_position"], "light_color": u["light_color"],
                 "num_lights": u["num_lights"], "base_color": factors.base_color,
                 "metallic": metallic, "roughness": rough, "emissive": factors.emissive,
-                "ambient": factors.ambient}, cull="back", clear=img is None,
+                "ambient": factors.ambient, "env_rotation": u["environment"].rotation,
+                "irradiance_r": u["environment"].irradiance_r, "irradiance_g": u["environment"].irradiance_g,
+                "irradiance_b": u["environment"].irradiance_b, "env_intensity": u["environment"].intensity,
+                "environment_map": u["environment_map"], "brdf_lut": u["brdf_lut"]},
+                cull="back", clear=img is None,
                 clear_color=(0.02, 0.02, 0.025, 1.0))
     if handle is not None:
         handle.release()
@@ -344,11 +426,13 @@ def sphere_grid(size: int = 200, srgb: bool = True, gl: Optional[object] = None)
 
 
 @needs_gl
-def test_sphere_grid_matches_llvmpipe():
+@pytest.mark.parametrize("lit_by", ["lights", "lights and studio"])
+def test_sphere_grid_matches_llvmpipe(lit_by):
     size = 200
-    ours = sphere_grid(size)
+    env = environment.Environment.studio() if "studio" in lit_by else None
+    ours = sphere_grid(size, env=env)
     r = gl_reference.get_renderer(size, size, depth=True, srgb=True)
-    ref = sphere_grid(size, gl=r)
+    ref = sphere_grid(size, gl=r, env=env)
     bg = colorspace.srgb8((0.02, 0.02, 0.025))
     covered = (ours[..., :3] != bg).any(-1) | (ref[..., :3] != bg).any(-1)
     assert covered.sum() > 0.3 * covered.size
@@ -469,3 +553,21 @@ def test_viewer_pbr_set_on_any_mesh():
     assert tuple(fb.color[0, 0]) == (51, 77, 102, 255)
     centre = fb.color[18, 24, :3].astype(int)
     assert centre.max() > 120 and (centre != (51, 77, 102)).any()
+
+
+def test_viewer_environment_option(tmp_path):
+    """``environment="studio"`` (``--environment studio``) adds the studio's light to the pbr set:
+    the same sphere comes out brighter; a bad value is a clear error, and the CLI refuses it for
+    a set it does not light."""
+    from pyraster import cli, view
+
+    plain = view.show(shader="pbr", size=(48, 36), quiet=True)
+    lit = view.show(shader="pbr", size=(48, 36), quiet=True, environment="studio")
+    assert lit.color[18, 24, :3].astype(int).sum() > plain.color[18, 24, :3].astype(int).sum() + 30
+    with pytest.raises(TypeError, match="environment must be"):
+        view.Renderer(shader="pbr", environment=3)
+    with pytest.raises(FileNotFoundError, match="not found"):
+        view.Renderer(shader="pbr", environment=str(tmp_path / "sky.hdr.png"))
+    with pytest.raises(SystemExit) as e:
+        cli.main(["render", "-o", str(tmp_path / "x.png"), "--environment", "studio"])
+    assert e.value.code == 2

@@ -183,14 +183,16 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
            target: Optional[tuple] = None, fov: float = 40.0, lights: Optional[list] = None,
            background: Optional[tuple] = None, turntable: int = 0, fps: float = 25.0,
            progress: bool = True, samples: int = DEFAULT_SAMPLES, ssaa: int = 1,
-           texture: Optional[str] = None, save: Sequence[str] = (), line_width: float = 1.0) -> str:
+           texture: Optional[str] = None, save: Sequence[str] = (), line_width: float = 1.0,
+           environment: Optional[str] = None) -> str:
     """Render ``mesh`` (or the built-in scene) to ``out``; returns a one-line summary.
 
     ``camera`` is (azimuth, elevation[, distance]), a ``view.SceneCamera`` (one of the file's
     cameras) or None (frame the whole scene). ``samples`` (1 or 4, MSAA) and ``ssaa`` (supersampling
     per axis) anti-alias; ``texture`` is an image for the parts that have texture coordinates and
     no texture; ``save`` names built-in outputs written beside ``out`` (``save_outputs``);
-    ``line_width`` is the wireframe set's, in pixels.
+    ``line_width`` is the wireframe set's, in pixels; ``environment`` ("studio" or an
+    equirectangular image) lights the pbr set (``pyraster.environment``).
 
     Raises ``_MeshError`` for the mesh or the texture (exit code 3), ``_CameraError`` for a camera
     that gives no view (exit code 2) and ``_OutputError`` for the output (exit code 4); see
@@ -208,7 +210,8 @@ def render(mesh: Optional[str], out: str, size: tuple[int, int], cull: str = "ba
     if shader == "wireframe":
         opts["uniforms"] = {"line_width": line_width}
     try:
-        renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, texture=texture, **opts)
+        renderer = view.Renderer(mesh, shader, lights=lights, cull=cull, texture=texture,
+                                 environment=environment, **opts)
     except (OSError, ValueError) as e:
         raise _MeshError(str(e)) from None
     w, h = size
@@ -396,6 +399,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--texture", metavar="IMAGE",
                    help="an image (PNG, JPEG, ...) as the texture of a mesh that has texture coordinates "
                         "and no texture of its own")
+    r.add_argument("--environment", metavar="studio|IMAGE",
+                   help="image-based light for the pbr set: 'studio' (built in) or an equirectangular "
+                        "image (row 0 the zenith); smooth metals mirror it (default: none)")
     r.add_argument("--save", type=_save_arg, default=(), metavar="NAME[,NAME]",
                    help="also write built-in outputs beside the image: OUT.NAME.npy (as rendered) and "
                         "OUT.NAME.png (or the animation's format), e.g. depth_linear,triangle_id,normal")
@@ -482,11 +488,15 @@ def main(argv: Optional[Iterable[str]] = None) -> int:
         from pyraster.view import default_shader
 
         shader = shader or default_shader(args.mesh)
+        if args.environment is not None and shader != "pbr":
+            parser.error(f"--environment lights the pbr set only; the shader here is {shader!r} "
+                         "(add --shader pbr)")
         summary = render(args.mesh, args.output, args.size, args.cull, shader=shader,
                          camera=args.camera, eye=args.eye, target=args.target, fov=args.fov,
                          lights=args.light, background=args.background, turntable=args.turntable,
                          fps=args.fps, progress=not args.quiet, samples=args.samples, ssaa=args.ssaa,
-                         texture=args.texture, save=args.save, line_width=args.line_width)
+                         texture=args.texture, save=args.save, line_width=args.line_width,
+                         environment=args.environment)
     except _OutputError as e:
         print(f"pyraster: error: {e}", file=sys.stderr)
         return EXIT_OUTPUT

@@ -134,10 +134,11 @@ def render_multipass(out_dir: str | Path) -> list[Path]:
 
 def _pbr_grid(path: Path) -> Path:
     """glTF's metallic-roughness BRDF on a 5 x 5 grid of spheres: metallic 0 (top row) to 1
-    (bottom), roughness 0.05 (left) to 1 (right); shaded in linear, encoded by an sRGB
-    framebuffer, MSAA 4x."""
+    (bottom), roughness 0.05 (left) to 1 (right); two lights and the built-in studio
+    environment (image-based light: smooth metals mirror it); shaded in linear, encoded by an
+    sRGB framebuffer, MSAA 4x."""
     import pyraster as pr
-    from pyraster import lighting, scene
+    from pyraster import environment, lighting, scene
     from pyraster.shaders import pbr
 
     sphere = scene.uv_sphere(48, 24, radius=0.42)
@@ -147,6 +148,7 @@ def _pbr_grid(path: Path) -> Path:
               lighting.point((4.0, 3.0, 6.0), (0.5, 0.55, 0.7))]
     fb = pr.Framebuffer(W, H, samples=4, srgb=True).clear((0.02, 0.02, 0.025, 1.0))
     attrs = {"position": sphere.positions, "normal": sphere.normals}
+    studio = environment.Environment.studio()
     for i, metallic in enumerate(np.linspace(0.0, 1.0, 5)):
         for j, rough in enumerate((0.05, 0.25, 0.5, 0.75, 1.0)):
             model = np.eye(4)
@@ -154,7 +156,7 @@ def _pbr_grid(path: Path) -> Path:
             factors = pbr.Factors(base_color=(0.9, 0.35, 0.15, 1.0), metallic=float(metallic),
                                   roughness=rough)
             pr.draw(fb, pbr.program_untextured, attrs, sphere.faces,
-                    pbr.uniforms(model, view, proj, lights, factors), cull="back")
+                    pbr.uniforms(model, view, proj, lights, factors, environment=studio), cull="back")
     fb.save(str(path))
     return path
 

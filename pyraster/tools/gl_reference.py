@@ -418,9 +418,11 @@ class GLRenderer:
     def texture(self, tex: Any) -> "moderngl.Texture":
         """The GL texture holding ``tex`` (a 2D ``pyraster.Texture``), uploaded on first use.
 
-        Every level of ``tex`` (its mip chain when it has one) is uploaded as RGBA8, rounded
-        from the float32 texels pyraster samples (exact for uint8 images), so both renderers
-        filter the same texels; the filter (``linear`` with mipmaps is LINEAR_MIPMAP_LINEAR,
+        Every level of ``tex`` (its mip chain when it has one) is uploaded as RGBA8 when the
+        base level's float32 texels are all 8-bit values (every uint8 image, and sRGB
+        textures: levels rounded from the float32 texels pyraster samples), else as RGBA32F
+        (float data: HDR environment maps, lookup tables), so both renderers filter the same
+        texels; the filter (``linear`` with mipmaps is LINEAR_MIPMAP_LINEAR,
         ``nearest`` with mipmaps NEAREST_MIPMAP_NEAREST) and the wrap modes are the texture's.
 
         Parameters
@@ -442,10 +444,12 @@ class GLRenderer:
             raise ValueError(f"only 2D pyraster.Texture objects can be uploaded, got {tex!r}")
         if any(w not in ("repeat", "clamp") for w in tex.wrap):
             raise ValueError(f"moderngl sets only repeat or clamp wrap modes, got {tex.wrap}")
-        levels = [_level_rgba8(tex, k) for k in range(len(tex.levels))]
-        w, h = tex.size
         srgb = bool(getattr(tex, "srgb", False))
+        exact8 = srgb or _is_8bit(tex, 0)  # an 8-bit image; its mip levels are rounded as GL's
+        levels = [_level_rgba8(tex, k) if exact8 else _level_f32(tex, k) for k in range(len(tex.levels))]
+        w, h = tex.size
         gtex = self.ctx.texture((w, h), 4, levels[0].tobytes(), alignment=1,
+                                dtype="f1" if exact8 else "f4",
                                 internal_format=_GL_SRGB8_ALPHA8 if srgb else None)
         if len(levels) > 1:
             gtex.build_mipmaps()  # allocates the chain; its contents are replaced by pyraster's
@@ -872,6 +876,19 @@ class GLRenderer:
 def _is_texture(value: Any) -> bool:
     """A pyraster.Texture, by its attributes: this module imports nothing of pyraster's."""
     return hasattr(value, "uniform") and hasattr(value, "levels") and hasattr(value, "mipmap")
+
+
+def _level_f32(tex: Any, k: int) -> np.ndarray:
+    """Level ``k`` of a 2D pyraster.Texture as (h, w, 4) float32 texels, rows bottom-up."""
+    off, w, h, _ = (int(x) for x in tex.table[k])
+    return np.ascontiguousarray(np.asarray(tex.data[4 * off:4 * (off + w * h)], np.float32).reshape(h, w, 4))
+
+
+def _is_8bit(tex: Any, k: int) -> bool:
+    """Whether level ``k``'s texels are all k / 255 values in [0, 1] (as float32 holds them)."""
+    x = _level_f32(tex, k)
+    q = np.rint(np.clip(x, 0.0, 1.0) * 255.0)
+    return bool(np.array_equal((q / 255.0).astype(np.float32), x))
 
 
 def _level_rgba8(tex: Any, k: int) -> np.ndarray:

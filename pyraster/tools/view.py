@@ -330,6 +330,22 @@ def _checker(n: int = 8, size: int = 256) -> Any:
 # Rendering
 
 
+def _environment_of(environment):
+    """An ``Environment`` (or None) from what ``Renderer`` takes for ``environment``."""
+    if environment is None:
+        return None
+    from pyraster import environment as env_module
+
+    if isinstance(environment, env_module.Environment):
+        return environment
+    if isinstance(environment, str) and environment == "studio":
+        return env_module.Environment.studio()
+    if isinstance(environment, (str, os.PathLike)):
+        return env_module.Environment(environment)
+    raise TypeError(f"environment must be 'studio', an image path, a pyraster.environment.Environment "
+                    f"or None, got {type(environment).__name__}")
+
+
 class Renderer:
     """Geometry prepared once, drawn from any camera at any size with one shading set.
 
@@ -365,13 +381,17 @@ class Renderer:
     texture : pyraster.Texture, image path or image array, optional
         The texture of the parts that have texture coordinates and no texture of their own (a
         mesh without a material); ``ValueError`` when no part has texture coordinates.
+    environment : "studio", image path, pyraster.environment.Environment or None
+        Image-based light for the "pbr" set (``pyraster.environment``): "studio" is the built-in
+        procedural studio, a path an equirectangular image; None (default) none, the constant
+        ambient term only. Prefiltered once, here.
     """
 
     def __init__(self, mesh=None, shader: str | Program | None = None, *,
                  lights: Optional[Sequence[lighting.Light]] = None,
                  background: Sequence[float] = BACKGROUND, cull: str = "back",
                  uniforms: Optional[dict] = None, material: Optional[lighting.Material] = None,
-                 texture=None) -> None:
+                 texture=None, environment=None) -> None:
         if shader is None:
             shader = default_shader(mesh)
         if isinstance(shader, str):
@@ -391,6 +411,7 @@ class Renderer:
         self.parts, self.scene_cameras, self.scene_lights, is_scene = _parts(mesh)
         if texture is not None:
             self._give_texture(texture)
+        self.environment = _environment_of(environment)
         self.shader, self.background, self.cull = shader, tuple(float(x) for x in bg), cull
         self.uniforms = dict(uniforms or {})
         if material is not None and not isinstance(material, lighting.Material):
@@ -632,7 +653,7 @@ class Renderer:
         a = m.attributes
         if part.gltf_material and m.material is not None:
             mat = m.material
-            opts = {"lights_in": self.lights_in}
+            opts = {"lights_in": self.lights_in, "environment": self.environment}
             # factors only: the file's textures need texture coordinates, and COLOR_0 (vertex
             # colours, a file's face colours) needs the full program's colour attribute
             if "uv" not in a and "color" not in a:
@@ -657,11 +678,12 @@ class Renderer:
                               alpha_mode=pbr.BLEND if color[3] < 1.0 else pbr.OPAQUE)
         textured = texture is not None and "uv" in a
         if not textured and "color" not in a:
-            u = pbr.uniforms(model, view, proj, self.lights, factors)
+            u = pbr.uniforms(model, view, proj, self.lights, factors, environment=self.environment)
             return draw(fb, pbr.program_untextured, {"position": a["position"], "normal": a["normal"]},
                         m.faces, u, **kw)
         u = pbr.uniforms(model, view, proj, self.lights, factors,
-                         {"base_color_texture": pbr.as_srgb(texture)} if textured else {})
+                         {"base_color_texture": pbr.as_srgb(texture)} if textured else {},
+                         environment=self.environment)
         attrs = self._flat_cache.get(("pbr", index))  # tangents cost a pass over the faces
         if attrs is None:
             colors = None
