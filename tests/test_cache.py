@@ -284,6 +284,82 @@ def test_fragment_edit_image_matches_a_fresh_process(tmp_path):
     assert len(_modules(tmp_path / "kcache", "pyraster_v")) == 1
 
 
+# A draw with struct uniforms (a dataclass holding a list of NamedTuples, as pyraster.lighting's):
+# prints how many kernel signatures Numba compiled rather than loaded from its cache.
+STRUCT_CHILD = textwrap.dedent('''
+    import dataclasses, hashlib, json, typing
+    import pyraster as pr
+    from pyraster import scene
+    from pyraster.frontend import compiler
+
+    class Lamp(typing.NamedTuple):
+        dir: tuple
+        rgb: tuple
+
+    @dataclasses.dataclass
+    class Rig:
+        lamps: list
+        gain: float
+
+    @pr.vertex
+    def vs(a, u):
+        return u.mvp @ pr.vec4(a.position, 1.0), pr.varyings(n=a.position * u.rig.gain)
+
+    @pr.fragment
+    def fs(v, u):
+        c = pr.vec3(0.0)
+        for i in range(2):
+            c = c + max(pr.dot(pr.normalize(v.n), u.rig.lamps[i].dir), 0.0) * u.rig.lamps[i].rgb
+        return pr.vec4(c, 1.0)
+
+    v, f = scene.icosphere(1)
+    fb = pr.Framebuffer(32, 32)
+    rig = Rig([Lamp(pr.vec3(0.0, 0.0, 1.0), pr.vec3(1.0, 0.5, 0.2)),
+               Lamp(pr.vec3(0.0, 1.0, 0.0), pr.vec3(0.2, 0.5, 1.0))], 1.0)
+    mvp = scene.perspective(45.0, 1.0, 0.1, 10.0) @ scene.look_at((0.0, 0.0, 3.0), (0.0, 0.0, 0.0))
+    pr.draw(fb, pr.Program(vs, fs), {"position": v}, f, {"mvp": mvp, "rig": rig})
+    (var,) = compiler._loaded.values()
+    kernels = (var.module._pr_raster, var.vertex_module._pr_vertex)
+    print(json.dumps({"sha": hashlib.sha256(fb.color.tobytes()).hexdigest(),
+                      "misses": sum(sum(k.stats.cache_misses.values()) for k in kernels),
+                      "hits": sum(sum(k.stats.cache_hits.values()) for k in kernels)}))
+''')
+
+
+def test_kernels_taking_struct_uniforms_load_from_the_cache(tmp_path):
+    # Numba's cache index pickles the kernels' signatures, and a struct uniform's namedtuple class
+    # is in them: unless pickle finds that class by name, each process unpickles a class of its
+    # own, the signature never matches, and every run compiles the kernels again (the README's
+    # default scene took ~9 s warm instead of ~1.7).
+    script = tmp_path / "struct_child.py"
+    script.write_text(STRUCT_CHILD)
+
+    def child():
+        p = subprocess.run([sys.executable, str(script)], env=_env(tmp_path), capture_output=True,
+                           text=True, timeout=600)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    first, second = child(), child()
+    assert first["misses"] == 2 and first["hits"] == 0, first
+    assert second == dict(first, misses=0, hits=2)
+
+
+def test_struct_uniform_classes_pickle_by_name():
+    import pickle
+
+    from numba.core.serialize import dumps
+
+    from pyraster import lighting
+    from pyraster.frontend import shader_types
+    u = shader_types.as_uniform("lighting", lighting.uniforms(np.eye(4), np.eye(4), np.eye(4))["lighting"],
+                                lambda name, value: value)
+    cls = type(u)
+    assert cls.__name__ == "Lighting"  # Numba's type names (and the variant keys) are unchanged
+    assert pickle.loads(pickle.dumps(cls)) is cls and pickle.loads(dumps(cls)) is cls
+    assert getattr(shader_types, cls.__qualname__) is cls
+
+
 # ----------------------------------------------------------------------------------------------
 # pyraster cache, pyraster info
 

@@ -304,16 +304,45 @@ def _layout(x):
 
 
 _struct_classes: dict[tuple, type] = {}
+_STRUCT_PREFIX = "_PrStruct_"
+
+
+def _struct_class(key: tuple[str, str, str, tuple[str, ...]]) -> type:
+    """The namedtuple class of a struct uniform type, ``key`` = (its class's module, qualname,
+    name, fields): one per key in a process (numba.typeof caches on it), named so that pickle
+    finds it by reference in any process (module ``__getattr__`` below).
+
+    The kernels' signatures hold these classes (Numba's ``NamedTuple`` types compare by class),
+    and Numba's cache index pickles the signatures. A class pickle cannot find by name is
+    pickled by value and unpickled as a new class, unequal to this process's: every cached
+    kernel that takes a struct uniform (the default scene's ``lighting``) missed, was compiled
+    again on every run and appended one more entry to its index."""
+    nt = _struct_classes.get(key)
+    if nt is None:
+        mod, qual, name, fields = key
+        nt = collections.namedtuple(name, fields, module=__name__)
+        nt.__qualname__ = _STRUCT_PREFIX + "\0".join([mod, qual, name, *fields]).encode().hex()
+        _struct_classes[key] = nt
+    return nt
+
+
+def __getattr__(attr: str):
+    """``_PrStruct_<hex>``: the struct class that name encodes (made now if this process has not
+    met its struct yet), as unpickling a cached kernel's signature asks for it."""
+    if attr.startswith(_STRUCT_PREFIX):
+        try:
+            mod, qual, name, *fields = bytes.fromhex(attr[len(_STRUCT_PREFIX):]).decode().split("\0")
+        except ValueError:
+            raise AttributeError(attr) from None
+        return _struct_class((mod, qual, name, tuple(fields)))
+    raise AttributeError(f"module {__name__!r} has no attribute {attr!r}")
 
 
 def _struct(name: str, cls: type, fields: list[str], values: list, leaf):
     bad = [f for f in fields if f.startswith("_")]
     if bad:
         raise TypeError(f"uniform {name!r}: struct fields must not start with '_': {bad}")
-    key = (cls.__module__, cls.__qualname__, tuple(fields))
-    nt = _struct_classes.get(key)
-    if nt is None:  # one class per struct type: numba.typeof caches on it
-        nt = _struct_classes[key] = collections.namedtuple(cls.__name__, fields)
+    nt = _struct_class((cls.__module__, cls.__qualname__, cls.__name__, tuple(fields)))
     return nt(*(as_uniform(f"{name}.{f}", v, leaf) for f, v in zip(fields, values)))
 
 
