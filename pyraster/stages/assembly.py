@@ -318,6 +318,10 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
     dummy_v = np.empty((0, var.shape[1]))
     dummy_t = np.empty((0, 3), np.int32)
     dummy_b = np.empty((0, 4), np.int32)
+    # Not the constants 0, 0, False: Numba compiles a callee per literal argument, and
+    # _clipped_fan (2 s on a cold cache) would be compiled twice, here and for setup_write.
+    zero = np.int64(0)
+    no = bool(zero)
     m = indices.shape[0]
     b0, b1 = _blocks(m, part, nparts)
     for b in range(b0, b1):
@@ -338,7 +342,7 @@ def setup_count(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
             else:
                 nv, nt = _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c0 | c1 | c2, cull, front_ccw,
                                       width, height, slo, shi, dummy_f, dummy_i, dummy_v, dummy_t,
-                                      dummy_b, 0, 0, False)
+                                      dummy_b, zero, zero, no)
                 s = ST_CLIPPED
             status[t] = s
             ntri[t] = nt
@@ -357,6 +361,7 @@ def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
     m = indices.shape[0]
     b0, b1 = _blocks(m, part, nparts)
     with_parent = parent.shape[0] > 0
+    yes = not bool(np.int64(0))  # not the literal True (setup_count's note)
     for b in range(b0, b1):
         o = blk_off[b, 0]
         vo = blk_off[b, 1]
@@ -378,7 +383,7 @@ def setup_write(part, nparts, pos_clip, var, code, fix, indices, gx, gy, cull, f
             else:
                 c = code[i0] | code[i1] | code[i2]
                 _clipped_fan(pos_clip, var, i0, i1, i2, gx, gy, c, cull, front_ccw, width, height, slo,
-                             shi, win_all, fix_all, var_all, tri, tbox, nbase + vo, o, True)
+                             shi, win_all, fix_all, var_all, tri, tbox, nbase + vo, o, yes)
             if with_parent:
                 for j in range(nt):
                     parent[o + j] = t
@@ -395,12 +400,16 @@ def _assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull, fron
     win = np.empty((n, 4))
     fix = np.empty((n, 2), np.int64)
     code = np.empty(n, np.uint8)
-    project_vertices(0, 1, pos_clip, var, width, height, gx, gy, win, fix, code)
+    # part 0 of 1 as int64 variables, not literals: the callees are then the very compilations
+    # the multi-part path (parallel.run) uses, not a second specialisation each
+    zero = np.int64(0)
+    one = zero + 1
+    project_vertices(zero, one, pos_clip, var, width, height, gx, gy, win, fix, code)
     ntri = np.empty(m, np.uint8)
     nvert = np.empty(m, np.uint8)
     status = np.empty(m, np.uint8)
     blk = np.empty(((m + BLOCK - 1) // BLOCK, 10), np.int64)
-    setup_count(0, 1, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo,
+    setup_count(zero, one, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo,
                 shi, ntri, nvert, status, blk)
     blk_off = np.empty((blk.shape[0], 2), np.int64)
     T = 0
@@ -413,13 +422,19 @@ def _assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull, fron
     win_all = np.empty((n + extra, 4))
     fix_all = np.empty((n + extra, 2), np.int64)
     var_all = np.empty((n + extra, var.shape[1]))
-    win_all[:n] = win
-    fix_all[:n] = fix
-    var_all[:n] = var
+    # element loops, not ``win_all[:n] = win``: Numba's array-to-slice assignment compiles a
+    # shape-mismatch error message (string formatting, ~2 s per array kind on a cold cache)
+    for i in range(n):
+        for c in range(4):
+            win_all[i, c] = win[i, c]
+        fix_all[i, 0] = fix[i, 0]
+        fix_all[i, 1] = fix[i, 1]
+        for c in range(var.shape[1]):
+            var_all[i, c] = var[i, c]
     tri = np.empty((T, 3), np.int32)
     tbox = np.empty((T, 4), np.int32)
     parent = np.empty(T if parents else 0, np.int32)
-    setup_write(0, 1, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo, shi,
+    setup_write(zero, one, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo, shi,
                 ntri, nvert, blk_off, n, win_all, fix_all, var_all, tri, tbox, parent)
     counts = np.zeros(8, np.int64)
     for b in range(blk.shape[0]):

@@ -76,7 +76,9 @@ def _bin_one_chunk(tbox, tile, ntx, ntiles):
     small draw's binning took 45-75 us, most of it outside the kernels)."""
     counts = np.zeros((1, ntiles), np.int64)
     work = np.zeros((1, ntiles), np.int64)
-    _count(0, 1, tbox, tile, ntx, 1, counts, work)
+    zero = np.int64(0)  # part 0 of 1 chunk as int64, not literals (assembly._assemble_one_part's note)
+    one = zero + 1
+    _count(zero, one, tbox, tile, ntx, one, counts, work)
     start = np.empty(ntiles + 1, np.int64)
     acc = 0
     for b in range(ntiles):
@@ -84,9 +86,10 @@ def _bin_one_chunk(tbox, tile, ntx, ntiles):
         acc += counts[0, b]
     start[ntiles] = acc
     cursor = np.empty((1, ntiles), np.int64)
-    cursor[0, :] = start[:ntiles]
+    for b in range(ntiles):  # not a slice assignment (assembly._assemble_one_part's note)
+        cursor[0, b] = start[b]
     items = np.empty(acc, np.int32)
-    _fill(0, 1, tbox, tile, ntx, 1, cursor, items)
+    _fill(zero, one, tbox, tile, ntx, one, cursor, items)
     return start, items, work[0]
 
 

@@ -192,12 +192,39 @@ def _edge_range(a, c, lo, hi):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _by_work(work):
+    """The tile indices by decreasing ``work``, equal work in tile order: what
+    ``np.argsort(-work, kind="mergesort")`` gives, by a bottom-up merge sort of its own, since
+    Numba's argsort compiles for ~1.5 s on a cold cache (the tile kernel's first draw waits on it)."""
+    n = work.shape[0]
+    a = np.arange(n)
+    b = np.empty(n, np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                # the left run's element first unless the right one has strictly more work
+                if i < mid and (j >= hi or work[a[i]] >= work[a[j]]):
+                    b[k] = a[i]
+                    i += 1
+                else:
+                    b[k] = a[j]
+                    j += 1
+        a, b = b, a
+        width *= 2
+    return a
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def tile_share(work, part, nparts):
     """The tiles part ``part`` of ``nparts`` draws: the heaviest tile first to the least loaded
     part (ties to the lower tile index and the lower part), from the estimated ``work`` per
     tile (``binning.Bins.work``). Every part computes the same assignment; which thread draws a
     tile never changes its pixels (a tile's triangles run in submission order)."""
-    order = np.argsort(-work, kind="mergesort")  # stable: equal work keeps the tile order
+    order = _by_work(work)
     load = np.zeros(nparts, np.int64)
     mine = np.empty(work.shape[0], np.int64)
     n = 0
