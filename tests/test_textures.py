@@ -199,42 +199,46 @@ def test_channel_expansion_and_dtypes():
 
 
 # The specs whose specialised sampler the random test compiles besides the generic one: each
-# filter, wrap mode and dimension once (a spec is a compile of ~20 s; all 18 took minutes of CI).
-SPECIALISED = {(1, "linear", "mirror"), (2, "nearest", "clamp"), (2, "linear", "repeat"),
-               (3, "nearest", "mirror"), (3, "linear", "clamp")}
+# filter, wrap mode and dimension at least once (a spec is a compile of ~20 s; all 18 took
+# minutes of CI). The power-of-two test adds the masked repeat of both filters.
+SPECIALISED = {(1, "linear", "mirror"), (2, "nearest", "clamp"), (3, "linear", "repeat")}
+RANDOM_SHAPES = {1: (13, 3), 2: (7, 11, 4), 3: (3, 5, 6, 2)}
 
 
-def test_compiled_matches_reference_on_random_inputs():
-    """Non-power-of-two sizes, every filter, wrap and dimension, coordinates far outside [0, 1],
-    levels of detail and derivatives: compiled code equals the Python reference (the generic
-    sampler for every combination, the specialised one for those in SPECIALISED)."""
-    rng = np.random.default_rng(RNG_SEED)
-    shapes = {1: (13, 3), 2: (7, 11, 4), 3: (3, 5, 6, 2)}
-    for dims, shape in shapes.items():
-        data = rng.random(shape).astype(np.float32)
-        for filt in ("nearest", "linear"):
-            for wrap in ("repeat", "clamp", "mirror"):
-                tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True, dims=dims)
-                specialised = (dims, filt, wrap) in SPECIALISED
-                for _ in range(60):
-                    c = tuple(rng.uniform(-3.0, 3.0, dims))
-                    lod = float(rng.uniform(-1.0, 5.0))
-                    dx = tuple(rng.uniform(-1, 1, dims) * 10 ** rng.uniform(-3, 0.5))
-                    dy = tuple(rng.uniform(-1, 1, dims) * 10 ** rng.uniform(-3, 0.5))
-                    got = _compiled(tex, c, lod, dx, dy, generic=True)
-                    if specialised:
-                        assert _compiled(tex, c, lod, dx, dy) == got
-                    ref = _reference(tex, c, lod, dx, dy)
-                    np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
-                    lo, hi = data.min(), data.max()
-                    assert lo - 1e-6 <= min(ref[0][:3]) and max(ref[0][:3]) <= hi + 1e-6
+@pytest.mark.parametrize("dims", sorted(RANDOM_SHAPES))  # one generic compile each, in parallel
+def test_compiled_matches_reference_on_random_inputs(dims):
+    """Non-power-of-two sizes, every filter and wrap, coordinates far outside [0, 1], levels of
+    detail and derivatives: compiled code equals the Python reference (the generic sampler for
+    every combination, the specialised one for those in SPECIALISED)."""
+    rng = np.random.default_rng(RNG_SEED + dims)
+    shape = RANDOM_SHAPES[dims]
+    data = rng.random(shape).astype(np.float32)
+    for filt in ("nearest", "linear"):
+        for wrap in ("repeat", "clamp", "mirror"):
+            tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True, dims=dims)
+            specialised = (dims, filt, wrap) in SPECIALISED
+            for _ in range(60):
+                c = tuple(rng.uniform(-3.0, 3.0, dims))
+                lod = float(rng.uniform(-1.0, 5.0))
+                dx = tuple(rng.uniform(-1, 1, dims) * 10 ** rng.uniform(-3, 0.5))
+                dy = tuple(rng.uniform(-1, 1, dims) * 10 ** rng.uniform(-3, 0.5))
+                got = _compiled(tex, c, lod, dx, dy, generic=True)
+                if specialised:
+                    assert _compiled(tex, c, lod, dx, dy) == got
+                ref = _reference(tex, c, lod, dx, dy)
+                np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
+                lo, hi = data.min(), data.max()
+                assert lo - 1e-6 <= min(ref[0][:3]) and max(ref[0][:3]) <= hi + 1e-6
+            for generic in [True] + ([False] if specialised else []):
+                _check_nonfinite_and_huge(tex, data, generic)
 
 
 def test_specialised_sampler_equals_generic_and_reference_on_power_of_two_sizes():
     """Texture.uniform ends in a TextureSpec, so the sampler is compiled for the texture's filter,
     wrap modes and mip count, and wraps power-of-two repeat axes with a bit mask; a tuple with the
     plain filter code gets the generic sampler. Both equal the reference, and each other to the
-    bit, also for coordinates far outside [0, 1] and negative ones (the mask's two's complement)."""
+    bit, also for coordinates far outside [0, 1] and negative ones (the mask's two's complement),
+    and non-finite and huge ones."""
     rng = np.random.default_rng(RNG_SEED)
     data = rng.random((8, 16, 4)).astype(np.float32)
     for filt, wrap in (("linear", ("repeat", "clamp")), ("nearest", ("repeat", "repeat"))):
@@ -250,6 +254,7 @@ def test_specialised_sampler_equals_generic_and_reference_on_power_of_two_sizes(
             assert got == _nb_sample2(generic, c, lod, dx, dy)
             np.testing.assert_allclose(np.array(got), np.array(_reference(tex, c, lod, dx, dy)), rtol=0,
                                        atol=1e-12)
+        _check_nonfinite_and_huge(tex, data, generic=False)  # the mask on huge and negative inputs
 
 
 # ----------------------------------------------------------------------------------------------
@@ -342,34 +347,27 @@ def test_mip_level_selection():
 # ----------------------------------------------------------------------------------------------
 # Non-finite and huge inputs: defined results, no out-of-bounds reads
 
-def test_nonfinite_and_huge_coordinates():
-    """Every filter, wrap and dimension through the generic sampler; the specialised one for the
-    random test's SPECIALISED specs (the same shapes, so the same compiled code) and for a
-    power-of-two repeat axis (its bit mask)."""
-    rng = np.random.default_rng(RNG_SEED)
-    cases = [(dims, shape, filt, wrap) for dims, shape in ((1, (13, 3)), (2, (7, 11, 4)), (3, (3, 5, 6, 2)))
-             for filt in ("nearest", "linear") for wrap in ("repeat", "clamp", "mirror")]
-    cases.append((2, (8, 16, 4), "linear", ("repeat", "clamp")))
-    for dims, shape, filt, wrap in cases:
-        data = rng.random(shape).astype(np.float32)
-        tex = pr.Texture(data, filter=filt, wrap=wrap, mipmap=True, dims=dims)
-        kinds = [True] + ([False] if (dims, filt, wrap) in SPECIALISED or tex.spec.pow2 else [])
-        for generic in kinds:
-            at0 = _reference(tex, (0.0,) * dims)
-            for bad in (NAN, INF, -INF):
-                c = (bad,) + (0.0,) * (dims - 1)
-                got = _compiled(tex, c, bad, (bad,) * dims, (bad,) * dims, generic=generic)
-                ref = _reference(tex, c, bad, (bad,) * dims, (bad,) * dims)
-                np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
-                assert got[0] == at0[0]  # a non-finite coordinate reads as 0
-            for huge in (1e300, -1e300, 1e17, -3.5e12, 2.0 ** 62):
-                c = (huge,) * dims
-                got = _compiled(tex, c, 1.0, (huge,) * dims, (0.0,) * dims, generic=generic)
-                ref = _reference(tex, c, 1.0, (huge,) * dims, (0.0,) * dims)
-                np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
-                assert np.isfinite(np.array(got)).all()
-                assert (np.array(got)[:, :3] >= data.min() - 1e-6).all()
-                assert (np.array(got)[:, :3] <= data.max() + 1e-6).all()
+def _check_nonfinite_and_huge(tex: pr.Texture, data: np.ndarray, generic: bool) -> None:
+    """NaN and infinite coordinates, levels of detail and derivatives, and huge coordinates:
+    compiled code equals the reference, a non-finite coordinate reads as 0, results stay finite
+    and within the texels' range. Called by the random-input and power-of-two tests on their
+    textures, so that it reuses their compiled samplers instead of compiling its own."""
+    dims = tex.dims
+    at0 = _reference(tex, (0.0,) * dims)
+    for bad in (NAN, INF, -INF):
+        c = (bad,) + (0.0,) * (dims - 1)
+        got = _compiled(tex, c, bad, (bad,) * dims, (bad,) * dims, generic=generic)
+        ref = _reference(tex, c, bad, (bad,) * dims, (bad,) * dims)
+        np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
+        assert got[0] == at0[0]  # a non-finite coordinate reads as 0
+    for huge in (1e300, -1e300, 1e17, -3.5e12, 2.0 ** 62):
+        c = (huge,) * dims
+        got = _compiled(tex, c, 1.0, (huge,) * dims, (0.0,) * dims, generic=generic)
+        ref = _reference(tex, c, 1.0, (huge,) * dims, (0.0,) * dims)
+        np.testing.assert_allclose(np.array(got), np.array(ref), rtol=0, atol=1e-12)
+        assert np.isfinite(np.array(got)).all()
+        assert (np.array(got)[:, :3] >= data.min() - 1e-6).all()
+        assert (np.array(got)[:, :3] <= data.max() + 1e-6).all()
 
 
 def test_inconsistent_uniform_tuple_reads_in_bounds():

@@ -434,8 +434,8 @@ def _assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull, fron
     tri = np.empty((T, 3), np.int32)
     tbox = np.empty((T, 4), np.int32)
     parent = np.empty(T if parents else 0, np.int32)
-    setup_write(zero, one, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height, slo, shi,
-                ntri, nvert, blk_off, n, win_all, fix_all, var_all, tri, tbox, parent)
+    setup_write(zero, one, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
+                slo, shi, ntri, nvert, blk_off, n, win_all, fix_all, var_all, tri, tbox, parent)
     counts = np.zeros(8, np.int64)
     for b in range(blk.shape[0]):
         for j in range(8):
