@@ -31,6 +31,16 @@ def shade(p_eye, n, base, lighting):
     return pr.saturate(base * diffuse + specular)
 
 
+def spot_falloff(light, l):
+    """KHR_lights_punctual's spot cone for unit ``l`` towards the light: 1 inside the inner
+    cone, 0 outside the outer, ``t**2`` between (``pyraster.lighting.Light``); 1 for a light
+    without a cone (``NO_CONE``), exactly, so that such lights are unchanged."""
+    cone = light.spot_cone  # (cos outer, cos inner)
+    t = (-pr.dot(l, light.spot_direction) - cone.x) / max(cone.y - cone.x, 1e-3)
+    t = min(max(t, 0.0), 1.0)
+    return t * t
+
+
 def terms(p_eye, n, lighting):
     """The model split as ``c = base * diffuse + specular`` (RGB each, before clamping), so that a
     base colour known only later (a texture read per pixel) can still be lit per vertex or per
@@ -56,8 +66,9 @@ def terms(p_eye, n, lighting):
                 s = pr.dot(n, pr.normalize(l + v))
             else:
                 s = pr.dot(pr.reflect(-l, n), v)
-            diffuse = diffuse + light.color * (m.kd * n_dot_l)
-            specular = specular + light.color * (m.ks * max(s, 0.0) ** m.shininess)
+            color = light.color * spot_falloff(light, l)
+            diffuse = diffuse + color * (m.kd * n_dot_l)
+            specular = specular + color * (m.ks * max(s, 0.0) ** m.shininess)
     return diffuse, specular
 
 

@@ -28,10 +28,10 @@ show over a whole surface, is energy conserving instead: its diffuse lobe gets w
 lobe's albedo leaves, and a white material in a white furnace reflects at most what it receives
 at every view angle (tested).
 
-The shaded colour, lit by the lights of the other sets (``pyraster.lighting``: directional and
-point lights, no attenuation) and optionally by an environment map::
+The shaded colour, lit by the lights of the other sets (``pyraster.lighting``: directional,
+point and spot lights, no attenuation with distance) and optionally by an environment map::
 
-    c = sum over lights of  pi f(l, v) light_colour max(n.l, 0)
+    c = sum over lights of  pi f(l, v) light_colour spot_falloff max(n.l, 0)
         + ambient base occlusion + image_light(n, v) occlusion + emissive
 
 Light colours are scaled by pi (the light's irradiance is ``pi light_colour``), so a white matte
@@ -78,6 +78,7 @@ import pyraster as pr
 from pyraster import environment as _environment
 from pyraster import lighting as _lighting
 from pyraster.environment import ROUGH_LEVELS
+from pyraster.shaders.blinn_phong import spot_falloff
 
 PI = math.pi
 ALPHA_MIN = 1e-3  # smallest alpha = roughness**2 (see the module's docstring)
@@ -222,7 +223,8 @@ def shade(p_eye, n, base, metallic, roughness, occlusion, emissive, ambient, lig
             l = pr.normalize(lp.xyz / lp.w - p_eye)  # point light
         n_dot_l = pr.dot(n, l)
         if n_dot_l > 0.0:
-            c = c + PI * brdf(n, l, v, base, metallic, roughness) * light.color * n_dot_l
+            color = light.color * spot_falloff(light, l)
+            c = c + PI * brdf(n, l, v, base, metallic, roughness) * color * n_dot_l
     return c
 
 

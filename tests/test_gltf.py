@@ -13,7 +13,7 @@ from trimesh.visual import TextureVisuals  # noqa: E402
 from trimesh.visual.material import PBRMaterial, SimpleMaterial  # noqa: E402
 
 import pyraster as pr  # noqa: E402
-from pyraster import materials, meshes, view  # noqa: E402
+from pyraster import lighting, materials, meshes, view  # noqa: E402
 
 W, H = 200, 48
 
@@ -328,26 +328,37 @@ def test_khr_lights_punctual_are_read_and_used(tmp_path):
         doc.setdefault("extensionsUsed", []).append("KHR_lights_punctual")
         doc.setdefault("extensions", {})["KHR_lights_punctual"] = {"lights": [
             {"name": "sun", "type": "directional", "color": [1.0, 0.9, 0.8], "intensity": 3.0},
-            {"name": "bulb", "type": "point", "intensity": 20.0}]}
+            {"name": "bulb", "type": "point", "intensity": 20.0},
+            {"name": "lamp", "type": "spot", "intensity": 9.0,
+             "spot": {"innerConeAngle": 0.2, "outerConeAngle": 0.5}}]}
         # the sun under a parent turned -90 degrees about x: it shines straight down (-y)
         s = np.sqrt(0.5)
         doc["nodes"] += [{"extensions": {"KHR_lights_punctual": {"light": 0}}},
                          {"rotation": [-s, 0.0, 0.0, s], "children": [len(doc["nodes"])]},
                          {"translation": [0.0, 0.0, 2.0],
-                          "extensions": {"KHR_lights_punctual": {"light": 1}}}]
-        doc["scenes"][0]["nodes"] += [len(doc["nodes"]) - 2, len(doc["nodes"]) - 1]
+                          "extensions": {"KHR_lights_punctual": {"light": 1}}},
+                         {"translation": [0.0, 3.0, 0.0], "rotation": [-s, 0.0, 0.0, s],  # shines down
+                          "extensions": {"KHR_lights_punctual": {"light": 2}}}]
+        doc["scenes"][0]["nodes"] += [len(doc["nodes"]) - 3, len(doc["nodes"]) - 2, len(doc["nodes"]) - 1]
 
     edit_glb(path, add_lights)
     got = {li.name: li for li in gltf.lights(gltf.read_json(path))}
     assert np.allclose(got["sun"].direction, (0.0, -1.0, 0.0), atol=1e-12)
     assert got["sun"].intensity == 3.0 and got["sun"].color == (1.0, 0.9, 0.8)
     assert got["bulb"].kind == "point" and np.allclose(got["bulb"].position, (0.0, 0.0, 2.0))
+    assert got["lamp"].kind == "spot" and np.allclose(got["lamp"].direction, (0.0, -1.0, 0.0), atol=1e-12)
     r = view.Renderer(path, "phong")
-    assert r.lights_in == "world" and len(r.lights) == 2
+    assert r.lights_in == "world" and len(r.lights) == 3
     # the bulb: 20 cd at 2 units is 5 lux, brighter than the 3-lux sun: exposure makes it 1
     assert r.lights[0].position == (0.0, 0.0, 2.0, 1.0) and max(r.lights[0].color) == pytest.approx(1.0)
     assert r.lights[1].position[:3] == pytest.approx((0.0, 1.0, 0.0))  # towards the sun
     assert max(r.lights[1].color) == pytest.approx(3.0 / 5.0)
+    # the lamp: 9 cd at 3 units is 1 lux; a spot keeps its cone, as cosines (outer, inner)
+    lamp = r.lights[2]
+    assert lamp.position == pytest.approx((0.0, 3.0, 0.0, 1.0)) and max(lamp.color) == pytest.approx(0.2)
+    assert lamp.spot_direction == pytest.approx((0.0, -1.0, 0.0))
+    assert lamp.spot_cone == pytest.approx((np.cos(0.5), np.cos(0.2)))
+    assert r.lights[0].spot_cone == lighting.NO_CONE  # the others have none
     top = r.render(view.Camera(azimuth=0.0, elevation=60.0), (48, 48)).image()
     assert top[24, 24, 0] > 60
     # without lights in the file: the three-point rig

@@ -124,6 +124,11 @@ def ref_shade(p, n, base, u) -> np.ndarray:
         lp, lc = u["light_position"][i], u["light_color"][i]
         l = np.broadcast_to(_unit(lp[:3]), p.shape) if lp[3] == 0 else _unit(lp[:3] / lp[3] - p)
         ndl = np.sum(n * l, -1, keepdims=True)
+        light = u["lighting"].lights[i]  # a spot's cone (KHR_lights_punctual's fall-off)
+        cos_outer, cos_inner = light.spot_cone
+        t = np.clip((-(l @ np.asarray(light.spot_direction)) - cos_outer) / max(cos_inner - cos_outer, 1e-3),
+                    0.0, 1.0)
+        lc = lc * (t * t)[..., None]
         if u["specular_model"] == lighting.BLINN:
             s = np.sum(n * _unit(l + v), -1, keepdims=True)
         else:
@@ -179,6 +184,37 @@ def test_phong_matches_float64_reference_per_pixel(options):
     assert np.all(fb.color[..., 3][tri >= 0] == np.float32(MATERIAL.alpha))
     if not options:  # the highlight of the point light is there and strong
         assert fb.color[..., 0].max() > 0.95
+
+
+def test_spot_light_cone_per_pixel():
+    """A spot light (``lighting.spot``) in front of the sphere: the Phong set against the
+    reference with KHR_lights_punctual's fall-off, which cuts the light off on most of the sphere
+    (unlike the same light as a point light) and fades it in between the cones."""
+    centre = _eye(np.zeros((1, 3)))[0]
+    at = centre + np.array([0.6, 0.5, 1.6])
+    spot = lighting.spot(at, centre - at, (1.0, 0.9, 0.8), inner_angle=0.2, outer_angle=0.45)
+    fill = lighting.directional((-1.0, -0.2, 0.3), (0.2, 0.3, 0.6))
+    p_eye = _eye(SPHERE_V)
+    tri, bary = raycast(p_eye, SPHERE_F)
+    images = {}
+    for name, lights in (("spot", [spot, fill]), ("point", [lighting.point(at, spot.color), fill])):
+        u = _uniforms(lights=lights)
+        fb = _fb()
+        pr.draw(fb, phong.program, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
+        n_eye = SPHERE_V @ u["normal_matrix"].T
+        ref = ref_shade(interp(p_eye, SPHERE_F, tri, bary), _unit(interp(n_eye, SPHERE_F, tri, bary)),
+                        MATERIAL.color, u)
+        err, n = _compare(fb.color, ref, tri, _interior(tri, bary))
+        assert n > 0.3 * W * H and err < 1e-6, (name, err)
+        images[name] = fb.color[..., :3]
+    hit = tri >= 0
+    lit_by_point = (images["point"] - images["spot"]).max(-1)[hit]
+    assert (lit_by_point > 0.05).mean() > 0.3  # the cone leaves much of the lit side dark
+    assert (np.abs(lit_by_point) < 1e-7).mean() > 0.05  # and inside the inner cone, light is the same
+    with pytest.raises(ValueError, match="spot angles"):
+        lighting.spot(at, (0.0, 0.0, -1.0), inner_angle=0.5, outer_angle=0.4)
+    with pytest.raises(ValueError, match="direction"):
+        lighting.spot(at, (0.0, 0.0, 0.0))
 
 
 def test_gouraud_matches_float64_reference_per_pixel():

@@ -19,6 +19,7 @@ There is no distance attenuation.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -26,19 +27,30 @@ import numpy as np
 
 from .scene import normal_matrix
 
-__all__ = ["Light", "Material", "Lighting", "directional", "point", "pack_lights", "uniforms",
-           "MAX_LIGHTS", "BLINN", "PHONG"]
+__all__ = ["Light", "Material", "Lighting", "directional", "point", "spot", "NO_CONE", "pack_lights",
+           "uniforms", "MAX_LIGHTS", "BLINN", "PHONG"]
 
 MAX_LIGHTS = 4
 BLINN = 0  # specular_model: Blinn-Phong, max(0, n . h) ** shininess with h = normalize(l + v)
 PHONG = 1  # specular_model: classic Phong, max(0, r . v) ** shininess with r = reflect(-l, n)
 
 
+NO_CONE = (-3.0, -2.0)  # a spot_cone no direction falls outside: every light not a spot
+
+
 @dataclass(frozen=True)
 class Light:
-    """A light: ``position`` (x, y, z, w), ``w = 0`` directional, else point; ``color`` (r, g, b)."""
+    """A light: ``position`` (x, y, z, w), ``w = 0`` directional, else point; ``color`` (r, g, b).
+
+    A spot light (``spot``) is a point light with a cone: ``spot_direction`` the way it shines
+    and ``spot_cone`` the cosines of its outer and inner angles; light falls off as
+    KHR_lights_punctual says, ``t**2`` with ``t = clamp((cos(angle to the axis) - cos_outer) /
+    (cos_inner - cos_outer), 0, 1)``. The default cone (``NO_CONE``) cuts nothing.
+    """
     position: tuple[float, float, float, float]
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    spot_direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    spot_cone: tuple[float, float] = NO_CONE
 
 
 def directional(direction: Sequence[float], color: Sequence[float] = (1.0, 1.0, 1.0)) -> Light:
@@ -56,6 +68,26 @@ def point(position: Sequence[float], color: Sequence[float] = (1.0, 1.0, 1.0)) -
     if p.shape != (3,):
         raise ValueError(f"position must be a 3-vector, got {position!r}")
     return Light(tuple(float(x) for x in p) + (1.0,), tuple(float(c) for c in color))
+
+
+def spot(position: Sequence[float], direction: Sequence[float], color: Sequence[float] = (1.0, 1.0, 1.0),
+         inner_angle: float = 0.0, outer_angle: float = math.pi / 4.0) -> Light:
+    """A spot light at ``position`` shining along ``direction`` (any length), full inside
+    ``inner_angle`` and dark outside ``outer_angle`` (radians from the axis, 0 <= inner < outer
+    <= pi / 2, as KHR_lights_punctual's ``innerConeAngle`` and ``outerConeAngle``)."""
+    p = np.asarray(position, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise ValueError(f"position must be a finite 3-vector, got {position!r}")
+    norm = np.linalg.norm(d)
+    if d.shape != (3,) or not norm > 0 or not np.isfinite(norm):
+        raise ValueError(f"direction must be a non-zero finite 3-vector, got {direction!r}")
+    if not 0.0 <= inner_angle < outer_angle <= math.pi / 2.0:
+        raise ValueError(f"spot angles must satisfy 0 <= inner < outer <= pi/2, got inner "
+                         f"{inner_angle!r} and outer {outer_angle!r}")
+    return Light(tuple(float(x) for x in p) + (1.0,), tuple(float(c) for c in color),
+                 tuple(float(x) for x in d / norm),
+                 (float(math.cos(outer_angle)), float(math.cos(inner_angle))))
 
 
 @dataclass(frozen=True)
@@ -109,6 +141,26 @@ def pack_lights(lights: Iterable[Light],
     return pos, col, len(lights)
 
 
+def _spot_cones(lights: Iterable[Light], view: np.ndarray | None) -> list[tuple]:
+    """Per light slot (``MAX_LIGHTS``) its ``(spot_direction, spot_cone)``, the direction moved to
+    eye space by ``view``'s upper 3x3 when given (lights in world space)."""
+    out = [((0.0, 0.0, -1.0), NO_CONE)] * MAX_LIGHTS
+    for i, light in enumerate(lights):
+        if not isinstance(light, Light):
+            light = Light(*light)
+        d = np.asarray(light.spot_direction, np.float64)
+        cone = np.asarray(light.spot_cone, np.float64)
+        if d.shape != (3,) or cone.shape != (2,) or not np.all(np.isfinite(d)) \
+                or not np.all(np.isfinite(cone)):
+            raise ValueError(f"light {i}: spot_direction must be 3 finite numbers and spot_cone 2, "
+                             f"got {light!r}")
+        if view is not None:
+            d = np.asarray(view, np.float64)[:3, :3] @ d
+        d = d / max(np.linalg.norm(d), 1e-300)
+        out[i] = (tuple(float(x) for x in d), (float(cone[0]), float(cone[1])))
+    return out
+
+
 def uniforms(model: np.ndarray, view: np.ndarray, projection: np.ndarray, lights: Iterable[Light] = (),
              material: Material | None = None, *, specular: str = "blinn", viewer: str = "local",
              lights_in: str = "eye") -> dict:
@@ -122,10 +174,11 @@ def uniforms(model: np.ndarray, view: np.ndarray, projection: np.ndarray, lights
     - ``specular_model``: ``BLINN`` (``specular="blinn"``, the half vector) or ``PHONG``
       (``"phong"``, the reflection vector). ``local_viewer``: 1 for ``viewer="local"`` (the eye
       vector towards the eye at each point), 0 for ``"infinite"`` (constant (0, 0, 1)).
-    - ``lighting``: all of the lighting above as one ``Lighting`` struct (lights in eye space),
-      what ``pyraster.shaders.blinn_phong.shade`` takes; the separate entries are kept for
-      shaders written against them.
+    - ``lighting``: all of the lighting above as one ``Lighting`` struct (lights in eye space,
+      with their spot cones), what ``pyraster.shaders.blinn_phong.shade`` takes; the separate
+      entries are kept for shaders written against them.
     """
+    lights = list(lights)  # read twice: positions and colours, then the spot cones
     if specular not in ("blinn", "phong"):
         raise ValueError(f"specular must be 'blinn' or 'phong', got {specular!r}")
     if viewer not in ("local", "infinite"):
@@ -142,7 +195,8 @@ def uniforms(model: np.ndarray, view: np.ndarray, projection: np.ndarray, lights
     # of the compiled variant.
     mat = Material(tuple(float(c) for c in m.color), float(m.ka), float(m.kd), float(m.ks),
                    float(m.shininess), float(m.alpha))
-    packed = tuple(Light(tuple(float(x) for x in pos[i]), tuple(float(x) for x in col[i]))
+    cones = _spot_cones(lights, view if lights_in == "world" else None)
+    packed = tuple(Light(tuple(float(x) for x in pos[i]), tuple(float(x) for x in col[i]), *cones[i])
                    for i in range(MAX_LIGHTS))
     return {
         "lighting": Lighting(packed, int(n), mat, BLINN if specular == "blinn" else PHONG,

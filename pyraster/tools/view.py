@@ -60,11 +60,12 @@ def three_point_lights() -> list[lighting.Light]:
 def file_lights(lights: Sequence[gltf.SceneLight], centre: Sequence[float]) -> list[lighting.Light]:
     """A file's KHR_lights_punctual lights as world-space lights for the Blinn-Phong sets.
 
-    Those sets have no physical units, no fall-off and no cones: a light's colour is its colour
-    times its illuminance at the scene's ``centre`` (lux for a directional light, candela / d**2
-    for a point or spot light, a spot as a point light), all scaled so that the brightest light's
-    strongest channel is 1 (the exposure). At most ``lighting.MAX_LIGHTS``, the brightest, are kept
-    (with a warning).
+    Those sets have no physical units and no fall-off with distance: a light's colour is its
+    colour times its illuminance at the scene's ``centre`` (lux for a directional light, candela
+    / d**2 for a point or spot light), all scaled so that the brightest light's strongest channel
+    is 1 (the exposure). A spot light keeps its cone (``lighting.spot``: dark outside the outer
+    angle, fading in to the inner one). ``range`` is not used. At most ``lighting.MAX_LIGHTS``,
+    the brightest, are kept (with a warning).
     """
     centre = np.asarray(centre, np.float64)
     got = []
@@ -75,7 +76,12 @@ def file_lights(lights: Sequence[gltf.SceneLight], centre: Sequence[float]) -> l
         else:
             d2 = max(float(np.sum((np.asarray(li.position) - centre) ** 2)), 1e-12)
             lux = li.intensity / d2
-            light = lighting.Light(tuple(li.position) + (1.0,))
+            if li.kind == "spot":
+                outer = min(max(float(li.outer_cone), 1e-6), math.pi / 2.0)
+                inner = min(max(float(li.inner_cone), 0.0), outer * (1.0 - 1e-9))
+                light = lighting.spot(li.position, li.direction, inner_angle=inner, outer_angle=outer)
+            else:
+                light = lighting.Light(tuple(li.position) + (1.0,))
         got.append((lux * max(max(li.color), 1e-12), lux, light, li))
     got = [g for g in got if g[0] > 0]
     got.sort(key=lambda g: -g[0])
@@ -86,7 +92,7 @@ def file_lights(lights: Sequence[gltf.SceneLight], centre: Sequence[float]) -> l
     if not got:
         return []
     exposure = 1.0 / got[0][0]
-    return [lighting.Light(light.position, tuple(float(c) * lux * exposure for c in li.color))
+    return [dataclasses.replace(light, color=tuple(float(c) * lux * exposure for c in li.color))
             for _, lux, light, li in got]
 
 
