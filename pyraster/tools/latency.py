@@ -8,11 +8,13 @@ nothing the benchmark itself loaded is counted:
   notebook cell's are to its linecache, each edit with a new constant so it is a new program);
 - a new vertex and fragment shader, in a warm process;
 - the same shaders in a new process whose disk cache holds them: the first draw (the CLI's
-  ``view.Renderer``, Phong, 800x600) and the wall time of ``python -m pyraster render -o x.png``;
+  ``view.Renderer``, Phong, 800x600, into the CLI's MSAA 4x framebuffer) and the wall time of
+  ``python -m pyraster render -o x.png``;
 - ``import pyraster`` (and, to tell ours from the floor, ``import numpy`` and ``import numba``);
 - the README's first command on a fresh install: ``python -m pyraster render -o x.png`` with an
   empty ``PYRASTER_CACHE_DIR``, an empty ``NUMBA_CACHE_DIR`` (the fixed stages' kernels, which
-  Numba caches itself, compiled too) and an empty ``PYTHONPYCACHEPREFIX`` (pyraster's bytecode).
+  Numba caches itself, compiled too), the dependencies' bytecode as pip installed it and
+  pyraster's compiled from its sources (``compileall`` into an empty folder, timed and added).
 
 Every child writes Python bytecode as a user's Python does (``PYTHONDONTWRITEBYTECODE`` is
 dropped from its environment; the bytecode goes to a folder of its own): this machine's
@@ -105,14 +107,16 @@ for i in range(repeat):
 print(json.dumps(out))
 '''
 
-# The child of the cached-draw row: the CLI's renderer, its first render from the disk cache.
+# The child of the cached-draw row: the CLI's renderer and framebuffer (MSAA 4x, the CLI's
+# default), its first render from the disk cache.
 _CACHED_SCRIPT = r'''
 import json, time
 t0 = time.perf_counter()
-from pyraster import view
+from pyraster import Framebuffer, cli, view
 r = view.Renderer(None, "phong")
+fb = Framebuffer(800, 600, samples=cli.DEFAULT_SAMPLES)
 t1, c1 = time.perf_counter(), time.process_time()
-r.render(None, (800, 600))
+r.render(None, (800, 600), framebuffer=fb)
 t2, c2 = time.perf_counter(), time.process_time()
 print(json.dumps({"setup": t1 - t0, "draw": t2 - t1, "draw_cpu": c2 - c1, "compiled": r.last_compiled}))
 '''
@@ -148,6 +152,14 @@ def _env(folder: str, threads: Optional[int]) -> dict:
     return env
 
 
+def _our_sources() -> list[str]:
+    """The folders of pyraster's Python sources: the package and its shader sets."""
+    import pyraster
+    import pyraster.shaders
+
+    return sorted({os.path.dirname(pyraster.__file__), os.path.dirname(pyraster.shaders.__file__)})
+
+
 def _cli_rows(tmp: str, env_of, repeat: int) -> dict:
     """The cold CLI wall (new caches each time) and, on the last one's caches, the warm CLI wall
     and the first draw from the disk cache."""
@@ -156,11 +168,17 @@ def _cli_rows(tmp: str, env_of, repeat: int) -> dict:
     out_png = os.path.join(tmp, "x.png")
     cli = ["-m", "pyraster", "render", "-o", out_png, "-q"]
     compiled = []
-    for i in range(max(1, min(repeat, 2))):  # each cold run is ~10 s: two at most
+    for i in range(max(1, min(repeat, 2))):  # each cold run is ~20 s: two at most
         env = env_of(f"cold{i}")
+        # Bytecode as on a fresh install: the dependencies' as pip wrote it at install time (an
+        # empty PYTHONPYCACHEPREFIX would compile numpy's, scipy's and Numba's sources too, ~10 s
+        # no newcomer pays), pyraster's own compiled from its sources (an editable install has
+        # none), timed apart into a fresh folder and added.
+        pyc = _child(["-m", "compileall", "-q", "-f", *_our_sources()], env)
+        env.pop("PYTHONPYCACHEPREFIX")
         wall, _, cpu = _child(cli, env)
-        res["cold_cli"].append(wall)
-        res["cold_cli_cpu"].append(cpu)
+        res["cold_cli"].append(wall + pyc[0])
+        res["cold_cli_cpu"].append(cpu + pyc[2])
     for _ in range(repeat):
         wall, _, cpu = _child(cli, env)
         res["cached_cli"].append(wall)
