@@ -111,7 +111,9 @@ def test_uint8_images_are_srgb_and_the_studio_is_deterministic():
     img = np.full((8, 16, 3), 188, np.uint8)  # sRGB 188 is linear 0.5
     env = Environment(img, size=16)
     assert np.allclose(env.specular.level(0)[..., :3], 0.5029, atol=1e-3)
-    a, b = Environment.studio(size=32), Environment.studio(size=32)
+    a = Environment.studio(size=32)
+    assert Environment.studio(size=32) is a  # prefiltered once
+    b = Environment._make_studio(1.0, 32)  # made again: the same texels
     assert np.array_equal(a.specular.data, b.specular.data)
     assert a.radiance(np.array([[0.0, 1.0, 0.0]]))[0, 1] > a.radiance(np.array([[0.0, -1.0, 0.0]]))[0, 1]
 

@@ -290,7 +290,13 @@ class Environment:
     def studio(cls, intensity: float = 1.0, size: int = 128) -> "Environment":
         """A procedural studio: a soft grey sky brighter towards the zenith, a darker floor, and
         two large soft boxes (key light upper left of the view, fill to the right), so that
-        smooth metals have something to reflect. Deterministic; no file needed."""
+        smooth metals have something to reflect. Deterministic; no file needed. Prefiltered once
+        per (intensity, size) and process: the same object is returned again, to be read, not
+        changed."""
+        return _studio(cls, float(intensity), int(size))
+
+    @classmethod
+    def _make_studio(cls, intensity: float, size: int) -> "Environment":
         w, h = 256, 128
         d = directions(w, h)
         y = d[..., 1]
@@ -325,6 +331,11 @@ class Environment:
 
     def __repr__(self) -> str:
         return f"Environment(size={self.specular.size}, intensity={self.intensity})"
+
+
+@functools.lru_cache(maxsize=4)
+def _studio(cls: type, intensity: float, size: int) -> Environment:
+    return cls._make_studio(intensity, size)
 
 
 _NONE: Optional[Environment] = None
