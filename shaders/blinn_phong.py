@@ -56,17 +56,19 @@ def terms(p_eye, n, lighting):
     for i in range(lighting.num_lights):
         light = lighting.lights[i]
         lp = light.position
+        color = light.color
         if lp.w == 0.0:
             l = pr.normalize(lp.xyz)  # directional: w = 0, (x, y, z) points to the light
         else:
-            l = pr.normalize(lp.xyz / lp.w - p_eye)  # point light
+            l = pr.normalize(lp.xyz / lp.w - p_eye)  # point light, or a spot: its cone
+            if lighting.has_spots != 0:  # the same for every pixel of the draw
+                color = color * spot_falloff(light, l)
         n_dot_l = pr.dot(n, l)
         if n_dot_l > 0.0:
             if lighting.specular_model == BLINN:
                 s = pr.dot(n, pr.normalize(l + v))
             else:
                 s = pr.dot(pr.reflect(-l, n), v)
-            color = light.color * spot_falloff(light, l)
             diffuse = diffuse + color * (m.kd * n_dot_l)
             specular = specular + color * (m.ks * max(s, 0.0) ** m.shininess)
     return diffuse, specular

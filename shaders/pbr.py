@@ -217,13 +217,15 @@ def shade(p_eye, n, base, metallic, roughness, occlusion, emissive, ambient, lig
     for i in range(lighting.num_lights):
         light = lighting.lights[i]
         lp = light.position
+        color = light.color
         if lp.w == 0.0:
             l = pr.normalize(lp.xyz)  # directional: w = 0, (x, y, z) points to the light
         else:
-            l = pr.normalize(lp.xyz / lp.w - p_eye)  # point light
+            l = pr.normalize(lp.xyz / lp.w - p_eye)  # point light, or a spot: its cone
+            if lighting.has_spots != 0:
+                color = color * spot_falloff(light, l)
         n_dot_l = pr.dot(n, l)
         if n_dot_l > 0.0:
-            color = light.color * spot_falloff(light, l)
             c = c + PI * brdf(n, l, v, base, metallic, roughness) * color * n_dot_l
     return c
 

@@ -105,13 +105,15 @@ class Material:
 class Lighting:
     """Everything the lighting model reads, as one struct uniform (``u.lighting`` in the lit
     sets): ``lights`` (``MAX_LIGHTS`` of them, in eye space; the first ``num_lights`` are used),
-    ``material``, ``specular_model`` (``BLINN`` or ``PHONG``) and ``local_viewer`` (1 or 0).
+    ``material``, ``specular_model`` (``BLINN`` or ``PHONG``), ``local_viewer`` (1 or 0) and
+    ``has_spots`` (1 when a light has a cone).
     Shaders read its fields by name: ``u.lighting.lights[i].position``, ``u.lighting.material.kd``."""
     lights: tuple[Light, ...]
     num_lights: int
     material: Material
     specular_model: int = BLINN
     local_viewer: int = 1
+    has_spots: int = 0  # 1 when a light has a cone: the shaders skip the fall-off otherwise
 
 
 def pack_lights(lights: Iterable[Light],
@@ -200,7 +202,8 @@ def uniforms(model: np.ndarray, view: np.ndarray, projection: np.ndarray, lights
                    for i in range(MAX_LIGHTS))
     return {
         "lighting": Lighting(packed, int(n), mat, BLINN if specular == "blinn" else PHONG,
-                             1 if viewer == "local" else 0),
+                             1 if viewer == "local" else 0,
+                             int(any(cone != NO_CONE for _, cone in cones[:n]))),
         "mvp": projection @ mv,
         "model_view": mv,
         "normal_matrix": normal_matrix(mv),
