@@ -197,7 +197,8 @@ def test_spot_light_cone_per_pixel():
     p_eye = _eye(SPHERE_V)
     tri, bary = raycast(p_eye, SPHERE_F)
     images = {}
-    for name, lights in (("spot", [spot, fill]), ("point", [lighting.point(at, spot.color), fill])):
+    for name, lights in (("spot", [spot, fill]), ("point", [lighting.point(at, spot.color), fill]),
+                         ("fill", [fill])):
         u = _uniforms(lights=lights)
         fb = _fb()
         pr.draw(fb, phong.program, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
@@ -207,10 +208,13 @@ def test_spot_light_cone_per_pixel():
         err, n = _compare(fb.color, ref, tri, _interior(tri, bary))
         assert n > 0.3 * W * H and err < 1e-6, (name, err)
         images[name] = fb.color[..., :3]
-    hit = tri >= 0
-    lit_by_point = (images["point"] - images["spot"]).max(-1)[hit]
-    assert (lit_by_point > 0.05).mean() > 0.3  # the cone leaves much of the lit side dark
-    assert (np.abs(lit_by_point) < 1e-7).mean() > 0.05  # and inside the inner cone, light is the same
+    # where the point light adds light: the cone leaves much of it dark, and inside the inner
+    # cone the spot gives exactly the point light's colour
+    lit = (tri >= 0) & ((images["point"] - images["fill"]).max(-1) > 0.05)
+    darker = (images["point"] - images["spot"]).max(-1)[lit]
+    assert lit.sum() > 500
+    assert (darker > 0.05).mean() > 0.3
+    assert (np.abs(darker) < 1e-7).mean() > 0.05
     with pytest.raises(ValueError, match="spot angles"):
         lighting.spot(at, (0.0, 0.0, -1.0), inner_angle=0.5, outer_angle=0.4)
     with pytest.raises(ValueError, match="direction"):

@@ -35,6 +35,7 @@ from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
+from .colorspace import srgb_to_linear
 from .textures import Texture
 
 ROUGH_LEVELS = 5  # mip level k is roughness k / ROUGH_LEVELS, for k = 0 .. ROUGH_LEVELS
@@ -43,11 +44,12 @@ BRDF_LUT_SIZE = 32
 _LUT_SAMPLES = 1024
 
 
-def directions(width: int, height: int) -> np.ndarray:
+def directions(width: int, height: int, at: tuple[float, float] = (0.5, 0.5)) -> np.ndarray:
     """(height, width, 3) unit directions of the texel centres of an equirectangular image (row 0
-    the top, the zenith), world space, by the mapping of the module's docstring."""
-    s = (np.arange(width) + 0.5) / width
-    t = 1.0 - (np.arange(height) + 0.5) / height
+    the top, the zenith), world space, by the mapping of the module's docstring; ``at`` another
+    point of each texel, as fractions of it across and down."""
+    s = (np.arange(width) + at[0]) / width
+    t = 1.0 - (np.arange(height) + at[1]) / height
     phi = (s - 0.5) * 2.0 * np.pi
     lat = (t - 0.5) * np.pi
     cl = np.cos(lat)[:, None]
@@ -95,14 +97,7 @@ def _resample(image: np.ndarray, width: int, height: int) -> np.ndarray:
     acc = np.zeros((height, width, image.shape[2]))
     for i in range(n):
         for j in range(n):
-            s = (np.arange(width) + (j + 0.5) / n) / width
-            t = 1.0 - (np.arange(height) + (i + 0.5) / n) / height
-            phi, lat = (s - 0.5) * 2.0 * np.pi, (t - 0.5) * np.pi
-            cl = np.cos(lat)[:, None]
-            d = np.stack([cl * np.sin(phi)[None, :],
-                          np.broadcast_to(np.sin(lat)[:, None], (height, width)),
-                          -cl * np.cos(phi)[None, :]], axis=-1)
-            acc += lookup(image, d)
+            acc += lookup(image, directions(width, height, ((j + 0.5) / n, (i + 0.5) / n)))
     return acc / (n * n)
 
 
@@ -239,8 +234,7 @@ class Environment:
         if arr.dtype.kind not in "biuf":
             raise TypeError(f"Environment: image must be numeric, got dtype {arr.dtype}")
         if arr.dtype == np.uint8:
-            c = arr[..., :3].astype(np.float64) / 255.0
-            rgb = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+            rgb = srgb_to_linear(arr[..., :3] / 255.0)
         else:
             rgb = arr[..., :3].astype(np.float64)
             if not np.isfinite(rgb).all() or (rgb < 0).any():

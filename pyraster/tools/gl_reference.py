@@ -897,8 +897,7 @@ def _level_rgba8(tex: Any, k: int) -> np.ndarray:
     ``tex.data`` holds every level's RGBA float32 texels, rows already from t = 0 upwards;
     ``tex.table`` row k is (offset in texels, w, h, d). An sRGB texture's texels (decoded to
     linear by pyraster) are encoded again, which gives back its 8-bit sRGB texels exactly."""
-    off, w, h, _ = (int(x) for x in tex.table[k])
-    x = np.asarray(tex.data[4 * off:4 * (off + w * h)], np.float64).reshape(h, w, 4)
+    x = _level_f32(tex, k).astype(np.float64)
     if getattr(tex, "srgb", False):
         c = np.clip(x[..., :3], 0.0, 1.0)
         x[..., :3] = np.where(c < 0.0031308, 12.92 * c, 1.055 * c ** (1.0 / 2.4) - 0.055)
