@@ -179,3 +179,20 @@ def test_presets_match_llvmpipe(name):
     print(f"{name}: max |pyraster - llvmpipe| per blend = {worst}/255; last layer {equal:.2%} equal")
     assert worst <= 1
 
+
+
+@pytest.mark.parametrize("mask", [(True, True, True, True), (True, True, True, False)],
+                         ids=["packed", "per-channel"])
+@pytest.mark.parametrize("color, want", [
+    ((np.nan, -0.0, np.inf, 2.0), (0, 0, 255, 255)),  # NaN stores 0, as llvmpipe's clamp
+    ((-np.inf, 0.5, 0.3, -1.0), (0, 128, 76, 0)),  # 127.5 and 76.5: ties to even
+    ((1.5 / 255, 2.5 / 255, 0.9999, 1e300), (2, 2, 255, 255)),
+])
+def test_rgba8_store_clamps_and_rounds_every_value(mask, color, want):
+    # The store's clamp and conversion are written for the vectoriser (min/max, through int32):
+    # these are the values the plain selects and the float -> uint conversion gave.
+    fb = pr.Framebuffer(N, N).clear(DST)
+    pr.draw(fb, coverage_program(), {"position": QUAD}, QUAD_IDX, {"color": color},
+            depth_func=None, color_mask=mask)
+    want = np.where(mask, want, unorm(DST))
+    assert np.array_equal(fb.color, np.broadcast_to(want.astype(np.uint8), (N, N, 4))), fb.color[0, 0]

@@ -43,7 +43,7 @@ from typing import NamedTuple
 from ..stages.assembly import SUBPIXEL
 from ..stages.emitter import Code, block, check_reads, code, emit, fill
 from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
-from ..targets.blend import UNORM8_FORMATS, blend_code, srgb_encode_code, unorm8_code
+from ..targets.blend import UNORM8_FORMATS, blend_code, srgb_encode_code, unorm8_code, unorm_code
 from ..targets.framebuffer import ATTACHMENT_FORMATS
 from ..targets.stencil import op_code as stencil_op_code
 from ..targets.stencil import test_code as stencil_test_code
@@ -63,8 +63,8 @@ DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "le
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
                "always": "True"}
 DEPTH_ENCODE = {"float32": "np.float32({z})",
-                "depth24": "np.uint32(np.rint({z} * 16777215.0))",
-                "depth16": "np.uint16(np.rint({z} * 65535.0))"}
+                "depth24": unorm_code("{z}", "16777215.0", 32),
+                "depth16": unorm_code("{z}", "65535.0", 16)}
 
 # Built-in outputs: what each needs per triangle and per pixel (``builtin_outputs``).
 BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
@@ -747,13 +747,13 @@ def color_store(comps: list[str], state, idx: str) -> Store:
     if packed:
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         conv = [x for c in range(4) for x in unorm8(c)]
-        packed_px = " | ".join(f"(np.uint32(np.rint(ch{c} * 255.0)) << np.uint32({8 * c}))" for c in range(4))
+        packed_px = " | ".join(f"({unorm_code(f'ch{c}', '255.0', 32)} << np.uint32({8 * c}))" for c in range(4))
         pieces.append((conv + [f"pk = {packed_px}"], [f"color[{idx}] = pk"]))
     else:
         for c in (c for c in range(4) if state.color_mask[c]):
             if state.color_format in UNORM8_FORMATS:
                 pieces.append((unorm8(c),
-                               [f"color[{idx}, {c}] = np.uint8(np.rint(ch{c} * 255.0))"]))
+                               [f"color[{idx}, {c}] = {unorm_code(f'ch{c}', '255.0', 8)}"]))
             else:
                 pieces.append(([], [f"color[{idx}, {c}] = np.float32({comps[c]})"]))
     title = f"colour ({state.color_format})"
@@ -771,7 +771,7 @@ def target_store(name: str, tg: str, fmt: str, comps: list[str], idx: str) -> St
     title = f"output {name!r} ({fmt})"
     if fmt == "rgba8":
         values = [x for c in range(4) for x in unorm8_code(comps[c], c, f"{tg}c")]
-        writes = [f"{tg}[{idx}, {c}] = np.uint8(np.rint({tg}c{c} * 255.0))" for c in range(4)]
+        writes = [f"{tg}[{idx}, {c}] = {unorm_code(f'{tg}c{c}', '255.0', 8)}" for c in range(4)]
         return Store(code(*values, title=title), code(*writes, title=f"{title}: store"))
     if fmt == "r32i":
         writes = [f"{tg}[{idx}] = np.int32({comps[0]})"]

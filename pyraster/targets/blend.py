@@ -29,7 +29,7 @@ from typing import NamedTuple, Optional, Union
 from ..stages.emitter import Code, code
 
 __all__ = ["Blend", "FACTORS", "EQUATIONS", "PRESETS", "as_blend", "BlendCode", "blend_code",
-           "blend_factor", "unorm8_code", "srgb_encode_code", "srgb_decode_code", "UNORM8_FORMATS"]
+           "blend_factor", "unorm8_code", "unorm_code", "srgb_encode_code", "srgb_decode_code", "UNORM8_FORMATS"]
 
 UNORM8_FORMATS = ("rgba8", "srgb8")  # colour formats stored as 8-bit unsigned normalized
 
@@ -144,9 +144,19 @@ def unorm8_code(value: str, c: int, var: str = "ch") -> list[str]:
     """Channel ``c`` of an RGBA8 value as ``{var}{c}``: clamped to [0, 1] (NaN becomes 0), as
     every rgba8 store (and the blend's source) converts it."""
     v = f"{var}{c}"
-    return [f"{v} = float({value})",
-            f"{v} = {v} if {v} > 0.0 else 0.0",  # NaN becomes 0
-            f"{v} = {v} if {v} < 1.0 else 1.0"]
+    # Numba's max(0.0, NaN) is 0.0, as the select ``v if v > 0.0 else 0.0`` gives, and -0.0 becomes
+    # 0.0 either way: the same values, but LLVM emits vmaxpd / vminpd for this form where the
+    # selects became compare-and-mask sequences around the packing (fill-8x's tile kernel 1.6x,
+    # docs/performance.md section 8).
+    return [f"{v} = min(1.0, max(0.0, float({value})))"]
+
+
+def unorm_code(value: str, scale: str, bits: int) -> str:
+    """``rint(value * scale)`` as the unsigned integer of ``bits`` bits a buffer stores, for a
+    ``value`` already in [0, 1]: converted through int32, which AVX2 does in one instruction
+    (vcvttpd2dq) where a direct float -> uint32 conversion takes six; the same integer, since
+    ``scale`` is below 2^31."""
+    return f"np.uint{bits}(np.int32(np.rint({value} * {scale})))"
 
 
 def srgb_encode_code(v: str) -> list[str]:

@@ -229,21 +229,13 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                             continue
                         depth[py, px] = zb
                         # blend: source and constant colour
-                        bs0 = float(o0_0)
-                        bs0 = bs0 if bs0 > 0.0 else 0.0
-                        bs0 = bs0 if bs0 < 1.0 else 1.0
+                        bs0 = min(1.0, max(0.0, float(o0_0)))
                         bk0 = 0.0
-                        bs1 = float(o0_1)
-                        bs1 = bs1 if bs1 > 0.0 else 0.0
-                        bs1 = bs1 if bs1 < 1.0 else 1.0
+                        bs1 = min(1.0, max(0.0, float(o0_1)))
                         bk1 = 0.0
-                        bs2 = float(o0_2)
-                        bs2 = bs2 if bs2 > 0.0 else 0.0
-                        bs2 = bs2 if bs2 < 1.0 else 1.0
+                        bs2 = min(1.0, max(0.0, float(o0_2)))
                         bk2 = 0.0
-                        bs3 = float(o0_3)
-                        bs3 = bs3 if bs3 > 0.0 else 0.0
-                        bs3 = bs3 if bs3 < 1.0 else 1.0
+                        bs3 = min(1.0, max(0.0, float(o0_3)))
                         bk3 = 0.0
                         # blend: with the stored colour
                         bdw = color[py, px]
@@ -256,19 +248,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         bl2 = bs2 * bs3 + bd2 * (1.0 - bs3)
                         bl3 = bs3 * 1.0 + bd3 * (1.0 - bs3)
                         # colour (rgba8)
-                        ch0 = float(bl0)
-                        ch0 = ch0 if ch0 > 0.0 else 0.0
-                        ch0 = ch0 if ch0 < 1.0 else 1.0
-                        ch1 = float(bl1)
-                        ch1 = ch1 if ch1 > 0.0 else 0.0
-                        ch1 = ch1 if ch1 < 1.0 else 1.0
-                        ch2 = float(bl2)
-                        ch2 = ch2 if ch2 > 0.0 else 0.0
-                        ch2 = ch2 if ch2 < 1.0 else 1.0
-                        ch3 = float(bl3)
-                        ch3 = ch3 if ch3 > 0.0 else 0.0
-                        ch3 = ch3 if ch3 < 1.0 else 1.0
-                        pk = (np.uint32(np.rint(ch0 * 255.0)) << np.uint32(0)) | (np.uint32(np.rint(ch1 * 255.0)) << np.uint32(8)) | (np.uint32(np.rint(ch2 * 255.0)) << np.uint32(16)) | (np.uint32(np.rint(ch3 * 255.0)) << np.uint32(24))
+                        ch0 = min(1.0, max(0.0, float(bl0)))
+                        ch1 = min(1.0, max(0.0, float(bl1)))
+                        ch2 = min(1.0, max(0.0, float(bl2)))
+                        ch3 = min(1.0, max(0.0, float(bl3)))
+                        pk = (np.uint32(np.int32(np.rint(ch0 * 255.0))) << np.uint32(0)) | (np.uint32(np.int32(np.rint(ch1 * 255.0))) << np.uint32(8)) | (np.uint32(np.int32(np.rint(ch2 * 255.0))) << np.uint32(16)) | (np.uint32(np.int32(np.rint(ch3 * 255.0))) << np.uint32(24))
                         color[py, px] = pk
                         nfrag += 1
                 c0 += d0

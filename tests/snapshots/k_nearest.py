@@ -258,19 +258,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         r0, r1 = res
                         o0_0, o0_1, o0_2, o0_3 = r0
                         # colour (rgba8)
-                        ch0 = float(o0_0)
-                        ch0 = ch0 if ch0 > 0.0 else 0.0
-                        ch0 = ch0 if ch0 < 1.0 else 1.0
-                        ch1 = float(o0_1)
-                        ch1 = ch1 if ch1 > 0.0 else 0.0
-                        ch1 = ch1 if ch1 < 1.0 else 1.0
-                        ch2 = float(o0_2)
-                        ch2 = ch2 if ch2 > 0.0 else 0.0
-                        ch2 = ch2 if ch2 < 1.0 else 1.0
-                        ch3 = float(o0_3)
-                        ch3 = ch3 if ch3 > 0.0 else 0.0
-                        ch3 = ch3 if ch3 < 1.0 else 1.0
-                        pk = (np.uint32(np.rint(ch0 * 255.0)) << np.uint32(0)) | (np.uint32(np.rint(ch1 * 255.0)) << np.uint32(8)) | (np.uint32(np.rint(ch2 * 255.0)) << np.uint32(16)) | (np.uint32(np.rint(ch3 * 255.0)) << np.uint32(24))
+                        ch0 = min(1.0, max(0.0, float(o0_0)))
+                        ch1 = min(1.0, max(0.0, float(o0_1)))
+                        ch2 = min(1.0, max(0.0, float(o0_2)))
+                        ch3 = min(1.0, max(0.0, float(o0_3)))
+                        pk = (np.uint32(np.int32(np.rint(ch0 * 255.0))) << np.uint32(0)) | (np.uint32(np.int32(np.rint(ch1 * 255.0))) << np.uint32(8)) | (np.uint32(np.int32(np.rint(ch2 * 255.0))) << np.uint32(16)) | (np.uint32(np.int32(np.rint(ch3 * 255.0))) << np.uint32(24))
                         # colour (rgba8): store
                         color[py, px] = pk
                         nfrag += 1

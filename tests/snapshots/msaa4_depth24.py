@@ -237,25 +237,25 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         m = 0
                         if cv & 1:
                             zs = min(max(zr + zo0, 0.0), 1.0)
-                            zb = np.uint32(np.rint(zs * 16777215.0))
+                            zb = np.uint32(np.int32(np.rint(zs * 16777215.0)))
                             if zb < depth[py, px, 0]:
                                 m |= 1
                                 depth[py, px, 0] = zb
                         if cv & 2:
                             zs = min(max(zr + zo1, 0.0), 1.0)
-                            zb = np.uint32(np.rint(zs * 16777215.0))
+                            zb = np.uint32(np.int32(np.rint(zs * 16777215.0)))
                             if zb < depth[py, px, 1]:
                                 m |= 2
                                 depth[py, px, 1] = zb
                         if cv & 4:
                             zs = min(max(zr + zo2, 0.0), 1.0)
-                            zb = np.uint32(np.rint(zs * 16777215.0))
+                            zb = np.uint32(np.int32(np.rint(zs * 16777215.0)))
                             if zb < depth[py, px, 2]:
                                 m |= 4
                                 depth[py, px, 2] = zb
                         if cv & 8:
                             zs = min(max(zr + zo3, 0.0), 1.0)
-                            zb = np.uint32(np.rint(zs * 16777215.0))
+                            zb = np.uint32(np.int32(np.rint(zs * 16777215.0)))
                             if zb < depth[py, px, 3]:
                                 m |= 8
                                 depth[py, px, 3] = zb
@@ -279,19 +279,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         res = _pr_fs(v, u)
                         o0_0, o0_1, o0_2, o0_3 = res
                         # colour (rgba8)
-                        ch0 = float(o0_0)
-                        ch0 = ch0 if ch0 > 0.0 else 0.0
-                        ch0 = ch0 if ch0 < 1.0 else 1.0
-                        ch1 = float(o0_1)
-                        ch1 = ch1 if ch1 > 0.0 else 0.0
-                        ch1 = ch1 if ch1 < 1.0 else 1.0
-                        ch2 = float(o0_2)
-                        ch2 = ch2 if ch2 > 0.0 else 0.0
-                        ch2 = ch2 if ch2 < 1.0 else 1.0
-                        ch3 = float(o0_3)
-                        ch3 = ch3 if ch3 > 0.0 else 0.0
-                        ch3 = ch3 if ch3 < 1.0 else 1.0
-                        pk = (np.uint32(np.rint(ch0 * 255.0)) << np.uint32(0)) | (np.uint32(np.rint(ch1 * 255.0)) << np.uint32(8)) | (np.uint32(np.rint(ch2 * 255.0)) << np.uint32(16)) | (np.uint32(np.rint(ch3 * 255.0)) << np.uint32(24))
+                        ch0 = min(1.0, max(0.0, float(o0_0)))
+                        ch1 = min(1.0, max(0.0, float(o0_1)))
+                        ch2 = min(1.0, max(0.0, float(o0_2)))
+                        ch3 = min(1.0, max(0.0, float(o0_3)))
+                        pk = (np.uint32(np.int32(np.rint(ch0 * 255.0))) << np.uint32(0)) | (np.uint32(np.int32(np.rint(ch1 * 255.0))) << np.uint32(8)) | (np.uint32(np.int32(np.rint(ch2 * 255.0))) << np.uint32(16)) | (np.uint32(np.int32(np.rint(ch3 * 255.0))) << np.uint32(24))
                         # stores, per covered sample that passed
                         for s in range(4):
                             if (m >> s) & 1:
