@@ -1,23 +1,27 @@
 """The tile kernel's one-thread CPU time on bench scenes, and a digest of the frame's bytes: for
 A/B runs of two versions of the code on a machine shared with other work.
 
-Each scene's last draw is captured (``common.captured_raster``) and its tile kernel run alone on
-the draw's own arguments, as one part on this thread, ``--repeat`` times with the colour and depth
-buffers restored before each run; printed are the median and the minimum of this thread's CPU
-time (``time.thread_time``: other processes' time slices do not count, their use of the shared
-caches does) and a digest of the colour and depth bytes of a whole frame, which must not change
-between versions that claim the same output. Run the old and the new code alternately, each in
-its own process (and kernel cache), and compare minima and medians.
+Each scene's draws are captured (``common.captured_raster``) and their tile kernels run alone on
+the draws' own arguments, as one part on this thread, ``--repeat`` times with the colour and
+depth buffers restored before each run; printed are the median and the minimum of this thread's
+CPU time (``time.thread_time``: other processes' time slices do not count, their use of the
+shared caches does), summed over the frame's draws, and a digest of the colour and depth bytes
+of a whole frame, which must not change between versions that claim the same output. Run the old
+and the new code alternately, each in its own process (and kernel cache), and compare minima and
+medians. ``--precision float32`` draws the scene with the float32 twin of its program.
 
 Run: ``python benchmarks/profile/kernel_time.py mesh small-tris mesh-msaa4x [--repeat 15]``.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import time
 
 from common import captured_raster, first_draw, scene, set_threads
+
+import pyraster as pr
 
 
 def main() -> None:
@@ -25,27 +29,34 @@ def main() -> None:
     ap.add_argument("scenes", nargs="+", help="bench row names")
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--precision", choices=("float64", "float32"), default=None,
+                    help="draw with this precision's twin of the scene's program")
     args = ap.parse_args()
     set_threads(1)
     for name in args.scenes:
         spec = scene(name, args.size)
+        if args.precision:
+            p = spec.program
+            spec = dataclasses.replace(spec, program=pr.Program(
+                p.vertex_shader, p.fragment_shader, p.interpolation, precision=args.precision))
         with captured_raster() as calls:
             fb, frame = first_draw(spec, args.size)
-        variant, kargs, (color0, depth0) = calls[-1]
-        kernel = variant.module._pr_raster
-        color, depth = kargs[13], kargs[14]
-        times = []
+        runs = []
         for _ in range(args.repeat):
-            color[...] = color0
-            depth[...] = depth0
-            t = time.thread_time()
-            kernel(0, 1, *kargs)
-            times.append(time.thread_time() - t)
-        times.sort()
+            total = 0.0
+            for variant, kargs, (color0, depth0) in calls:
+                kernel = variant.module._pr_raster
+                kargs[13][...] = color0
+                kargs[14][...] = depth0
+                t = time.thread_time()
+                kernel(0, 1, *kargs)
+                total += time.thread_time() - t
+            runs.append(total)
+        runs.sort()
         frame()
         data = fb.color.tobytes() + (fb.depth.tobytes() if fb.depth is not None else b"")
-        med, low = times[len(times) // 2] * 1e3, times[0] * 1e3
-        print(f"{name}: tile kernel median {med:.3f} ms, min {low:.3f} ms; "
+        med, low = runs[len(runs) // 2] * 1e3, runs[0] * 1e3
+        print(f"{name}: tile kernel median {med:.3f} ms, min {low:.3f} ms ({len(calls)} draws); "
               f"bytes {hashlib.sha1(data).hexdigest()[:10]}", flush=True)
 
 

@@ -262,7 +262,9 @@ def screen_weights(precision: str, offset: bool = False) -> ScreenWeights:
         code(*tri, title="float32 precision: slopes, 1/w"),
         code(*(f"sl{k} = np.float32(l{k}s)" for k in range(3)),
              "szr = np.float32(l0s * z0 + l1s * z1 + l2s * z2)"),
-        code("so = np.float32(o)", *(f"l{k} = sl{k} + sa{k} * so" for k in range(3))),
+        # o (unsigned, below the tile width) through int32: AVX2 converts int32 lanes to float32
+        # in one instruction and has no packed conversion from 64-bit integers (the same value)
+        code("so = np.float32(np.int32(o))", *(f"l{k} = sl{k} + sa{k} * so" for k in range(3))),
         code("zr = szr + sdz * so" + (" + spo" if offset else ""),
              "z = min(max(zr, np.float32(0.0)), np.float32(1.0))"))
 

@@ -224,7 +224,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # docs/performance.md); the bytes written do not change.
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
                         o = px - np.uint64(xl)
-                        so = np.float32(o)
+                        so = np.float32(np.int32(o))
                         l0 = sl0 + sa0 * so
                         l1 = sl1 + sa1 * so
                         l2 = sl2 + sa2 * so
