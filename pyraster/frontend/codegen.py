@@ -749,7 +749,8 @@ def color_store(comps: list[str], state, idx: str) -> Store:
     if packed:
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         conv = [x for c in range(4) for x in unorm8(c)]
-        packed_px = " | ".join(f"({unorm_code(f'ch{c}', '255.0', 32)} << np.uint32({8 * c}))" for c in range(4))
+        packed_px = " | ".join(f"({unorm_code(f'ch{c}', '255.0', 32)} << np.uint32({8 * c}))"
+                               for c in range(4))
         pieces.append((conv + [f"pk = {packed_px}"], [f"color[{idx}] = pk"]))
     else:
         for c in (c for c in range(4) if state.color_mask[c]):

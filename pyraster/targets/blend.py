@@ -29,7 +29,8 @@ from typing import NamedTuple, Optional, Union
 from ..stages.emitter import Code, code
 
 __all__ = ["Blend", "FACTORS", "EQUATIONS", "PRESETS", "as_blend", "BlendCode", "blend_code",
-           "blend_factor", "unorm8_code", "unorm_code", "srgb_encode_code", "srgb_decode_code", "UNORM8_FORMATS"]
+           "blend_factor", "unorm8_code", "unorm_code", "srgb_encode_code", "srgb_decode_code",
+           "UNORM8_FORMATS"]
 
 UNORM8_FORMATS = ("rgba8", "srgb8")  # colour formats stored as 8-bit unsigned normalized
 
