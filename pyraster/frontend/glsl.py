@@ -806,8 +806,48 @@ def _tex_pointer(typingctx, arr):
     return types.CPointer(arr.dtype)(arr), codegen
 
 
+@intrinsic
+def _texel_madd(typingctx, acc, ptr, j, g):
+    """``acc + g * texel``: the four float32 channels at ``ptr[j:j + 4]`` widened to float64 and
+    accumulated with one vector load, conversion, multiply and add (``g`` None: no multiply).
+    Each lane is the scalar ``r_c + g * ptr[j + c]`` (rounded product, then the sum: no fused
+    multiply-add), so the result is the same to the bit as four scalar lines, which LLVM's SLP
+    vectoriser did not pack (16 vcvtss2sd per bilinear sample in the plane's kernel)."""
+    if not (isinstance(acc, types.UniTuple) and acc.count == 4 and acc.dtype == types.float64
+            and isinstance(ptr, types.CPointer) and ptr.dtype == types.float32
+            and isinstance(j, types.Integer)
+            and (isinstance(g, (types.Float, types.NoneType, types.Omitted)) or g is None)):
+        return None
+    weighted = isinstance(g, types.Float)
+
+    def codegen(context, builder, sig, args):
+        from llvmlite import ir
+
+        d4 = ir.VectorType(ir.DoubleType(), 4)
+        i32 = ir.IntType(32)
+        vec = ir.Constant(d4, None)
+        for c in range(4):
+            vec = builder.insert_element(vec, builder.extract_value(args[0], c), ir.Constant(i32, c))
+        j64 = context.cast(builder, args[2], sig.args[2], types.intp)
+        addr = builder.bitcast(builder.gep(args[1], [j64]), ir.VectorType(ir.FloatType(), 4).as_pointer())
+        texel = builder.fpext(builder.load(addr, align=4), d4)
+        if weighted:
+            gv = context.cast(builder, args[3], sig.args[3], types.float64)
+            splat = ir.Constant(d4, None)
+            for c in range(4):
+                splat = builder.insert_element(splat, gv, ir.Constant(i32, c))
+            texel = builder.fmul(splat, texel)
+        vec = builder.fadd(vec, texel)
+        out = context.get_constant_undef(sig.return_type)
+        for c in range(4):
+            out = builder.insert_value(out, builder.extract_element(vec, ir.Constant(i32, c)), c)
+        return out
+
+    return acc(acc, ptr, j, g), codegen
+
+
 def _spec_compile(src: str):
-    ns = {"math": math, "_tex_pointer": _tex_pointer, "_V4": vec4}
+    ns = {"math": math, "_tex_pointer": _tex_pointer, "_V4": vec4, "_texel_madd": _texel_madd}
     exec(src, ns)  # noqa: S102 - our own generated source
     return ns["impl"]
 
@@ -830,7 +870,7 @@ def _spec_wrap_src(a: int, mode: int, pow2: bool, linear: bool) -> list[str]:
 
 def _spec_level_src(n: int, spec: tuple, lev: str, weight: Optional[str], ind: str) -> list[str]:
     """Lines adding level ``lev``'s filtered texel at c0..c{n-1}, times ``weight`` (None: 1), to
-    r0..r3 (float64, the reference's arithmetic in its order)."""
+    ``_acc`` = (r0, r1, r2, r3) (float64, the reference's arithmetic in its order)."""
     filt, wrap, mips, pow2 = spec
     out = ["off = 0" if lev == "0" else f"off = _lv[min({lev} * _lw, _ln)]"]
     for a in range(n):
@@ -860,12 +900,10 @@ def _spec_level_src(n: int, spec: tuple, lev: str, weight: Optional[str], ind: s
         terms = ([weight] if weight else []) + ([] if filt == _TEX_NEAREST else [
             f"a{a}" if b else f"(1.0 - a{a})" for a, b in enumerate(bits)])
         out += [f"_j = min(max({flat(idx)}, 0), _last) * 4"]
-        if terms:
-            out += [f"_g = {' * '.join(terms)}",
-                    "r0 += _g * _p[_j]", "r1 += _g * _p[_j + 1]",
-                    "r2 += _g * _p[_j + 2]", "r3 += _g * _p[_j + 3]"]
+        if terms:  # _acc: (r0, r1, r2, r3), each r_c += _g * texel_c in one vector operation
+            out += [f"_g = {' * '.join(terms)}", "_acc = _texel_madd(_acc, _p, _j, _g)"]
         else:
-            out += ["r0 += _p[_j]", "r1 += _p[_j + 1]", "r2 += _p[_j + 2]", "r3 += _p[_j + 3]"]
+            out += ["_acc = _texel_madd(_acc, _p, _j, None)"]
     return [ind + x for x in out]
 
 
@@ -883,7 +921,7 @@ def _spec_sampler_src(params: str, setup: str, n: int, spec: tuple, lam: Optiona
            "    _lv = _tex_pointer(tex[1])", "    _lw = tex[1].shape[1]", "    _ln = tex[1].size - 1",
            "    _q = tex[1].shape[0] - 1"]
     out += [f"    _b{a} = tex[2][{a}]" for a in range(n)]
-    out += [setup, "    r0 = 0.0", "    r1 = 0.0", "    r2 = 0.0", "    r3 = 0.0"]
+    out += [setup, "    _acc = (0.0, 0.0, 0.0, 0.0)"]
     out += [f"    x{a} = c{a} if math.isfinite(c{a}) else 0.0" for a in range(n)]
     if not mips or lam is None:
         out += _spec_level_src(n, spec, "0", None, "    ")
@@ -903,7 +941,7 @@ def _spec_sampler_src(params: str, setup: str, n: int, spec: tuple, lam: Optiona
                 "    d0 = min(max(d0, 0), _q)", "    d1 = min(max(d1, 0), _q)", "    lw = 1.0 - f"]
         out += _spec_level_src(n, spec, "d0", "lw", "    ")
         out += ["    if f > 0.0:"] + _spec_level_src(n, spec, "d1", "f", "        ")
-    out.append("    return _V4(r0, r1, r2, r3)")  # GLSL's vec4, as the generic sampler's
+    out.append("    return _V4(_acc[0], _acc[1], _acc[2], _acc[3])")  # GLSL's vec4, as the generic sampler's
     return "\n".join(out) + "\n"
 
 
