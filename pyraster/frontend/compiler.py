@@ -121,7 +121,10 @@ class Variant:
         # ``args`` end with the uniforms as a plain tuple: the vertex kernel makes the vertex
         # module's own ``_PrUniforms`` from it (see ``uniforms``).
         kernel = self.vertex_module._pr_vertex
-        if getattr(kernel, "signatures", True):  # compiled already (or a plain function: no JIT)
+        # compiled already (or a plain function: no JIT). ``overloads`` is the dispatcher's dict;
+        # its ``signatures`` property rebuilds the list and hashes every argument type, 12-24 us
+        # a draw for these kernels' tuple types.
+        if getattr(kernel, "overloads", True):
             parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
             return
         with quiet_inlining():  # the first call compiles (or loads) the kernel
@@ -130,7 +133,7 @@ class Variant:
     def raster(self, *args, tiles: int) -> None:
         """Run the tile kernel; ``tiles`` is the number of tiles with work."""
         kernel = self.module._pr_raster
-        if getattr(kernel, "signatures", True):
+        if getattr(kernel, "overloads", True):
             parallel.run(kernel, *args, items=tiles)
             return
         with quiet_inlining():
