@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Optional
 
 import numpy as np
 
@@ -46,6 +47,34 @@ def captured_raster() -> Iterator[list]:
         yield calls
     finally:
         compiler.Variant.raster = original
+
+
+def with_precision(spec: bench.SceneSpec, precision: Optional[str]) -> bench.SceneSpec:
+    """The scene drawn with its program's twin in ``precision`` ("float64", "float32"; None: as is)."""
+    if not precision:
+        return spec
+    p = spec.program
+    twin = pr.Program(p.vertex_shader, p.fragment_shader, p.interpolation, precision=precision)
+    return dataclasses.replace(spec, program=twin)
+
+
+def restore(args: tuple, before: tuple) -> None:
+    """Put back the colour and depth buffers a captured draw found (``captured_raster``)."""
+    args[13][...] = before[0]
+    args[14][...] = before[1]
+
+
+def time_draws(calls: list, kernels: Optional[list] = None, part: int = 0, nparts: int = 1) -> float:
+    """This thread's CPU seconds running part ``part`` of ``nparts`` of every captured draw's tile
+    kernel (or of ``kernels[i]`` for draw i), each on its own arguments, buffers restored first."""
+    total = 0.0
+    for i, (variant, args, before) in enumerate(calls):
+        kernel = kernels[i] if kernels else variant.module._pr_raster
+        restore(args, before)
+        t = time.thread_time()
+        kernel(part, nparts, *args)
+        total += time.thread_time() - t
+    return total
 
 
 def median_time(fn: Callable[[], Any], repeat: int, setup: Callable[[], Any] = lambda: None,

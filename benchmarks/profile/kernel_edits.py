@@ -28,18 +28,14 @@ Run: ``python benchmarks/profile/kernel_edits.py plane-bilinear base split [--pr
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import hashlib
 import importlib.util
 import re
 import statistics
 import tempfile
-import time
 from pathlib import Path
 
-from common import captured_raster, first_draw, scene, set_threads
-
-import pyraster as pr
+from common import captured_raster, first_draw, scene, set_threads, time_draws, with_precision
 
 _I = " " * 24  # the pixel loop body's indent in the generated module
 _LOOP = " " * 20 + "for px in range(np.uint64(xl), np.uint64(xr + 1)):"
@@ -103,13 +99,7 @@ def load(src: str, tag: str):
 
 
 def run(kernel, calls) -> tuple[float, str]:
-    total = 0.0
-    for _, kargs, (color0, depth0) in calls:
-        kargs[13][...] = color0
-        kargs[14][...] = depth0
-        t = time.thread_time()
-        kernel(0, 1, *kargs)
-        total += time.thread_time() - t
+    total = time_draws(calls, [kernel] * len(calls))
     last = calls[-1][1]
     return total, hashlib.sha1(last[13].tobytes() + last[14].tobytes()).hexdigest()[:10]
 
@@ -123,11 +113,7 @@ def main() -> None:
     ap.add_argument("--precision", choices=("float64", "float32"), default=None)
     args = ap.parse_args()
     set_threads(1)
-    spec = scene(args.row, args.size)
-    if args.precision:
-        p = spec.program
-        spec = dataclasses.replace(spec, program=pr.Program(p.vertex_shader, p.fragment_shader,
-                                                            p.interpolation, precision=args.precision))
+    spec = with_precision(scene(args.row, args.size), args.precision)
     with captured_raster() as calls:
         first_draw(spec, args.size)
     src = calls[-1][0].path.read_text()

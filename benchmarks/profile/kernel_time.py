@@ -15,13 +15,9 @@ Run: ``python benchmarks/profile/kernel_time.py mesh small-tris mesh-msaa4x [--r
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import hashlib
-import time
 
-from common import captured_raster, first_draw, scene, set_threads
-
-import pyraster as pr
+from common import captured_raster, first_draw, scene, set_threads, time_draws, with_precision
 
 
 def main() -> None:
@@ -34,25 +30,10 @@ def main() -> None:
     args = ap.parse_args()
     set_threads(1)
     for name in args.scenes:
-        spec = scene(name, args.size)
-        if args.precision:
-            p = spec.program
-            spec = dataclasses.replace(spec, program=pr.Program(
-                p.vertex_shader, p.fragment_shader, p.interpolation, precision=args.precision))
+        spec = with_precision(scene(name, args.size), args.precision)
         with captured_raster() as calls:
             fb, frame = first_draw(spec, args.size)
-        runs = []
-        for _ in range(args.repeat):
-            total = 0.0
-            for variant, kargs, (color0, depth0) in calls:
-                kernel = variant.module._pr_raster
-                kargs[13][...] = color0
-                kargs[14][...] = depth0
-                t = time.thread_time()
-                kernel(0, 1, *kargs)
-                total += time.thread_time() - t
-            runs.append(total)
-        runs.sort()
+        runs = sorted(time_draws(calls) for _ in range(args.repeat))
         frame()
         data = fb.color.tobytes() + (fb.depth.tobytes() if fb.depth is not None else b"")
         med, low = runs[len(runs) // 2] * 1e3, runs[0] * 1e3

@@ -19,14 +19,9 @@ import statistics
 import time
 
 import numba
-from common import captured_raster, first_draw, scene
+from common import captured_raster, first_draw, restore, scene, time_draws
 
 from pyraster.stages import parallel
-
-
-def _restore(kargs, color0, depth0) -> None:
-    kargs[13][...] = color0
-    kargs[14][...] = depth0
 
 
 def main() -> None:
@@ -41,21 +36,16 @@ def main() -> None:
             first_draw(scene(row, args.size), args.size)
         cpu = [0.0, 0.0, 0.0]  # part 0 of 2, part 1 of 2, the whole
         for _ in range(args.repeat):
-            for variant, kargs, (color0, depth0) in calls:
-                kernel = variant.module._pr_raster
-                for i, (part, nparts) in enumerate(((0, 2), (1, 2), (0, 1))):
-                    _restore(kargs, color0, depth0)
-                    t = time.thread_time()
-                    kernel(part, nparts, *kargs)
-                    cpu[i] += time.thread_time() - t
+            for i, (part, nparts) in enumerate(((0, 2), (1, 2), (0, 1))):
+                cpu[i] += time_draws(calls, part=part, nparts=nparts)
         a, b, whole = (x / args.repeat * 1e3 for x in cpu)
         wall: dict[int, list[float]] = {1: [], 2: []}
         for _ in range(args.repeat):
             for n in (1, 2):
                 numba.set_num_threads(n)
                 total = 0.0
-                for variant, kargs, (color0, depth0) in calls:
-                    _restore(kargs, color0, depth0)
+                for variant, kargs, before in calls:
+                    restore(kargs, before)
                     t = time.perf_counter()
                     parallel.run(variant.module._pr_raster, *kargs, items=n)
                     total += time.perf_counter() - t
