@@ -59,7 +59,7 @@ def cache_dir() -> Path:
 KERNEL_SOURCES = ("frontend/analysis.py", "frontend/shader_types.py", "frontend/codegen.py",
                   "frontend/compiler.py", "frontend/glsl.py", "frontend/vectors.py", "stages/emitter.py",
                   "stages/raster.py", "stages/assembly.py", "stages/parallel.py", "targets/blend.py",
-                  "frontend/render_sampling.py")
+                  "frontend/render_sampling.py", "frontend/tiers.py")
 
 
 def _version() -> str:
@@ -256,7 +256,7 @@ class CacheStats(NamedTuple):
 
 
 def _modules(folder: Path) -> list[Path]:
-    return sorted(folder.glob("pyraster_[kv]*.py")) if folder.is_dir() else []
+    return sorted(folder.glob("pyraster_[kvq]*.py")) if folder.is_dir() else []
 
 
 def _fingerprint_of(path: Path) -> Optional[str]:
@@ -279,7 +279,7 @@ def stats() -> CacheStats:
     mods = _modules(folder)
     stale = sum(_fingerprint_of(p) != FINGERPRINT for p in mods)
     size = sum(f.stat().st_size for p in mods for f in _files_of(p) if f.is_file())
-    size += sum(f.stat().st_size for f in folder.glob("pyraster_[kv]*.tmp")) if folder.is_dir() else 0
+    size += sum(f.stat().st_size for f in folder.glob("pyraster_[kvq]*.tmp")) if folder.is_dir() else 0
     return CacheStats(folder, len(mods) - stale, stale, size)
 
 
@@ -299,7 +299,7 @@ def clear() -> int:
     of the folder); returns the bytes freed. Processes running keep what they loaded."""
     folder = cache_dir()
     freed = _remove(f for p in _modules(folder) for f in _files_of(p))
-    return freed + _remove(folder.glob("pyraster_[kv]*.tmp") if folder.is_dir() else [])
+    return freed + _remove(folder.glob("pyraster_[kvq]*.tmp") if folder.is_dir() else [])
 
 
 def prune(tmp_age: float = 3600.0) -> int:
@@ -308,5 +308,5 @@ def prune(tmp_age: float = 3600.0) -> int:
     folder = cache_dir()
     freed = _remove(f for p in _modules(folder) if _fingerprint_of(p) != FINGERPRINT for f in _files_of(p))
     old = time.time() - tmp_age
-    tmps = folder.glob("pyraster_[kv]*.tmp") if folder.is_dir() else []
+    tmps = folder.glob("pyraster_[kvq]*.tmp") if folder.is_dir() else []
     return freed + _remove(f for f in tmps if f.stat().st_mtime < old)

@@ -38,7 +38,7 @@ Everything here is plain string work on the variant's facts: no Numba, no user c
 from __future__ import annotations
 
 import sys
-from typing import NamedTuple
+from typing import NamedTuple, Optional
 
 from ..stages.assembly import SUBPIXEL
 from ..stages.emitter import Code, block, check_reads, code, emit, fill
@@ -57,7 +57,8 @@ __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_r
            "flat_loads", "fragment_inputs", "barycentric_inputs", "depth_offset", "interpolation",
            "derivatives", "coverage", "depth_test", "stencil_depth_test", "stencil_depth_test_samples",
            "builtin_outputs", "k_nearest",
-           "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores"]
+           "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores",
+           "runs_shader", "shading_function", "quick_module_source", "interpolated_types"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
@@ -131,8 +132,10 @@ def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], m
     ]
 
 
-def _meta(info: ShaderInfo) -> dict:
+def _meta(info: ShaderInfo, quick: Optional[str] = None, precision: str = "float64") -> dict:
+    extra = {"quick": quick, "shade_floats": interpolated_types(info, precision)} if quick else {}
     return {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
+            "fs_inputs": list(info.fs_inputs), **extra,
             "varyings": info.varyings_type, "used_groups": sorted(info.used_groups),
             "needs_parent": info.needs_parent, "point_size_column": info.point_size_column,
             **_flat_meta(info)}
@@ -154,14 +157,20 @@ def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names:
     as two modules, ``tile_module_source`` and ``vertex_module_source``."""
     parts = _module_head(items, attr_spec, uniform_names, _meta(info), vs_where, fs_where)
     parts += [vertex_kernel(attr_spec, info), tile_kernel(info, state)]
+    if runs_shader(info, state):
+        parts.append(shading_function(info))
     return "\n\n".join(parts) + "\n"
 
 
 def tile_module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...],
-                       state, vs_where: str, fs_where: str) -> str:
-    """The module of the variant's tile kernel: ``module_source`` without the vertex kernel."""
-    parts = _module_head(items, attr_spec, uniform_names, _meta(info), vs_where, fs_where)
+                       state, vs_where: str, fs_where: str, quick: Optional[str] = None) -> str:
+    """The module of the variant's tile kernel: ``module_source`` without the vertex kernel;
+    ``quick``, the key of its quick tier's module (``quick_module_source``), goes in its meta."""
+    parts = _module_head(items, attr_spec, uniform_names, _meta(info, quick, state.precision), vs_where,
+                         fs_where)
     parts.append(tile_kernel(info, state))
+    if runs_shader(info, state):
+        parts.append(shading_function(info))
     return "\n\n".join(parts) + "\n"
 
 
@@ -397,9 +406,10 @@ def varyings_tuple(info: ShaderInfo, flat: list[str]) -> str:
     return build_tuple(info.vstruct, parts)
 
 
-def interpolation(info: ShaderInfo, precision: str = "float64") -> Code:
+def interpolation(info: ShaderInfo, precision: str = "float64", tuple_v: bool = True) -> Code:
     """Per pixel: each stored varying float interpolated, f{j}, and the tuple ``v`` passed to
-    the fragment shader (whose varyings are float64 in both precisions)."""
+    the fragment shader (whose varyings are float64 in both precisions); without ``tuple_v``
+    (the quick tier, whose ``_pr_shade`` builds ``v``) the floats alone."""
     lines = []
     for j, q in enumerate(info.stored_qualifiers()):
         if q == "smooth":
@@ -408,13 +418,15 @@ def interpolation(info: ShaderInfo, precision: str = "float64") -> Code:
             lines.append(f"f{j} = l0 * t{j}_0 + l1 * t{j}_1 + l2 * t{j}_2")
         else:
             lines.append(f"f{j} = tf{j}")
-    wrap = "float(f{j})" if precision == "float32" else "f{j}"
-    lines.append(f"v = {varyings_tuple(info, [wrap.format(j=j) for j in range(info.nvar)])}")
+    if tuple_v:
+        wrap = "float(f{j})" if precision == "float32" else "f{j}"
+        lines.append(f"v = {varyings_tuple(info, [wrap.format(j=j) for j in range(info.nvar)])}")
     return code(*lines, title="interpolation")
 
 
-def derivatives(info: ShaderInfo, mode: str) -> Staged:
-    """Exact screen-space derivatives (GLSL's dFdx/dFdy, without 2x2 quads) as ``dv``.
+def derivatives(info: ShaderInfo, mode: str, tuple_dv: bool = True) -> Staged:
+    """Exact screen-space derivatives (GLSL's dFdx/dFdy, without 2x2 quads) as ``dv`` (without
+    ``tuple_dv``, the quick tier's, the floats dx{j} and dy{j} alone).
 
     The screen weights l_k are affine in x and y (slopes fa_k, fb_k). Perspective-correct
     f = N / s, with N = sum l_k q_k t_k and s = sum l_k q_k, so df/dx = (dN/dx - f ds/dx) / s;
@@ -432,10 +444,15 @@ def derivatives(info: ShaderInfo, mode: str) -> Staged:
                 pix.append(f"d{axis}{j} = (n{axis}{j} - f{j} * s{axis}) * iw")
             else:
                 tri.append(f"d{axis}{j} = {g}0 * t{j}_0 + {g}1 * t{j}_1 + {g}2 * t{j}_2")
+    if tuple_dv:
+        pix.append(f"dv = {_derivatives_tuple(info)}")
+    return Staged(code(*tri, title="derivatives: slopes"), code(*pix, title="derivatives"))
+
+
+def _derivatives_tuple(info: ShaderInfo) -> str:
     dx = varyings_tuple(info, [f"dx{j}" for j in range(info.nvar)])
     dy = varyings_tuple(info, [f"dy{j}" for j in range(info.nvar)])
-    pix.append(f"dv = _PrDerivatives({dx}, {dy})")
-    return Staged(code(*tri, title="derivatives: slopes"), code(*pix, title="derivatives"))
+    return f"_PrDerivatives({dx}, {dy})"
 
 
 class Coverage(NamedTuple):
@@ -690,20 +707,47 @@ def target_bindings(outputs) -> tuple[Code, dict[str, str]]:
     return code(*lines, title="render targets"), names
 
 
-def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64") -> Code:
+def _tuple(items: list[str]) -> str:
+    """A tuple expression of ``items`` (a 1-tuple keeps its comma)."""
+    return "(" + ", ".join(items) + ("," if len(items) == 1 else "") + ")"
+
+
+def interpolated_types(info: ShaderInfo, precision: str) -> list[str]:
+    """The Numba type of each interpolated float f{j} as the fragment shader's ``v`` holds it:
+    float32 in the float32 precision (Numba's ``float`` keeps a float32 a float32), except the
+    flat ones, loaded as stored (float64); float64 otherwise. Their derivatives are float64."""
+    if precision != "float32":
+        return ["float64"] * info.nvar
+    return ["float64" if q.startswith("flat") else "float32" for q in info.stored_qualifiers()]
+
+
+def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64", quick: bool = False) -> Code:
     """The fragment shader's call (with gl_FragCoord and the derivatives if it takes them), the
-    discard, and the outputs that are written unpacked into o{n}_{c}."""
+    discard, and the outputs that are written unpacked into o{n}_{c}.
+
+    ``quick``: the quick tier's call (``tiers.py``) through the pointer ``shader`` to the
+    program's ``_pr_shade`` (``shading_function``), which takes the uniforms' plain tuple ``ut``,
+    the interpolated floats and (for ``dv``) their derivatives as float64 tuples, and the other
+    inputs as they are, and returns the shader's result."""
     frag = ("_PrVec4(px + 0.5, fy, z, ws)" if precision == "float64"
             else "_PrVec4(px + 0.5, fy, float(z), float(ws))")
     inputs = {"frag_coord": frag, "derivatives": "dv", "front_facing": "ff", "primitive_id": "gpid",
               "point_coord": "_PrVec2(pcs, pct)",
               "bary": "gb", "bary_noperspective": "gn", "bary_derivatives": "gbd",
               "bary_noperspective_derivatives": "gnd"}
-    args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
     lines = []
     if "point_coord" in info.fs_inputs:  # affine in the window, as the point's square is
         lines += [f"pc{n} = l0 * pc{c}_0 + l1 * pc{c}_1 + l2 * pc{c}_2" for c, n in enumerate("st")]
-    lines.append(f"res = _pr_fs({args})")
+    if quick:  # the floats as the full tier's ``v`` and ``dv`` hold them (``interpolated_types``)
+        wrap = "float(f{j})" if precision == "float32" else "f{j}"
+        floats = [_tuple([wrap.format(j=j) for j in range(info.nvar)])]
+        if "derivatives" in info.fs_inputs:
+            inputs["derivatives"] = ", ".join(_tuple([f"d{a}{j}" for j in range(info.nvar)]) for a in "xy")
+        args = ", ".join(["ut"] + floats + [inputs[x] for x in info.fs_inputs])
+        lines.append(f"res = _pr_call(shader, ({args},))")
+    else:
+        args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
+        lines.append(f"res = _pr_fs({args})")
     if info.can_discard:
         lines.append(block("if res is None:", "continue"))
 
@@ -817,23 +861,29 @@ def output_stores(info: ShaderInfo, state, builtin_comps: dict[str, list[str]],
 # The glue: which sub-stage fills which placeholder of the template, in which order
 
 
-def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
-    """The code of each placeholder of ``raster.RASTER_TEMPLATE`` for this program and state."""
+def runs_shader(info: ShaderInfo, state) -> bool:
+    """Whether the tile kernel calls the fragment shader: when one of its outputs is written or
+    when it can discard (which decides coverage); a draw of built-ins alone costs no shading."""
+    return info.can_discard or any(slot >= 0 for _, slot, _ in state.outputs)
+
+
+def tile_slots(info: ShaderInfo, state, quick: bool = False) -> dict[str, Code]:
+    """The code of each placeholder of ``raster.RASTER_TEMPLATE`` for this program and state;
+    ``quick``: the quick tier's (``tiers.py``), which calls the shader through the pointer
+    ``shader``, the last element of ``targets``."""
     builtin_names = {name for name, slot, _ in state.outputs if slot < 0}
-    # The fragment shader runs only when one of its outputs is written or when it can discard
-    # (which decides coverage): a draw of built-ins alone costs no shading.
-    run_shader = info.can_discard or any(slot >= 0 for _, slot, _ in state.outputs)
+    run_shader = runs_shader(info, state)
     builtins = builtin_outputs(builtin_names)
     bindings, targets = target_bindings(state.outputs)
     cov = coverage(state.samples)
-    deriv = (derivatives(info, state.interpolation) if "derivatives" in info.fs_inputs
+    deriv = (derivatives(info, state.interpolation, not quick) if "derivatives" in info.fs_inputs
              else Staged(Code(), Code()))
     depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
     stencil_load = Code()
     if state.stencil:
         stencil_load, depth = stencil_depth_test(state.depth_func, state.depth_write, state.depth_format,
                                                  state.samples)
-    shader = fragment_shader(info, state.outputs, state.precision) if run_shader else Code()
+    shader = fragment_shader(info, state.outputs, state.precision, quick) if run_shader else Code()
     screen = screen_weights(state.precision, state.depth_offset)
     # Fixed-function numbers that change per draw, not per variant, come after the render targets
     # in ``targets`` (so that changing them compiles nothing).
@@ -847,6 +897,9 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         extra_bindings += code(f"stencil = targets[{nextra}]", f"stencil_state = targets[{nextra + 1}]",
                                f"sface = targets[{nextra + 2}]", title="stencil")
         extra_load += stencil_load
+        nextra += 3
+    if quick and run_shader:
+        extra_bindings += code(f"shader = targets[{nextra}]", title="the quick tier's shading function")
     bary = barycentric_inputs(info)
     stores = output_stores(info, state, builtins.comps, targets)
     # Built-in values are computed where the first consumer needs them: before the depth test for
@@ -873,15 +926,93 @@ def tile_slots(info: ShaderInfo, state) -> dict[str, Code]:
         "window_depth": screen.depth,
         "early": early,
         "weights": weights(state.interpolation, state.precision),
-        "interp": interpolation(info, state.precision) + deriv.pixel + bary.pixel if run_shader else Code(),
+        "interp": (interpolation(info, state.precision, not quick) + deriv.pixel + bary.pixel
+                   if run_shader else Code()),
         "shade": shade,
     }
 
 
-def tile_kernel(info: ShaderInfo, state) -> str:
+def tile_kernel(info: ShaderInfo, state, quick: bool = False) -> str:
     """``_pr_raster``, the tile kernel's source for this program and state (``compiler.State``).
 
     ``info.fs_outs`` has, per fragment shader output, its length (None for a scalar);
     ``state.outputs`` says which outputs (of the shader, or built-in) go to which attachment.
+    ``quick``: the quick tier's kernel (``quick_module_source``).
     """
-    return fill(RASTER_TEMPLATE, tile_slots(info, state), MODULE_GLOBALS | info.class_names)
+    known = MODULE_GLOBALS | {"_pr_call"} if quick else MODULE_GLOBALS | info.class_names
+    return fill(RASTER_TEMPLATE, tile_slots(info, state, quick), known)
+
+
+# ----------------------------------------------------------------------------------------------
+# The quick tier (``tiers.py``): the shading function, and the tile kernel calling it
+
+
+def shading_function(info: ShaderInfo) -> str:
+    """``_pr_shade``, the program's fragment shader as the quick tier's kernel calls it: from
+    the uniforms' plain tuple, the interpolated varying floats (and their derivatives, for
+    ``dv``) and the built-in inputs, it builds the uniforms, ``v`` and ``dv`` exactly as the full
+    tier's kernel does and returns the shader's result. Compiled per program, not cached
+    (``compiler.py`` compiles it when the quick tier draws)."""
+    names = {"frag_coord": "fc", "derivatives": "dxl, dyl", "front_facing": "ff", "primitive_id": "gpid",
+             "point_coord": "pc", "bary": "gb", "bary_noperspective": "gn", "bary_derivatives": "gbd",
+             "bary_noperspective_derivatives": "gnd"}
+    body = ["u = _PrUniforms(*ut)"]
+
+    def unpack(prefix: str, src: str) -> None:
+        if info.nvar:
+            body.append(", ".join(f"{prefix}{j}" for j in range(info.nvar)) + (", = " if info.nvar == 1 else " = ")
+                        + src)
+    unpack("f", "fl")
+    body.append(f"v = {varyings_tuple(info, [f'f{j}' for j in range(info.nvar)])}")
+    args = ["v", "u"]
+    for x in info.fs_inputs:
+        if x == "derivatives":
+            unpack("dx", "dxl")
+            unpack("dy", "dyl")
+            body.append(f"dv = {_derivatives_tuple(info)}")
+            args.append("dv")
+        else:
+            args.append(names[x])
+    body.append(f"return _pr_fs({', '.join(args)})")
+    params = ", ".join(["ut", "fl"] + [names[x] for x in info.fs_inputs])
+    fn = code("@_pr_njit(nogil=True)", block(f"def _pr_shade({params}):", *body))
+    check_reads(fn, MODULE_GLOBALS | info.class_names, "the shading function")
+    return "\n".join(emit(fn.lines)) + "\n"
+
+
+QUICK_HEADER = '''"""Generated by pyraster: a tile kernel of the quick tier (pyraster/frontend/tiers.py), shared
+by every fragment shader of one pipeline state and varyings layout. Do not edit; delete to recompile.
+"""
+import math
+
+import numpy as np
+from numba import njit as _numba_njit
+
+from pyraster.frontend.tiers import call as _pr_call
+from pyraster.frontend.vectors import Derivatives as _PrDerivatives
+from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, tile_share
+
+
+def _pr_njit(fn=None, **options):
+    options.setdefault("error_model", "numpy")
+    return _numba_njit(fn, **options) if fn is not None else _numba_njit(**options)
+
+
+njit = _pr_njit
+
+
+@njit(nogil=True)
+def _PrUniforms(*ut):
+    # the uniforms stay the plain tuple here: the program's _pr_shade makes its struct of them
+    return ut
+'''
+
+
+def quick_module_source(info: ShaderInfo, state) -> str:
+    """The quick tier's module: its header and the tile kernel that calls the shading function
+    through a pointer. It depends on the state and on what the template's pieces read of
+    ``info`` (the varyings' count and qualifiers, the built-in inputs, the outputs' shapes, the
+    discard), not on the shader's code, so programs alike in those share it (``compiler.py``
+    keys it by its text)."""
+    return QUICK_HEADER + "\n\n" + tile_kernel(info, state, quick=True)

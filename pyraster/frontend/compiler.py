@@ -32,21 +32,25 @@ and the analysis helpers ``program.py`` uses).
 from __future__ import annotations
 
 import ast
+import atexit
 import collections
 import contextlib
 import dataclasses
+import os
 import threading
+import time
 import warnings
 from pathlib import Path
 from typing import Any, Optional
 
 import numba
 import numba.core.errors
+import numba.core.event
 import numpy as np
 
 from ..stages import assembly, parallel
 from ..targets.blend import Blend
-from . import cache, codegen, shader_types
+from . import cache, codegen, shader_types, tiers
 from .analysis import (
     ShaderError,
     attribute_uses,
@@ -65,7 +69,7 @@ from .vectors import as_shader_value
 
 __all__ = ["State", "Variant", "compile_variant", "variant_keys", "forget_variant", "module_source",
            "packed_color", "ShaderError", "as_uniform", "cache_dir", "BUILTINS", "BUILTIN_NEEDS",
-           "DEPTH_FUNCS",
+           "DEPTH_FUNCS", "TIERED", "background_wait",
            # re-exported from analysis.py, for program.py and the draw
            "pyfunc", "where", "function_ast", "params", "attribute_uses"]
 
@@ -115,6 +119,8 @@ class Variant:
     needs_parent: bool = False  # the tile kernel reads each triangle's user triangle (flat, built-ins)
     point_size_column: Optional[int] = None  # the stored varying column of gl_PointSize, if written
     flat_columns: Optional[dict] = None  # {"flat_last": [columns], "flat_first": [...]}, if any
+    # The tiers' state (``_Tiers``), shared by the copies of this variant (the lookup memo's).
+    tiers: Optional[_Tiers] = None
 
     def vertex(self, n: int, *args) -> None:
         """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
@@ -131,10 +137,18 @@ class Variant:
             parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
 
     def raster(self, *args, tiles: int) -> None:
-        """Run the tile kernel; ``tiles`` is the number of tiles with work."""
+        """Run the tile kernel; ``tiles`` is the number of tiles with work. Until the full tier's
+        kernel is compiled (or loaded), a draw may run the quick tier's (``tiers.py``, ``_Tiers``)."""
         kernel = self.module._pr_raster
         if getattr(kernel, "overloads", True):
             parallel.run(kernel, *args, items=tiles)
+            return
+        quick = self.tiers.quick(self, kernel, args) if self.tiers is not None else None
+        if quick is not None:
+            qkernel, pointer = quick
+            args = args[:_TARGETS] + (args[_TARGETS] + (pointer,),) + args[_TARGETS + 1:]
+            with quiet_inlining():  # the quick kernel's first call may compile it
+                parallel.run(qkernel, *args, items=tiles)
             return
         with quiet_inlining():
             parallel.run(kernel, *args, items=tiles)
@@ -165,6 +179,182 @@ def quiet_inlining():
         warnings.filterwarnings("ignore", message=r"variable '.*' is not in scope",
                                 category=numba.core.errors.NumbaIRAssumptionWarning)
         yield
+
+
+# Tiered compilation (tiers.py). PYRASTER_TIERED=0: every program's first draw compiles its
+# full kernel, as before tiers. The full kernel of a program drawn by the quick tier compiles in
+# the background once no program has been compiled for BACKGROUND_DELAY seconds.
+TIERED = os.environ.get("PYRASTER_TIERED", "1") != "0"
+BACKGROUND_DELAY = 2.0
+
+# where the kernels' ``targets`` and ``ut`` arguments are in Variant.raster's ``args``
+_RASTER_PARAMS = ("tile", "ntx", "nty", "width", "height", "bin_start", "bin_items", "tri", "tbox", "fix",
+                  "win", "var", "ut", "color", "depth", "frags", "targets")
+_TARGETS = _RASTER_PARAMS.index("targets")
+_UT = _RASTER_PARAMS.index("ut")
+
+
+class _Tiers:
+    """Which tier a variant's draws run, decided at its first draw: the full kernel when it is
+    compiled or on disk; else the quick tier when the variant's quick module was there before
+    this variant was made (another program of the same pipeline state and varyings layout was
+    drawn: an edit), its full kernel then compiled by the background compiler; else (the first
+    program of its kind) the full kernel, compiled now."""
+
+    def __init__(self, quick_key: Optional[str], kind_seen: bool):
+        self.lock = threading.Lock()
+        self.quick_key = quick_key
+        self.kind_seen = kind_seen
+        self.decided = False
+        self.pointer = None  # (quick kernel, ShaderPointer to _pr_shade) for the quick tier
+        self.error: Optional[BaseException] = None  # the background compile's
+
+    def quick(self, variant: Variant, kernel, args: tuple):
+        """(quick kernel, pointer) for this draw, or None: run the full kernel."""
+        with self.lock:
+            if not self.decided:
+                self.decided = True
+                sig = (numba.int64, numba.int64) + tuple(numba.typeof(a) for a in args)
+                if (TIERED and self.quick_key and self.kind_seen and variant.module.__dict__.get("_pr_shade")
+                        and not tiers.load_cached(kernel, sig)):
+                    try:
+                        self.pointer = _quick_pointer(variant, self.quick_key, args)
+                    except Exception:  # noqa: BLE001 - a bug of ours: the full tier draws it right
+                        self.pointer = None
+                    if self.pointer is not None:
+                        _background.submit(kernel, sig, self)
+            if self.error is not None:
+                self.pointer = None  # the full kernel compiles now, in this thread (and says why)
+            return self.pointer
+
+
+def _quick_pointer(variant: Variant, qkey: str, args: tuple):
+    """The quick tier of ``variant``: its quick module's kernel and a pointer to its compiled
+    ``_pr_shade``; None if the quick module is missing or fails (the full tier then compiles)."""
+    qmod = _quick_module(qkey)
+    if qmod is None:
+        return None
+    meta = variant.module._PR_META
+    argtypes = shader_types.shade_argtypes(numba.typeof(args[_UT]), meta["shade_floats"], meta["fs_inputs"])
+    shade = variant.module._pr_shade
+    with quiet_inlining():
+        shade.compile(argtypes)
+    return qmod._pr_raster, tiers.ShaderPointer(shade, argtypes)
+
+
+_quick_modules: dict[str, Any] = {}
+
+
+def _quick_module(qkey: str):
+    """The quick tier's module of ``qkey`` from memory or disk; None if not on disk."""
+    qmod = _quick_modules.get(qkey)
+    if qmod is not None:
+        return qmod
+    qmod, qpath = cache.open_module(qkey, prefix="pyraster_q")
+    src = cache.read_module(qpath, qkey)
+    if src is None or not _run(qmod, {}, src, qpath):
+        cache.forget_module(qmod)
+        return None
+    _quick_modules[qkey] = qmod
+    return qmod
+
+
+class _Background(numba.core.event.Listener):
+    """One daemon thread compiling the full kernels of variants drawn by the quick tier, the
+    most recent first, once no other Numba compile has run for ``BACKGROUND_DELAY`` seconds (so
+    that a burst of edits is not slowed by compiles of kernels it no longer draws: Numba compiles
+    one function at a time, under one lock). It listens to Numba's compile events for that. At
+    exit, a compile under way is finished (its machine code goes to Numba's disk cache) and the
+    ones not started are dropped: the next process draws those programs by the quick tier again
+    and queues them again."""
+
+    def __init__(self):
+        self.cond = threading.Condition()
+        self.queue: list[tuple] = []
+        self.last = time.monotonic()
+        self.active = 0  # Numba compiles under way in other threads
+        self.thread: Optional[threading.Thread] = None
+        self.busy = False
+        self.stopping = False
+
+    # numba.core.event.Listener: any compile outside the worker postpones the next one
+    def on_start(self, event) -> None:
+        if threading.current_thread() is not self.thread:
+            with self.cond:
+                self.active += 1
+                self.last = time.monotonic()
+
+    def on_end(self, event) -> None:
+        if threading.current_thread() is not self.thread:
+            with self.cond:
+                self.active = max(0, self.active - 1)
+                self.last = time.monotonic()
+                self.cond.notify_all()
+
+    def submit(self, kernel, sig: tuple, tier: _Tiers) -> None:
+        with self.cond:
+            self.queue.append((kernel, sig, tier))
+            self.last = time.monotonic()
+            if self.thread is None:
+                numba.core.event.register("numba:compile", self)
+                self.thread = threading.Thread(target=self._work, name="pyraster-compile", daemon=True)
+                self.thread.start()
+                atexit.register(self._stop)
+            self.cond.notify_all()
+
+    def wait(self, timeout: Optional[float] = None) -> bool:
+        """Wait until nothing is queued or compiling; False on timeout."""
+        end = None if timeout is None else time.monotonic() + timeout
+        with self.cond:
+            while self.queue or self.busy:
+                left = None if end is None else end - time.monotonic()
+                if left is not None and left <= 0:
+                    return False
+                self.cond.wait(0.05 if left is None else min(left, 0.05))
+        return True
+
+    def _idle(self) -> float:
+        return 0.0 if self.active else time.monotonic() - self.last
+
+    def _work(self) -> None:
+        while True:
+            with self.cond:
+                while not self.stopping and (not self.queue or self._idle() < BACKGROUND_DELAY):
+                    self.cond.wait(None if not self.queue else max(0.01, BACKGROUND_DELAY - self._idle()))
+                if self.stopping:
+                    return
+                kernel, sig, tier = self.queue.pop()
+                self.busy = True
+            try:
+                with quiet_inlining():
+                    kernel.compile(sig)
+            except BaseException as e:  # noqa: BLE001 - the draw thread compiles again and raises it
+                tier.error = e
+            finally:
+                with self.cond:
+                    self.busy = False
+                    self.cond.notify_all()
+
+    def _stop(self) -> None:
+        with self.cond:
+            self.stopping = True
+            self.queue.clear()
+            self.cond.notify_all()
+            while self.busy:
+                self.cond.wait()
+
+
+_background = _Background()
+
+
+def background_wait(timeout: Optional[float] = None) -> bool:
+    """Compile the full kernels the quick tier queued, now, and wait for them (for tests and
+    benchmarks that time the full tier); False if ``timeout`` passed first."""
+    with _background.cond:
+        _background.last = time.monotonic() - BACKGROUND_DELAY
+        _background.active = 0
+        _background.cond.notify_all()
+    return _background.wait(timeout)
 
 
 _lock = threading.Lock()
@@ -298,9 +488,11 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
     mod, path = cache.open_module(key)
     src = cache.read_module(path, key)
     generated = None
+    kind_seen = True
     if src is None or not _run(mod, {}, src, path):
         generated = _generate(vs, fs, attr_spec, uniform_values, state, mod, path, key)
         _run(mod, generated[1], generated[0], None)
+        kind_seen = generated[3]
     vmod, vnew = _vertex_module(vs, fs, attr_spec, uniform_values, state, vkey,
                                 generated[2] if generated else None)
     meta = mod._PR_META
@@ -309,7 +501,8 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
                            f"varying floats, the tile kernel {mod.__name__} reads {meta['nvar']}")
     return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
                    generated is not None or vnew, meta.get("needs_parent", False),
-                   meta.get("point_size_column"), meta.get("flat_columns"))
+                   meta.get("point_size_column"), meta.get("flat_columns"),
+                   _Tiers(meta.get("quick"), kind_seen))
 
 
 def _run(mod, preset: dict, src: str, path: Optional[Path]) -> bool:
@@ -371,19 +564,30 @@ def module_source(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_values
 
 
 def _generate(vs, fs, attr_spec, uniform_values, state: State, mod, path: Path,
-              key: str) -> tuple[str, dict, shader_types.ShaderInfo]:
+              key: str) -> tuple[str, dict, shader_types.ShaderInfo, bool]:
     """Type the shaders in the namespace of ``mod`` and write its (tile kernel's) module to
-    ``path``; returns (source, preset, ShaderInfo). Undoes ``open_module`` if that fails."""
+    ``path``, and its quick tier's module if not there yet; returns (source, preset, ShaderInfo,
+    whether that quick module was there). Undoes ``open_module`` if that fails."""
     try:
         info, preset = _type(vs, fs, attr_spec, uniform_values, state, mod.__name__, mod.__dict__)
         items = merge(source_for(vs, "vs"), source_for(fs, "fs"))
+        qkey = None
+        if codegen.runs_shader(info, state):
+            qsrc = codegen.quick_module_source(info, state)
+            qkey = cache.variant_key(["quick tile kernel", qsrc])
         src = codegen.tile_module_source(info, items, attr_spec, tuple(sorted(uniform_values)), state,
-                                         where(vs), where(fs))
+                                         where(vs), where(fs), qkey)
     except BaseException:
         cache.forget_module(mod)
         raise
     cache.write_module(path, src, key)
-    return src, preset, info
+    seen = True
+    if qkey is not None:
+        qpath = cache.cache_dir() / f"pyraster_q{qkey}.py"
+        seen = qkey in _quick_modules or qpath.exists()
+        if not seen:
+            cache.write_module(qpath, qsrc, qkey)
+    return src, preset, info, seen
 
 
 def _type(vs, fs, attr_spec, uniform_values, state: State, modname: str, ns: dict):

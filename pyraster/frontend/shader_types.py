@@ -43,12 +43,14 @@ from .analysis import (
     pyfunc,
     shader_inputs,
     subscript_uses,
+    source_for,
     where,
 )
 from .vectors import ERROR_MARK, VECTORS, Derivatives, as_shader_value
 
 __all__ = ["ShaderInfo", "Struct", "Node", "type_program", "clean_numba_message", "leaf_paths",
-           "varying_expr", "zeros_expr", "build_tuple", "class_name", "as_uniform", "shader_error_text"]
+           "varying_expr", "zeros_expr", "build_tuple", "class_name", "as_uniform", "shader_error_text",
+           "FS_INPUT_TYPES", "shade_argtypes"]
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 # Lines of Numba's messages about its own machinery rather than the user's code.
@@ -407,6 +409,30 @@ def check_outputs(fs, fdef, fret, base, outputs) -> list:
     return outs
 
 
+_VEC3 = vectors.nb_vector_type(3)
+_VEC3_DERIVATIVES = nbtypes.BaseTuple.from_types([_VEC3, _VEC3], Derivatives)
+# The Numba types of the fragment shader's built-in inputs (analysis.FS_INPUTS) as the tile kernel
+# passes them; "derivatives" (shaped like the varyings) is type_program's.
+FS_INPUT_TYPES = {"frag_coord": vectors.nb_vector_type(4), "front_facing": nbtypes.boolean,
+                  "primitive_id": nbtypes.int64, "point_coord": vectors.nb_vector_type(2),
+                  "bary": _VEC3, "bary_noperspective": _VEC3, "bary_derivatives": _VEC3_DERIVATIVES,
+                  "bary_noperspective_derivatives": _VEC3_DERIVATIVES}
+
+
+def shade_argtypes(ut_type, floats: list[str], fs_inputs) -> tuple:
+    """The argument types of a program's ``_pr_shade`` (``codegen.shading_function``) as the
+    quick tier's kernel passes them: the uniforms' plain tuple, the interpolated floats (of the
+    types ``floats`` names, ``codegen.interpolated_types``; float64 derivatives in the place of
+    ``dv``), and the other built-in inputs."""
+    out = [ut_type, nbtypes.Tuple([getattr(nbtypes, t) for t in floats])]
+    for x in fs_inputs:
+        if x == "derivatives":
+            out += [nbtypes.Tuple([nbtypes.float64] * len(floats))] * 2
+        else:
+            out.append(FS_INPUT_TYPES[x])
+    return tuple(out)
+
+
 def _vertex_interface(vs, vdisp, atype, utype, vs_inputs) -> tuple[bool, Struct]:
     """(whether the vertex shader returns a position alone, its varyings' structure)."""
     vret = _type_function(vs, vdisp, (atype, utype) + (nbtypes.int64,) * len(vs_inputs), "vertex")
@@ -416,6 +442,23 @@ def _vertex_interface(vs, vdisp, atype, utype, vs_inputs) -> tuple[bool, Struct]
         return False, _struct_of(vret[1], "varyings")
     raise ShaderError(f"vertex shader {pyfunc(vs).__qualname__!r} ({where(vs)}) must return a "
                       f"clip-space position (x, y, z, w), or (position, varyings); it returns {vret}")
+
+
+# The vertex shaders typed in this process: (pos_only, varyings' structure) by (the vertex
+# shader's copied source, the input types). A fragment shader edit then types only the fragment
+# shader: typing (and compiling) the vertex shader's copy again took 0.4-0.5 s of each edit here.
+_interfaces: dict[tuple, tuple[bool, Struct]] = {}
+
+
+def _own_classes(s: Struct, ns: dict) -> Struct:
+    """``s`` with its named varyings' classes replaced by those of the module ``ns`` (the same
+    names: ``analysis.py`` names each by its fields and qualifiers), whose kernel builds them."""
+    if not isinstance(s, Node):
+        return s
+    cls = s.cls
+    if cls is not None and hasattr(cls, "pyraster_qualifiers"):
+        cls = ns[cls.__name__]
+    return Node([_own_classes(c, ns) for c in s], cls)
 
 
 def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, outputs, modname: str,
@@ -432,7 +475,11 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     utype = numba.typeof(UT(**{k: as_shader_value(v) for k, v in uniform_values.items()}))
     disps = _exec_copies(items, ns)
     vs_inputs = shader_inputs(function_ast(vs), "vs", where(vs))
-    pos_only, vstruct = _vertex_interface(vs, disps["_pr_vs"], atype, utype, vs_inputs)
+    vkey = (source_for(vs, "vs").text, tuple(attr_spec), tuple(sorted(uniform_values)), str(utype), vs_inputs)
+    known = _interfaces.get(vkey)
+    if known is None:
+        known = _interfaces[vkey] = _vertex_interface(vs, disps["_pr_vs"], atype, utype, vs_inputs)
+    pos_only, vstruct = known[0], _own_classes(known[1], ns)
     fdef = function_ast(fs)
     fparams = params(fdef)
     fs_inputs = shader_inputs(fdef, "fs", where(fs))
@@ -441,15 +488,9 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     if "derivatives" in fs_inputs and not pos_only:  # the varyings read through dv.dx / dv.dy
         used_groups |= _derivative_groups(fdef, fparams[2 + fs_inputs.index("derivatives")], vstruct)
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
-    builtin_types = {"frag_coord": vectors.nb_vector_type(4), "front_facing": nbtypes.boolean,
-                     "primitive_id": nbtypes.int64, "point_coord": vectors.nb_vector_type(2),
-                     # (d/dx, d/dy) of the varyings:
-                     "derivatives": nbtypes.BaseTuple.from_types([vstruct_t, vstruct_t], Derivatives)}
-    vec3_t = vectors.nb_vector_type(3)
-    bary_d = nbtypes.BaseTuple.from_types([vec3_t, vec3_t], Derivatives)
-    builtin_types.update(bary=vec3_t, bary_noperspective=vec3_t, bary_derivatives=bary_d,
-                         bary_noperspective_derivatives=bary_d)
-    ftypes = [vstruct_t, utype] + [builtin_types[x] for x in fs_inputs]
+    # (d/dx, d/dy) of the varyings:
+    dv_t = nbtypes.BaseTuple.from_types([vstruct_t, vstruct_t], Derivatives)
+    ftypes = [vstruct_t, utype] + [dv_t if x == "derivatives" else FS_INPUT_TYPES[x] for x in fs_inputs]
     fret = _type_function(fs, disps["_pr_fs"], tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret

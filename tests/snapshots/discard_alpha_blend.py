@@ -45,7 +45,7 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp', 'threshold'])
 
-_PR_META = {'nvar': 3, 'can_discard': True, 'fs_outputs': [4], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
+_PR_META = {'nvar': 3, 'can_discard': True, 'fs_outputs': [4], 'fs_inputs': [], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
 def _pr_vertex(part, nparts, n, nv, divs, A_color, A_position, ut, pos_out, var_out):
@@ -259,4 +259,12 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                 c1 += d1
                 c2 += d2
         frags[t] = nfrag
+
+
+@_pr_njit(nogil=True)
+def _pr_shade(ut, fl):
+    u = _PrUniforms(*ut)
+    f0, f1, f2 = fl
+    v = (_PrVec3(f0, f1, f2), )
+    return _pr_fs(v, u)
 
