@@ -74,7 +74,8 @@ import numpy as np
 import pyraster as pr
 from pyraster import scene
 
-folder, repeat, template = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+# argv[4]: added to the edits' constants, so that the warm-up's edits are not the measured ones
+folder, repeat, template, salt = Path(sys.argv[1]), int(sys.argv[2]), sys.argv[3], float(sys.argv[4])
 v, f = scene.icosphere(4)
 view = scene.look_at((0.0, 0.5, 3.0), (0.0, 0.0, 0.0))
 proj = scene.perspective(45.0, 1.0, 0.1, 10.0)
@@ -97,13 +98,30 @@ def first_draw(vs, fs):
     s = pr.draw(fb, pr.Program(vs, fs), {"position": v, "normal": v}, f, uni, cull="back")
     return time.perf_counter() - t, s.compiled, time.process_time() - c
 
+def frames(vs, fs, n=7):
+    fb = pr.Framebuffer(512, 512)
+    prog = pr.Program(vs, fs)
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        pr.draw(fb, prog, {"position": v, "normal": v}, f, uni, cull="back")
+        ts.append(time.perf_counter() - t)
+    return sorted(ts)[n // 2], fb.color.tobytes()
+
 base_vs, base_fs = shaders(1.0, 0.0)
 warm = first_draw(base_vs, base_fs)[0]
 out = {"first": warm, "fragment": [], "vertex": []}
 for i in range(repeat):
-    out["fragment"].append(first_draw(base_vs, shaders(1.0, 0.001 * (i + 1))[1]))
+    out["fragment"].append(first_draw(base_vs, shaders(1.0, salt + 0.001 * (i + 1))[1]))
+if repeat:  # the last edit's frames: by the quick tier, then by its full kernel (compiled now)
+    from pyraster.frontend import compiler
+    edit_fs = shaders(1.0, salt + 0.001 * repeat)[1]
+    out["quick_frame"], quick = frames(base_vs, edit_fs)
+    compiler.background_wait()
+    out["full_frame"], full = frames(base_vs, edit_fs)
+    out["tiers_same"] = quick == full
 for i in range(repeat):
-    out["vertex"].append(first_draw(*shaders(1.0 + 0.001 * (i + 1), 0.5)))
+    out["vertex"].append(first_draw(*shaders(1.0 + salt + 0.001 * (i + 1), 0.5)))
 print(json.dumps(out))
 '''
 
@@ -209,13 +227,17 @@ def measure(repeat: int = 3, threads: Optional[int] = None) -> dict:
         shader_dir = os.path.join(tmp, "shaders")
         os.makedirs(shader_dir)
         env = env_of("edits")
-        _child(["-c", _EDIT_SCRIPT, shader_dir, "0", _SHADERS], env)  # fixed stages into this cache
-        edits = json.loads(_child(["-c", _EDIT_SCRIPT, shader_dir, str(repeat), _SHADERS], env)[1]
+        # the fixed stages into this cache, and the quick tier's kernel (one edit): both compiled
+        # once per machine and pipeline state, then loaded from the disk cache by every edit
+        _child(["-c", _EDIT_SCRIPT, shader_dir, "1", _SHADERS, "0.5"], env)
+        edits = json.loads(_child(["-c", _EDIT_SCRIPT, shader_dir, str(repeat), _SHADERS, "0"], env)[1]
                            .splitlines()[-1])
         for kind in ("fragment", "vertex"):
             res[kind] = [t for t, _, _ in edits[kind]]
             res[kind + "_cpu"] = [c for _, _, c in edits[kind]]
         res["edits_compiled"] = all(c for _, c, _ in edits["fragment"] + edits["vertex"])
+        for k in ("quick_frame", "full_frame", "tiers_same"):
+            res[k] = edits[k]
         res.update(_cli_rows(tmp, env_of, repeat))
     return res
 
@@ -256,9 +278,12 @@ def main(repeat: Optional[int], threads: Optional[int], markdown: bool, json_pat
           f"average {load:.2f} at the start, {os.getloadavg()[0]:.2f} at the end (wall seconds grow with "
           "it, CPU seconds less so)")
     print(compile_table(res, markdown))
-    ok = res["edits_compiled"] and not res["cached_compiled"]
+    ok = res["edits_compiled"] and not res["cached_compiled"] and res["tiers_same"]
     print(f"# every edit compiled a new variant: {res['edits_compiled']}; the cached runs loaded "
           f"without compiling: {not res['cached_compiled']}")
+    print(f"# the last fragment edit's frame (median of 7): quick tier {res['quick_frame'] * 1e3:.1f} ms, "
+          f"full tier {res['full_frame'] * 1e3:.1f} ms (compiled in the background); the same bytes: "
+          f"{res['tiers_same']}")
     if json_path:
         with open(json_path, "w") as fh:
             json.dump(res, fh, indent=1)
