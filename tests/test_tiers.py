@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import importlib.util
 import textwrap
+import zlib
 
 import numpy as np
 import pytest
@@ -87,8 +88,11 @@ def fs(v, u):
 
 
 def _shaders(tmp_path, name: str, fs_src: str, tag: int):
+    """The shaders of ``fs_src`` with ``tag`` in their unused assignment: a program of its own
+    per test and tag (the variants of a process stay in memory from test to test)."""
     path = tmp_path / f"tier_{name}_{tag}.py"
-    path.write_text(HEAD + textwrap.dedent(fs_src).replace("TAG", str(tag)))
+    unique = zlib.crc32(name.encode()) * 10 + tag
+    path.write_text(HEAD + textwrap.dedent(fs_src).replace("TAG", str(unique)))
     spec = importlib.util.spec_from_file_location(path.stem, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

@@ -24,6 +24,14 @@ memory, from the disk cache, or made now in four steps, one module each:
    own copy of the vertex shader (its classes must be its own for Numba's cache to load it in a
    process that never made the other module), so a vertex shader edit types it twice.
 
+Tiers (``tiers.py``): a variant whose full tile kernel is neither compiled nor on disk, of a
+pipeline state some other program was drawn with (a shader edit), draws by the quick tier's
+tile kernel (one per state and varyings layout, ``pyraster_q{key}``, compiled once per machine)
+calling the tile module's ``_pr_shade`` through a pointer; its full kernel is compiled by the
+background compiler (``_Background``) and replaces the quick one. ``_interfaces`` in
+``shader_types.py`` keeps what typing learned of each vertex shader, so an edit of the
+fragment shader types only the fragment shader.
+
 The kernels are plain ``nogil`` functions over a share of the work; ``parallel.py`` runs them.
 The names other modules use are importable from here (``State``, ``Variant``, ``compile_variant``,
 ``ShaderError``, ``cache_dir``, ``BUILTINS``, ``BUILTIN_NEEDS``, ``DEPTH_FUNCS``, ``packed_color``
@@ -48,7 +56,7 @@ import numba.core.errors
 import numba.core.event
 import numpy as np
 
-from ..stages import assembly, parallel
+from ..stages import assembly, parallel, raster
 from ..targets.blend import Blend
 from . import cache, codegen, shader_types, tiers
 from .analysis import (
@@ -187,9 +195,9 @@ def quiet_inlining():
 TIERED = os.environ.get("PYRASTER_TIERED", "1") != "0"
 BACKGROUND_DELAY = 2.0
 
-# where the kernels' ``targets`` and ``ut`` arguments are in Variant.raster's ``args``
-_RASTER_PARAMS = ("tile", "ntx", "nty", "width", "height", "bin_start", "bin_items", "tri", "tbox", "fix",
-                  "win", "var", "ut", "color", "depth", "frags", "targets")
+# where the tile kernel's ``targets`` and ``ut`` are in Variant.raster's ``args`` (after part, nparts)
+_RASTER_PARAMS = [p.strip() for p in raster.RASTER_TEMPLATE.split("def _pr_raster(", 1)[1].split(")", 1)[0]
+                  .split(",")][2:]
 _TARGETS = _RASTER_PARAMS.index("targets")
 _UT = _RASTER_PARAMS.index("ut")
 
@@ -243,20 +251,22 @@ def _quick_pointer(variant: Variant, qkey: str, args: tuple):
 
 
 _quick_modules: dict[str, Any] = {}
+_quick_lock = threading.Lock()
 
 
 def _quick_module(qkey: str):
     """The quick tier's module of ``qkey`` from memory or disk; None if not on disk."""
-    qmod = _quick_modules.get(qkey)
-    if qmod is not None:
+    with _quick_lock:
+        qmod = _quick_modules.get(qkey)
+        if qmod is not None:
+            return qmod
+        qmod, qpath = cache.open_module(qkey, prefix="pyraster_q")
+        src = cache.read_module(qpath, qkey)
+        if src is None or not _run(qmod, {}, src, qpath):
+            cache.forget_module(qmod)
+            return None
+        _quick_modules[qkey] = qmod
         return qmod
-    qmod, qpath = cache.open_module(qkey, prefix="pyraster_q")
-    src = cache.read_module(qpath, qkey)
-    if src is None or not _run(qmod, {}, src, qpath):
-        cache.forget_module(qmod)
-        return None
-    _quick_modules[qkey] = qmod
-    return qmod
 
 
 class _Background(numba.core.event.Listener):
@@ -275,6 +285,7 @@ class _Background(numba.core.event.Listener):
         self.active = 0  # Numba compiles under way in other threads
         self.thread: Optional[threading.Thread] = None
         self.busy = False
+        self.hurry = False  # background_wait: compile the queue now
         self.stopping = False
 
     # numba.core.event.Listener: any compile outside the worker postpones the next one
@@ -319,11 +330,13 @@ class _Background(numba.core.event.Listener):
     def _work(self) -> None:
         while True:
             with self.cond:
-                while not self.stopping and (not self.queue or self._idle() < BACKGROUND_DELAY):
+                while not self.stopping and (not self.queue
+                                             or (not self.hurry and self._idle() < BACKGROUND_DELAY)):
                     self.cond.wait(None if not self.queue else max(0.01, BACKGROUND_DELAY - self._idle()))
                 if self.stopping:
                     return
                 kernel, sig, tier = self.queue.pop()
+                self.hurry = bool(self.queue) and self.hurry
                 self.busy = True
             try:
                 with quiet_inlining():
@@ -351,8 +364,7 @@ def background_wait(timeout: Optional[float] = None) -> bool:
     """Compile the full kernels the quick tier queued, now, and wait for them (for tests and
     benchmarks that time the full tier); False if ``timeout`` passed first."""
     with _background.cond:
-        _background.last = time.monotonic() - BACKGROUND_DELAY
-        _background.active = 0
+        _background.hurry = bool(_background.queue)
         _background.cond.notify_all()
     return _background.wait(timeout)
 
