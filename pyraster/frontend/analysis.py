@@ -384,7 +384,7 @@ def items_code(items: list[Item], origins: bool = False) -> str:
         if origins:
             out.append(f"# {it.what}, copied from {it.filename}:{it.lineno}")
         out.append(ast.unparse(it.fdef))
-        out.append(f"{it.name} = _PR_PRESET.get({it.name!r}) or _pr_njit({it.py_name})")
+        out.append(f"{it.name} = _PR_PRESET.get({it.name!r}) or _pr_njit({it.py_name}, **_PR_COPY)")
     return "\n".join(out)
 
 

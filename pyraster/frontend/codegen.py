@@ -49,7 +49,7 @@ from ..targets.stencil import op_code as stencil_op_code
 from ..targets.stencil import test_code as stencil_test_code
 from .analysis import BARY_INPUTS as BARY_FS
 from .analysis import Item, items_code
-from .shader_types import ShaderInfo, build_tuple, varying_expr, zeros_expr
+from .shader_types import COPY_OPTIONS, ShaderInfo, build_tuple, varying_expr, zeros_expr
 
 __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "tile_module_source", "vertex_module_source",
@@ -76,7 +76,7 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
 MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "tile_share", "njit",
-                            "_pr_njit", "_pr_vs", "_pr_fs", "_PrAttributes", "_PrUniforms", "_PrVec2",
+                            "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes", "_PrUniforms", "_PrVec2",
                             "_PrVec3", "_PrVec4", "_PrDerivatives"})
 
 
@@ -112,6 +112,7 @@ def _pr_njit(fn=None, **options):
 
 
 njit = _pr_njit
+_PR_COPY = {copy!r}  # the shader copies are called only from compiled code: no wrappers
 
 # Filled in by pyraster when it generates this module: the shader dispatchers it already compiled
 # while typing them, and the namedtuple classes it typed them with. A process that only loads
@@ -123,7 +124,7 @@ _PR_PRESET = globals().get("_PR_PRESET", {{}})
 def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], meta: dict, vs_where: str,
                  fs_where: str) -> list[str]:
     return [
-        HEADER.format(vs=vs_where, fs=fs_where),
+        HEADER.format(vs=vs_where, fs=fs_where, copy=COPY_OPTIONS),
         items_code(items, origins=True),
         f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
         f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
@@ -975,7 +976,7 @@ def shading_function(info: ShaderInfo) -> str:
             args.append(names[x])
     body.append(f"return _pr_fs({', '.join(args)})")
     params = ", ".join(["ut", "fl"] + [names[x] for x in info.fs_inputs])
-    fn = code("@_pr_njit(nogil=True)", block(f"def _pr_shade({params}):", *body))
+    fn = code("@_pr_njit(nogil=True, **_PR_COPY)", block(f"def _pr_shade({params}):", *body))
     check_reads(fn, MODULE_GLOBALS | info.class_names, "the shading function")
     return "\n".join(emit(fn.lines)) + "\n"
 

@@ -50,7 +50,7 @@ from .vectors import ERROR_MARK, VECTORS, Derivatives, as_shader_value
 
 __all__ = ["ShaderInfo", "Struct", "Node", "type_program", "clean_numba_message", "leaf_paths",
            "varying_expr", "zeros_expr", "build_tuple", "class_name", "as_uniform", "shader_error_text",
-           "FS_INPUT_TYPES", "shade_argtypes"]
+           "FS_INPUT_TYPES", "shade_argtypes", "COPY_OPTIONS"]
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 # Lines of Numba's messages about its own machinery rather than the user's code.
@@ -224,6 +224,12 @@ def build_tuple(s: Node, parts: list[str]) -> str:
     return "(" + "".join(p + ", " for p in parts) + ")"
 
 
+# The shader copies are called only from compiled code (the kernels, ``_pr_shade``): Python and
+# C wrappers of theirs would be compiled for nothing (a third of a fragment shader's compile here).
+# The generated modules' ``_PR_COPY`` is the same (codegen.HEADER).
+COPY_OPTIONS = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+
+
 def _exec_copies(items: list[Item], ns: dict) -> dict:
     """Execute the copied shaders into ``ns`` (the generated module's namespace, so that Numba's
     cache can find their globals again) with their real file names and line numbers, so typing
@@ -235,7 +241,7 @@ def _exec_copies(items: list[Item], ns: dict) -> dict:
         else:
             assert isinstance(it, Func)
             exec(compile(ast.Module(body=[it.fdef], type_ignores=[]), it.filename, "exec"), ns)  # noqa: S102
-            ns[it.name] = out[it.name] = numba.njit(ns[it.py_name], error_model="numpy")
+            ns[it.name] = out[it.name] = numba.njit(ns[it.py_name], error_model="numpy", **COPY_OPTIONS)
     return out
 
 

@@ -21,6 +21,7 @@ def _pr_njit(fn=None, **options):
 
 
 njit = _pr_njit
+_PR_COPY = {'no_cpython_wrapper': True, 'no_cfunc_wrapper': True}  # the shader copies are called only from compiled code: no wrappers
 
 # Filled in by pyraster when it generates this module: the shader dispatchers it already compiled
 # while typing them, and the namedtuple classes it typed them with. A process that only loads
@@ -32,18 +33,18 @@ import pyraster as pr
 # vertex shader 'plain_vs', copied from tests/test_codegen.py:35
 def _pr_vs_py(a, u):
     return (pr.mul(u.mvp, pr.vec4(a.position, 1.0)), (a.color,))
-_pr_vs = _PR_PRESET.get('_pr_vs') or _pr_njit(_pr_vs_py)
+_pr_vs = _PR_PRESET.get('_pr_vs') or _pr_njit(_pr_vs_py, **_PR_COPY)
 SCALE = 0.5
 # function 'offset' (called by the shaders), copied from tests/test_codegen.py:65
 def offset_py(c, d):
     return c + SCALE * d
-offset = _PR_PRESET.get('offset') or _pr_njit(offset_py)
+offset = _PR_PRESET.get('offset') or _pr_njit(offset_py, **_PR_COPY)
 # fragment shader 'gradient_fs', copied from tests/test_codegen.py:72
 def _pr_fs_py(v, u, frag_coord, d):
     dx, dy = d
     c = v[0]
     return (offset(c[0], dx[0][0]), offset(c[1], dy[0][1]), frag_coord[2], 1.0)
-_pr_fs = _PR_PRESET.get('_pr_fs') or _pr_njit(_pr_fs_py)
+_pr_fs = _PR_PRESET.get('_pr_fs') or _pr_njit(_pr_fs_py, **_PR_COPY)
 
 _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', ['color', 'position'])
 
@@ -275,7 +276,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
         frags[t] = nfrag
 
 
-@_pr_njit(nogil=True)
+@_pr_njit(nogil=True, **_PR_COPY)
 def _pr_shade(ut, fl, fc, dxl, dyl):
     u = _PrUniforms(*ut)
     f0, f1, f2 = fl
