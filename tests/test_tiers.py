@@ -140,10 +140,10 @@ def test_quick_tier_draws_the_full_tiers_bytes(name, tmp_path, record):
     edited = _shaders(tmp_path, name, fs_src, 2)
 
     full, var = _draw(*first, fb_kw, draw_kw, record)  # the first program of its kind: full tier
-    assert var.tiers.pointer is None and var.module._pr_raster.overloads
+    assert var.raster_tier.pointer is None and var.module._pr_raster.overloads
 
     quick, var = _draw(*edited, fb_kw, draw_kw, record)  # an edit: the quick tier
-    assert var.tiers.pointer is not None, "the edit was not drawn by the quick tier"
+    assert var.raster_tier.pointer is not None, "the edit was not drawn by the quick tier"
     assert not var.module._pr_raster.overloads, "the edit compiled its full kernel before drawing"
     assert quick == full
 
@@ -171,7 +171,7 @@ def fs(v, u):
     for shaders in (first, edited):
         with pytest.raises(IndexError):
             pr.draw(fb, pr.Program(*shaders), {"position": v}, f, u)
-    assert record[-1].tiers.pointer is not None
+    assert record[-1].raster_tier.pointer is not None
 
 
 def test_tiers_off_compiles_the_full_kernel(tmp_path, record, monkeypatch):
@@ -179,4 +179,82 @@ def test_tiers_off_compiles_the_full_kernel(tmp_path, record, monkeypatch):
     fs_src, fb_kw, draw_kw = CASES["plain"]
     for tag in (1, 2):
         _, var = _draw(*_shaders(tmp_path, "off", fs_src, tag), fb_kw, draw_kw, record)
-        assert var.tiers.pointer is None and var.module._pr_raster.overloads
+        assert var.raster_tier.pointer is None and var.module._pr_raster.overloads
+
+
+# ----------------------------------------------------------------------------------------------
+# The vertex kernel's tiers: an edit of the vertex shader (its fragment shader unchanged)
+
+FS = '''
+@pr.fragment
+def fs(v, u):
+    return pr.vec4(pr.fract(v.n * 2.0), 1.0)
+'''
+
+# name: (vertex shader source, draw keyword arguments)
+VS_CASES = {
+    "named_flat": ('''
+@pr.vertex
+def vs(a, u):
+    tag = TAG
+    return pr.mul(u.mvp, pr.vec4(a.position * 0.9, 1.0)), pr.varyings(n=a.position, k=pr.flat(a.position.x))
+''', {}),
+    "instanced_ids": ('''
+@pr.vertex
+def vs(a, u, gl_VertexID, gl_InstanceID):
+    tag = TAG
+    p = a.position * (0.4 + 0.2 * gl_InstanceID) + a.offset
+    return pr.mul(u.mvp, pr.vec4(p, 1.0)), pr.varyings(n=a.position + gl_VertexID * 0.001)
+''', {"instances": 3}),
+    "point_size": ('''
+@pr.vertex
+def vs(a, u):
+    tag = TAG
+    return pr.mul(u.mvp, pr.vec4(a.position, 1.0)), pr.varyings(n=a.position, gl_PointSize=2.0 + a.position.y)
+''', {"primitive": "points"}),
+}
+
+
+def _vertex_shaders(tmp_path, name: str, vs_src: str, tag: int):
+    path = tmp_path / f"vtier_{name}_{tag}.py"
+    unique = zlib.crc32(name.encode()) * 10 + tag
+    path.write_text("import pyraster as pr\n" + textwrap.dedent(vs_src).replace("TAG", str(unique))
+                    + textwrap.dedent(FS))
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.vs, mod.fs
+
+
+def _vdraw(vs, fs, draw_kw: dict, variants: list):
+    fb = pr.Framebuffer(SIZE, SIZE)
+    v, f = scene.icosphere(2)
+    mvp = scene.perspective(50.0, 1.0, 0.1, 10.0) @ scene.look_at((0.3, 0.4, 2.6), (0.0, 0.0, 0.0))
+    attrs = {"position": v}
+    if draw_kw.get("instances"):
+        attrs["offset"] = pr.per_instance(np.array([[-0.6, 0.0, 0.0], [0.0, 0.3, 0.0], [0.6, 0.0, -0.2]]))
+    indices = None if draw_kw.get("primitive") == "points" else f
+    pr.draw(fb, pr.Program(vs, fs), attrs, indices, {"mvp": mvp}, **draw_kw)
+    return [fb.color.tobytes(), fb.depth.tobytes()], variants[-1]
+
+
+@pytest.mark.parametrize("name", VS_CASES)
+def test_quick_vertex_tier_draws_the_full_tiers_bytes(name, tmp_path, record):
+    vs_src, draw_kw = VS_CASES[name]
+    first = _vertex_shaders(tmp_path, name, vs_src, 1)
+    edited = _vertex_shaders(tmp_path, name, vs_src, 2)
+
+    full, var = _vdraw(*first, draw_kw, record)
+    assert var.vertex_tier.pointer is None and var.vertex_module._pr_vertex.overloads
+
+    quick, var = _vdraw(*edited, draw_kw, record)
+    assert var.vertex_tier.pointer is not None, "the vertex edit was not drawn by the quick tier"
+    assert not var.vertex_module._pr_vertex.overloads
+    assert quick == full
+
+    assert compiler.background_wait(timeout=600)
+    again, var2 = _vdraw(*edited, draw_kw, record)
+    assert var2.vertex_module is var.vertex_module and var.vertex_module._pr_vertex.overloads
+    assert var.module._pr_raster.overloads  # the tile kernel's full tier too
+    assert again == full
+

@@ -58,7 +58,8 @@ __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_r
            "derivatives", "coverage", "depth_test", "stencil_depth_test", "stencil_depth_test_samples",
            "builtin_outputs", "k_nearest",
            "target_bindings", "fragment_shader", "color_store", "target_store", "output_stores",
-           "runs_shader", "shading_function", "quick_module_source", "interpolated_types"]
+           "runs_shader", "shading_function", "quick_module_source", "interpolated_types",
+           "vertex_shading_function", "quick_vertex_module_source"]
 
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
@@ -133,10 +134,12 @@ def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], m
     ]
 
 
-def _meta(info: ShaderInfo, quick: Optional[str] = None, precision: str = "float64") -> dict:
-    extra = {"quick": quick, "shade_floats": interpolated_types(info, precision)} if quick else {}
+def _meta(info: ShaderInfo, tiers: Optional[dict] = None, precision: str = "float64") -> dict:
+    extra = dict(tiers or {})
+    if extra.get("quick"):
+        extra["shade_floats"] = interpolated_types(info, precision)
     return {"nvar": info.nvar, "can_discard": info.can_discard, "fs_outputs": list(info.fs_outs),
-            "fs_inputs": list(info.fs_inputs), **extra,
+            "fs_inputs": list(info.fs_inputs), "vs_inputs": list(info.vs_inputs), **extra,
             "varyings": info.varyings_type, "used_groups": sorted(info.used_groups),
             "needs_parent": info.needs_parent, "point_size_column": info.point_size_column,
             **_flat_meta(info)}
@@ -160,18 +163,21 @@ def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names:
     parts += [vertex_kernel(attr_spec, info), tile_kernel(info, state)]
     if runs_shader(info, state):
         parts.append(shading_function(info))
+    parts.append(vertex_shading_function(attr_spec, info))
     return "\n\n".join(parts) + "\n"
 
 
 def tile_module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names: tuple[str, ...],
-                       state, vs_where: str, fs_where: str, quick: Optional[str] = None) -> str:
-    """The module of the variant's tile kernel: ``module_source`` without the vertex kernel;
-    ``quick``, the key of its quick tier's module (``quick_module_source``), goes in its meta."""
-    parts = _module_head(items, attr_spec, uniform_names, _meta(info, quick, state.precision), vs_where,
+                       state, vs_where: str, fs_where: str, tiers: Optional[dict] = None) -> str:
+    """The module of the variant's tile kernel: ``module_source`` without the vertex kernel, with
+    the quick tier's shading functions; ``tiers`` (the keys of the quick tier's modules, "quick"
+    of the tile kernel's, "quick_vertex" of the vertex kernel's) goes in its meta."""
+    parts = _module_head(items, attr_spec, uniform_names, _meta(info, tiers, state.precision), vs_where,
                          fs_where)
     parts.append(tile_kernel(info, state))
     if runs_shader(info, state):
         parts.append(shading_function(info))
+    parts.append(vertex_shading_function(attr_spec, info))
     return "\n\n".join(parts) + "\n"
 
 
@@ -191,34 +197,75 @@ def vertex_module_source(info: ShaderInfo, vs_items: list[Item], attr_spec, unif
 # The vertex kernel
 
 
-def vertex_kernel(attr_spec, info: ShaderInfo) -> str:
-    """``_pr_vertex``: the vertex shader over a share of the vertices; stores the clip position
-    and the varying floats the fragment shader reads (``ShaderInfo.stored_varyings``)."""
-    aparams = "".join(f"A_{n}, " for n, _ in attr_spec)
-
-    def field(n: str, w: int, k: int) -> str:  # (n, 2..4) arrays arrive as vec2..vec4
+def _attribute_fields(attr_spec) -> list[str]:
+    """Each attribute's value at its row r{k}: (n, 2..4) arrays arrive as vec2..vec4."""
+    def field(n: str, w: int, k: int) -> str:
         comps = "".join(f"A_{n}[r{k}, {c}], " for c in range(w))
         return f"A_{n}[r{k}]" if w == 0 else (f"_PrVec{w}({comps[:-2]})" if 2 <= w <= 4 else f"({comps})")
-    fields = [field(n, w, k) for k, (n, w) in enumerate(attr_spec)]
+    return [field(n, w, k) for k, (n, w) in enumerate(attr_spec)]
+
+
+_VS_IDS = {"vertex_id": "j", "instance_id": "inst"}  # gl_VertexID, gl_InstanceID
+
+
+def _vertex_outputs(info: ShaderInfo) -> list[str]:
+    """From the vertex shader's result ``out``: the position p and varyings vv."""
+    return ["p = out"] if info.pos_only else ["p = out[0]", "vv = out[1]"]
+
+
+def vertex_kernel(attr_spec, info: ShaderInfo, quick: bool = False) -> str:
+    """``_pr_vertex``: the vertex shader over a share of the vertices; stores the clip position
+    and the varying floats the fragment shader reads (``ShaderInfo.stored_varyings``).
+    ``quick``: the quick tier's kernel (``quick_vertex_module_source``), which calls the
+    program's ``_pr_vshade`` through the pointer ``shader``, its last argument."""
+    aparams = "".join(f"A_{n}, " for n, _ in attr_spec)
+    fields = _attribute_fields(attr_spec)
     # Instanced draws shade the nv vertices instance after instance (nv = n otherwise), reading
     # attribute k's row j of the vertex or, with divisor divs[k] > 0, the instance's row.
     # gl_VertexID is the vertex's index in the user's arrays, gl_InstanceID the instance's.
-    ids = {"vertex_id": "j", "instance_id": "inst"}
-    extra = "".join(f", {ids[x]}" for x in info.vs_inputs)
     body = ["j = i", "inst = 0", block("if nv != n:", "j = i % nv", "inst = i // nv")]
     body += [f"r{k} = j if divs[{k}] == 0 else inst // divs[{k}]" for k in range(len(attr_spec))]
-    body += [f"a = _PrAttributes({', '.join(fields)})", f"out = _pr_vs(a, u{extra})"]
-    body += ["p = out"] if info.pos_only else ["p = out[0]", "vv = out[1]"]
-    body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
-    body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
+    nvar = len(info.stored_varyings())
+    if quick:
+        args = ", ".join(["ut", _tuple(fields)] + [_VS_IDS[x] for x in info.vs_inputs])
+        body += [f"out = _pr_call(shader, ({args},))"]
+        body += [f"pos_out[i, {c}] = out[0][{c}]" for c in range(4)]
+        body += [f"var_out[i, {col}] = out[1][{col}]" for col in range(nvar)]
+        head, uniforms = f"def _pr_vertex(part, nparts, n, nv, divs, {aparams}ut, pos_out, var_out, shader):", []
+    else:
+        extra = "".join(f", {_VS_IDS[x]}" for x in info.vs_inputs)
+        body += [f"a = _PrAttributes({', '.join(fields)})", f"out = _pr_vs(a, u{extra})"]
+        body += _vertex_outputs(info)
+        body += [f"pos_out[i, {c}] = float(p[{c}])" for c in range(4)]
+        body += [f"var_out[i, {col}] = float({path})" for col, path in enumerate(info.stored_varyings())]
+        head, uniforms = f"def _pr_vertex(part, nparts, n, nv, divs, {aparams}ut, pos_out, var_out):", \
+            ["u = _PrUniforms(*ut)"]
     kernel = code("@_pr_njit(cache=True, nogil=True)",
-                  block(f"def _pr_vertex(part, nparts, n, nv, divs, {aparams}ut, pos_out, var_out):",
-                        "u = _PrUniforms(*ut)",
-                        "lo = n * part // nparts",
-                        "hi = n * (part + 1) // nparts",
+                  block(head, *uniforms, "lo = n * part // nparts", "hi = n * (part + 1) // nparts",
                         block("for i in range(lo, hi):", *body)))
-    check_reads(kernel, MODULE_GLOBALS, "the vertex kernel")
+    check_reads(kernel, MODULE_GLOBALS | ({"_pr_call"} if quick else set()), "the vertex kernel")
     return "\n".join(emit(kernel.lines)) + "\n"
+
+
+def vertex_shading_function(attr_spec, info: ShaderInfo) -> str:
+    """``_pr_vshade``, the program's vertex shader as the quick tier's vertex kernel calls it:
+    from the uniforms' plain tuple, the attributes' values (as the full kernel builds them) and
+    the built-in inputs, the clip position and the stored varying floats, converted as the full
+    kernel converts them before storing."""
+    ids = [_VS_IDS[x] for x in info.vs_inputs]
+    body = ["u = _PrUniforms(*ut)", "a = _PrAttributes(*av)", f"out = _pr_vs({', '.join(['a', 'u'] + ids)})"]
+    body += _vertex_outputs(info)
+    pos = _tuple([f"float(p[{c}])" for c in range(4)])
+    body.append(f"return {pos}, {_tuple([f'float({x})' for x in info.stored_varyings()])}")
+    fn = code("@_pr_njit(nogil=True, **_PR_COPY)", block(f"def _pr_vshade({', '.join(['ut', 'av'] + ids)}):", *body))
+    check_reads(fn, MODULE_GLOBALS, "the vertex shading function")
+    return "\n".join(emit(fn.lines)) + "\n"
+
+
+def quick_vertex_module_source(attr_spec, info: ShaderInfo) -> str:
+    """The quick tier's vertex kernel module: it depends on the attributes' widths, the vertex
+    shader's built-in inputs and how many varying floats are stored, not on the shader's code."""
+    return QUICK_HEADER + "\n\n" + vertex_kernel(attr_spec, info, quick=True)
 
 
 # ----------------------------------------------------------------------------------------------

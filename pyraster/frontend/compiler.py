@@ -127,8 +127,10 @@ class Variant:
     needs_parent: bool = False  # the tile kernel reads each triangle's user triangle (flat, built-ins)
     point_size_column: Optional[int] = None  # the stored varying column of gl_PointSize, if written
     flat_columns: Optional[dict] = None  # {"flat_last": [columns], "flat_first": [...]}, if any
-    # The tiers' state (``_Tiers``), shared by the copies of this variant (the lookup memo's).
-    tiers: Optional[_Tiers] = None
+    # The tiers' state of the tile and the vertex kernel (``_Tier``), shared by the copies of
+    # this variant (the lookup memo's).
+    raster_tier: Optional[_Tier] = None
+    vertex_tier: Optional[_Tier] = None
 
     def vertex(self, n: int, *args) -> None:
         """Run the vertex stage on ``n`` vertices; ``args`` end with (uniforms, pos_out, var_out)."""
@@ -141,17 +143,23 @@ class Variant:
         if getattr(kernel, "overloads", True):
             parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
             return
+        quick = self.vertex_tier.quick(kernel, (n,) + args, self._quick_vertex) if self.vertex_tier else None
+        if quick is not None:
+            qkernel, pointer = quick
+            with quiet_inlining():  # the quick kernel's first call may compile it
+                parallel.run(qkernel, n, *args, pointer, items=n, grain=assembly.PARALLEL_GRAIN)
+            return
         with quiet_inlining():  # the first call compiles (or loads) the kernel
             parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
 
     def raster(self, *args, tiles: int) -> None:
         """Run the tile kernel; ``tiles`` is the number of tiles with work. Until the full tier's
-        kernel is compiled (or loaded), a draw may run the quick tier's (``tiers.py``, ``_Tiers``)."""
+        kernel is compiled (or loaded), a draw may run the quick tier's (``tiers.py``, ``_Tier``)."""
         kernel = self.module._pr_raster
         if getattr(kernel, "overloads", True):
             parallel.run(kernel, *args, items=tiles)
             return
-        quick = self.tiers.quick(self, kernel, args) if self.tiers is not None else None
+        quick = self.raster_tier.quick(kernel, args, self._quick_raster) if self.raster_tier else None
         if quick is not None:
             qkernel, pointer = quick
             args = args[:_TARGETS] + (args[_TARGETS] + (pointer,),) + args[_TARGETS + 1:]
@@ -160,6 +168,23 @@ class Variant:
             return
         with quiet_inlining():
             parallel.run(kernel, *args, items=tiles)
+
+    def _quick_raster(self, qkernel, args: tuple):
+        """The pointer to this program's compiled ``_pr_shade`` for the quick tile kernel."""
+        meta = self.module._PR_META
+        if "_pr_shade" not in self.module.__dict__:
+            return None
+        argtypes = shader_types.shade_argtypes(numba.typeof(args[_UT]), meta["shade_floats"],
+                                               meta["fs_inputs"])
+        return _shade_pointer(self.module._pr_shade, argtypes)
+
+    def _quick_vertex(self, qkernel, args: tuple):
+        """The pointer to this program's compiled ``_pr_vshade`` for the quick vertex kernel;
+        ``args`` as the vertex kernel's after (part, nparts): n, nv, divs, attributes, ut, ..."""
+        meta = self.module._PR_META
+        argtypes = shader_types.vshade_argtypes(numba.typeof(args[-3]), meta["attr_widths"],
+                                                len(meta["vs_inputs"]))
+        return _shade_pointer(self.module._pr_vshade, argtypes)
 
     def uniforms(self, values: dict) -> tuple:
         """The uniforms as the kernels take them: a plain tuple in ``uniform_names`` order (the
@@ -202,52 +227,49 @@ _TARGETS = _RASTER_PARAMS.index("targets")
 _UT = _RASTER_PARAMS.index("ut")
 
 
-class _Tiers:
-    """Which tier a variant's draws run, decided at its first draw: the full kernel when it is
-    compiled or on disk; else the quick tier when the variant's quick module was there before
-    this variant was made (another program of the same pipeline state and varyings layout was
-    drawn: an edit), its full kernel then compiled by the background compiler; else (the first
-    program of its kind) the full kernel, compiled now."""
+class _Tier:
+    """Which tier one kernel of a variant runs, decided at its first draw: the full kernel when
+    it is compiled or on disk; else the quick tier when its quick module was there before this
+    variant was made (another program of the same pipeline state and layout was drawn: an
+    edit), the full kernel then compiled by the background compiler; else (the first program of
+    its kind) the full kernel, compiled now."""
 
     def __init__(self, quick_key: Optional[str], kind_seen: bool):
         self.lock = threading.Lock()
         self.quick_key = quick_key
         self.kind_seen = kind_seen
         self.decided = False
-        self.pointer = None  # (quick kernel, ShaderPointer to _pr_shade) for the quick tier
+        self.pointer = None  # (quick kernel, ShaderPointer) once the quick tier is chosen
         self.error: Optional[BaseException] = None  # the background compile's
 
-    def quick(self, variant: Variant, kernel, args: tuple):
-        """(quick kernel, pointer) for this draw, or None: run the full kernel."""
+    def quick(self, kernel, args: tuple, make):
+        """(quick kernel, pointer) for this draw, or None: run the full ``kernel``. ``args`` are
+        the kernel's after (part, nparts); ``make(quick kernel, args)`` gives the pointer."""
         with self.lock:
             if not self.decided:
                 self.decided = True
                 sig = (numba.int64, numba.int64) + tuple(numba.typeof(a) for a in args)
-                if (TIERED and self.quick_key and self.kind_seen and variant.module.__dict__.get("_pr_shade")
-                        and not tiers.load_cached(kernel, sig)):
-                    try:
-                        self.pointer = _quick_pointer(variant, self.quick_key, args)
-                    except Exception:  # noqa: BLE001 - a bug of ours: the full tier draws it right
-                        self.pointer = None
-                    if self.pointer is not None:
+                if TIERED and self.quick_key and self.kind_seen and not tiers.load_cached(kernel, sig):
+                    qmod = _quick_module(self.quick_key)
+                    qkernel = getattr(qmod, kernel.py_func.__name__, None)
+                    pointer = None
+                    if qkernel is not None:
+                        try:
+                            with quiet_inlining():
+                                pointer = make(qkernel, args)
+                        except Exception:  # noqa: BLE001 - a bug of ours: the full tier draws it right
+                            pointer = None
+                    if pointer is not None:
+                        self.pointer = qkernel, pointer
                         _background.submit(kernel, sig, self)
             if self.error is not None:
                 self.pointer = None  # the full kernel compiles now, in this thread (and says why)
             return self.pointer
 
 
-def _quick_pointer(variant: Variant, qkey: str, args: tuple):
-    """The quick tier of ``variant``: its quick module's kernel and a pointer to its compiled
-    ``_pr_shade``; None if the quick module is missing or fails (the full tier then compiles)."""
-    qmod = _quick_module(qkey)
-    if qmod is None:
-        return None
-    meta = variant.module._PR_META
-    argtypes = shader_types.shade_argtypes(numba.typeof(args[_UT]), meta["shade_floats"], meta["fs_inputs"])
-    shade = variant.module._pr_shade
-    with quiet_inlining():
-        shade.compile(argtypes)
-    return qmod._pr_raster, tiers.ShaderPointer(shade, argtypes)
+def _shade_pointer(dispatcher, argtypes: tuple) -> tiers.ShaderPointer:
+    dispatcher.compile(argtypes)
+    return tiers.ShaderPointer(dispatcher, argtypes)
 
 
 _quick_modules: dict[str, Any] = {}
@@ -302,7 +324,7 @@ class _Background(numba.core.event.Listener):
                 self.last = time.monotonic()
                 self.cond.notify_all()
 
-    def submit(self, kernel, sig: tuple, tier: _Tiers) -> None:
+    def submit(self, kernel, sig: tuple, tier: _Tier) -> None:
         with self.cond:
             self.queue.append((kernel, sig, tier))
             self.last = time.monotonic()
@@ -500,11 +522,11 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
     mod, path = cache.open_module(key)
     src = cache.read_module(path, key)
     generated = None
-    kind_seen = True
+    seen = {"quick": True, "quick_vertex": True}  # loaded from disk: drawn before
     if src is None or not _run(mod, {}, src, path):
         generated = _generate(vs, fs, attr_spec, uniform_values, state, mod, path, key)
         _run(mod, generated[1], generated[0], None)
-        kind_seen = generated[3]
+        seen = generated[3]
     vmod, vnew = _vertex_module(vs, fs, attr_spec, uniform_values, state, vkey,
                                 generated[2] if generated else None)
     meta = mod._PR_META
@@ -514,7 +536,8 @@ def _build(vs, fs, attr_spec, uniform_values: dict, state: State, key: str, vkey
     return Variant(mod, vmod, key, path, tuple(sorted(uniform_values)), meta["nvar"], meta["can_discard"],
                    generated is not None or vnew, meta.get("needs_parent", False),
                    meta.get("point_size_column"), meta.get("flat_columns"),
-                   _Tiers(meta.get("quick"), kind_seen))
+                   _Tier(meta.get("quick"), seen.get("quick", False)),
+                   _Tier(meta.get("quick_vertex"), seen.get("quick_vertex", False)))
 
 
 def _run(mod, preset: dict, src: str, path: Optional[Path]) -> bool:
@@ -576,29 +599,29 @@ def module_source(vs, fs, attr_spec: tuple[tuple[str, int], ...], uniform_values
 
 
 def _generate(vs, fs, attr_spec, uniform_values, state: State, mod, path: Path,
-              key: str) -> tuple[str, dict, shader_types.ShaderInfo, bool]:
+              key: str) -> tuple[str, dict, shader_types.ShaderInfo, dict]:
     """Type the shaders in the namespace of ``mod`` and write its (tile kernel's) module to
-    ``path``, and its quick tier's module if not there yet; returns (source, preset, ShaderInfo,
-    whether that quick module was there). Undoes ``open_module`` if that fails."""
+    ``path``, and its quick tier's modules if not there yet; returns (source, preset, ShaderInfo,
+    whether each quick module was there, by its meta name). Undoes ``open_module`` if that fails."""
     try:
         info, preset = _type(vs, fs, attr_spec, uniform_values, state, mod.__name__, mod.__dict__)
         items = merge(source_for(vs, "vs"), source_for(fs, "fs"))
-        qkey = None
+        quick = {"quick_vertex": codegen.quick_vertex_module_source(attr_spec, info)}
         if codegen.runs_shader(info, state):
-            qsrc = codegen.quick_module_source(info, state)
-            qkey = cache.variant_key(["quick tile kernel", qsrc])
+            quick["quick"] = codegen.quick_module_source(info, state)
+        keys = {name: cache.variant_key([name, qsrc]) for name, qsrc in quick.items()}
         src = codegen.tile_module_source(info, items, attr_spec, tuple(sorted(uniform_values)), state,
-                                         where(vs), where(fs), qkey)
+                                         where(vs), where(fs), dict(keys, attr_widths=[w for _, w in attr_spec]))
     except BaseException:
         cache.forget_module(mod)
         raise
     cache.write_module(path, src, key)
-    seen = True
-    if qkey is not None:
+    seen = {}
+    for name, qkey in keys.items():
         qpath = cache.cache_dir() / f"pyraster_q{qkey}.py"
-        seen = qkey in _quick_modules or qpath.exists()
-        if not seen:
-            cache.write_module(qpath, qsrc, qkey)
+        seen[name] = qkey in _quick_modules or qpath.exists()
+        if not seen[name]:
+            cache.write_module(qpath, quick[name], qkey)
     return src, preset, info, seen
 
 

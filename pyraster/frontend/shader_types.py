@@ -50,7 +50,8 @@ from .vectors import ERROR_MARK, VECTORS, Derivatives, as_shader_value
 
 __all__ = ["ShaderInfo", "Struct", "Node", "type_program", "clean_numba_message", "leaf_paths",
            "varying_expr", "zeros_expr", "build_tuple", "class_name", "as_uniform", "shader_error_text",
-           "FS_INPUT_TYPES", "shade_argtypes", "COPY_OPTIONS"]
+           "FS_INPUT_TYPES", "shade_argtypes", "COPY_OPTIONS",
+           "attribute_values", "vshade_argtypes"]
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 # Lines of Numba's messages about its own machinery rather than the user's code.
@@ -439,6 +440,19 @@ def shade_argtypes(ut_type, floats: list[str], fs_inputs) -> tuple:
     return tuple(out)
 
 
+def attribute_values(widths) -> tuple:
+    """Placeholder values of attributes of these widths, as the vertex kernel builds them
+    (0: a number, 2..4: a vector, else a tuple): their Numba type is the kernel's."""
+    return tuple(0.0 if w == 0 else (VECTORS[w](*(0.0,) * w) if w in VECTORS else (0.0,) * w) for w in widths)
+
+
+def vshade_argtypes(ut_type, widths, n_inputs: int) -> tuple:
+    """The argument types of a program's ``_pr_vshade`` (``codegen.vertex_shading_function``) as
+    the quick vertex kernel passes them: the uniforms' plain tuple, the attributes' values (of
+    ``widths``, ``attribute_values``) and ``n_inputs`` built-in inputs (int64)."""
+    return (ut_type, numba.typeof(attribute_values(widths))) + (nbtypes.int64,) * n_inputs
+
+
 def _vertex_interface(vs, vdisp, atype, utype, vs_inputs) -> tuple[bool, Struct]:
     """(whether the vertex shader returns a position alone, its varyings' structure)."""
     vret = _type_function(vs, vdisp, (atype, utype) + (nbtypes.int64,) * len(vs_inputs), "vertex")
@@ -476,8 +490,7 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     # The classes belong to the generated module (Numba's cache pickles them by module and name).
     AT = collections.namedtuple("_PrAttributes", [n for n, _ in attr_spec], module=modname)
     UT = collections.namedtuple("_PrUniforms", sorted(uniform_values), module=modname)
-    atype = numba.typeof(AT(*[0.0 if w == 0 else (VECTORS[w](*(0.0,) * w) if w in VECTORS else (0.0,) * w)
-                              for _, w in attr_spec]))
+    atype = numba.typeof(AT(*attribute_values([w for _, w in attr_spec])))
     utype = numba.typeof(UT(**{k: as_shader_value(v) for k, v in uniform_values.items()}))
     disps = _exec_copies(items, ns)
     vs_inputs = shader_inputs(function_ast(vs), "vs", where(vs))

@@ -50,7 +50,7 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp'])
 
-_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4], 'fs_inputs': ['frag_coord', 'derivatives'], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
+_PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4], 'fs_inputs': ['frag_coord', 'derivatives'], 'vs_inputs': [], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
 def _pr_vertex(part, nparts, n, nv, divs, A_color, A_position, ut, pos_out, var_out):
@@ -285,4 +285,14 @@ def _pr_shade(ut, fl, fc, dxl, dyl):
     dy0, dy1, dy2 = dyl
     dv = _PrDerivatives((_PrVec3(dx0, dx1, dx2), ), (_PrVec3(dy0, dy1, dy2), ))
     return _pr_fs(v, u, fc, dv)
+
+
+@_pr_njit(nogil=True, **_PR_COPY)
+def _pr_vshade(ut, av):
+    u = _PrUniforms(*ut)
+    a = _PrAttributes(*av)
+    out = _pr_vs(a, u)
+    p = out[0]
+    vv = out[1]
+    return (float(p[0]), float(p[1]), float(p[2]), float(p[3])), (float(vv[0][0]), float(vv[0][1]), float(vv[0][2]))
 
