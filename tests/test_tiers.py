@@ -120,9 +120,11 @@ def _draw(vs, fs, fb_kw: dict, draw_kw: dict, variants: list):
 
 @pytest.fixture
 def record(monkeypatch, tmp_path):
-    """An empty cache, tiers on, and the variants the draws use."""
+    """An empty cache (and none of this process's quick modules in memory: each test's first
+    program is the first of its kind), tiers on, and the variants the draws use."""
     monkeypatch.setenv("PYRASTER_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(compiler, "TIERED", True)
+    monkeypatch.setattr(compiler, "_quick_modules", {})
     seen = []
     real = compiler.compile_variant
 
