@@ -14,7 +14,7 @@ from . import modules as _modules
 _modules.install()
 
 from .frontend import glsl  # noqa: E402 - the finder above must be in place first
-from .frontend.compiler import ShaderError, cache_dir  # noqa: E402
+from .frontend.compiler import ShaderError, cache_dir, wait_compiles  # noqa: E402
 from .frontend.glsl import *  # noqa: E402,F401,F403 - the shader helpers, as pr.dot, pr.normalize, ...
 from .frontend.program import Program, as_attributes, as_uniforms, fragment, vertex  # noqa: E402
 from .passes import fullscreen  # noqa: E402
@@ -50,5 +50,5 @@ __all__ = ["Blend", "Stencil", "StencilFace", "Framebuffer", "Attachment", "visu
            "DrawStats", "draw", "vertex",
            "fragment", "ShaderError", "Texture", "RenderTexture",
            "fullscreen", "as_uniforms", "as_attributes", "cache_dir", "glsl",
-           "painter", "per_instance",
+           "painter", "per_instance", "wait_compiles",
            "BUILTIN_OUTPUTS"] + list(glsl.__all__)

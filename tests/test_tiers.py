@@ -149,7 +149,7 @@ def test_quick_tier_draws_the_full_tiers_bytes(name, tmp_path, record):
     assert not var.module._pr_raster.overloads, "the edit compiled its full kernel before drawing"
     assert quick == full
 
-    assert compiler.background_wait(timeout=600)
+    assert pr.wait_compiles(timeout=600)
     again, var2 = _draw(*edited, fb_kw, draw_kw, record)  # the background compile's full kernel
     assert var2.module is var.module and var.module._pr_raster.overloads
     assert again == full
@@ -254,7 +254,7 @@ def test_quick_vertex_tier_draws_the_full_tiers_bytes(name, tmp_path, record):
     assert not var.vertex_module._pr_vertex.overloads
     assert quick == full
 
-    assert compiler.background_wait(timeout=600)
+    assert pr.wait_compiles(timeout=600)
     again, var2 = _vdraw(*edited, draw_kw, record)
     assert var2.vertex_module is var.vertex_module and var.vertex_module._pr_vertex.overloads
     assert var.module._pr_raster.overloads  # the tile kernel's full tier too

@@ -77,7 +77,7 @@ from .vectors import as_shader_value
 
 __all__ = ["State", "Variant", "compile_variant", "variant_keys", "forget_variant", "module_source",
            "packed_color", "ShaderError", "as_uniform", "cache_dir", "BUILTINS", "BUILTIN_NEEDS",
-           "DEPTH_FUNCS", "TIERED", "background_wait",
+           "DEPTH_FUNCS", "TIERED", "wait_compiles",
            # re-exported from analysis.py, for program.py and the draw
            "pyfunc", "where", "function_ast", "params", "attribute_uses"]
 
@@ -307,7 +307,7 @@ class _Background(numba.core.event.Listener):
         self.active = 0  # Numba compiles under way in other threads
         self.thread: Optional[threading.Thread] = None
         self.busy = False
-        self.hurry = False  # background_wait: compile the queue now
+        self.hurry = False  # wait_compiles: compile the queue now
         self.stopping = False
 
     # numba.core.event.Listener: any compile outside the worker postpones the next one
@@ -382,9 +382,24 @@ class _Background(numba.core.event.Listener):
 _background = _Background()
 
 
-def background_wait(timeout: Optional[float] = None) -> bool:
-    """Compile the full kernels the quick tier queued, now, and wait for them (for tests and
-    benchmarks that time the full tier); False if ``timeout`` passed first."""
+def wait_compiles(timeout: Optional[float] = None) -> bool:
+    """Compile now the full kernels of the programs drawn by the quick tier, and wait for them.
+
+    A program of a pipeline state drawn before (a shader edit) draws at once by the quick tier;
+    its full kernel compiles in the background once nothing else has compiled for two seconds
+    (README, "Tiered compilation"). Call this before timing frames, or to have those kernels
+    in the disk cache now.
+
+    Parameters
+    ----------
+    timeout : float, optional
+        Seconds to wait at most; None waits until they are compiled.
+
+    Returns
+    -------
+    bool
+        True when nothing is left to compile, False when ``timeout`` passed first.
+    """
     with _background.cond:
         _background.hurry = bool(_background.queue)
         _background.cond.notify_all()

@@ -847,7 +847,13 @@ def agreement(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
 
 
 def time_frames(frames: Sequence[Callable[[], Any]], repeat: int) -> list[list[float]]:
-    """Run the frame functions in turn, ``repeat`` rounds (order rotating); seconds per call."""
+    """Run the frame functions in turn, ``repeat`` rounds (order rotating); seconds per call.
+    Frames are timed on pyraster's full kernels: the ones a warm-up drew by the quick tier
+    (README, "Tiered compilation") are compiled first, and each frame runs once untimed."""
+    if pr.wait_compiles(timeout=900) is False:
+        raise RuntimeError("the background compiles did not end in 15 minutes")
+    for f in frames:
+        f()
     times: list[list[float]] = [[] for _ in frames]
     k = len(frames)
     for i in range(repeat):

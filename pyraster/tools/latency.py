@@ -114,10 +114,9 @@ out = {"first": warm, "fragment": [], "vertex": []}
 for i in range(repeat):
     out["fragment"].append(first_draw(base_vs, shaders(1.0, salt + 0.001 * (i + 1))[1]))
 if repeat:  # the last edit's frames: by the quick tier, then by its full kernel (compiled now)
-    from pyraster.frontend import compiler
     edit_fs = shaders(1.0, salt + 0.001 * repeat)[1]
     out["quick_frame"], quick = frames(base_vs, edit_fs)
-    compiler.background_wait()
+    pr.wait_compiles()
     out["full_frame"], full = frames(base_vs, edit_fs)
     out["tiers_same"] = quick == full
 for i in range(repeat):
