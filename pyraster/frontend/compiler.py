@@ -625,8 +625,9 @@ def _generate(vs, fs, attr_spec, uniform_values, state: State, mod, path: Path,
         if codegen.runs_shader(info, state):
             quick["quick"] = codegen.quick_module_source(info, state)
         keys = {name: cache.variant_key([name, qsrc]) for name, qsrc in quick.items()}
+        meta = dict(keys, attr_widths=[w for _, w in attr_spec])
         src = codegen.tile_module_source(info, items, attr_spec, tuple(sorted(uniform_values)), state,
-                                         where(vs), where(fs), dict(keys, attr_widths=[w for _, w in attr_spec]))
+                                         where(vs), where(fs), meta)
     except BaseException:
         cache.forget_module(mod)
         raise

@@ -42,8 +42,8 @@ from .analysis import (
     params,
     pyfunc,
     shader_inputs,
-    subscript_uses,
     source_for,
+    subscript_uses,
     where,
 )
 from .vectors import ERROR_MARK, VECTORS, Derivatives, as_shader_value
