@@ -12,7 +12,9 @@ compile, by its full tier again. Every image is compared byte for byte.
 from __future__ import annotations
 
 import importlib.util
+import os
 import textwrap
+import time
 import zlib
 
 import numpy as np
@@ -259,4 +261,32 @@ def test_quick_vertex_tier_draws_the_full_tiers_bytes(name, tmp_path, record):
     assert var2.vertex_module is var.vertex_module and var.vertex_module._pr_vertex.overloads
     assert var.module._pr_raster.overloads  # the tile kernel's full tier too
     assert again == full
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="os.fork: POSIX only")
+def test_a_process_forked_with_compiles_queued_draws_and_exits(tmp_path, record):
+    fs_src, fb_kw, draw_kw = CASES["plain"]
+    _draw(*_shaders(tmp_path, "fork", fs_src, 1), fb_kw, draw_kw, record)
+    edited = _shaders(tmp_path, "fork", fs_src, 2)
+    _draw(*edited, fb_kw, draw_kw, record)  # quick tier: its full kernel is queued
+    assert record[-1].raster_tier.pointer is not None
+    pid = os.fork()
+    if pid == 0:  # the child: a queue of its own (empty), and a draw
+        code = 1
+        try:
+            _draw(*edited, fb_kw, draw_kw, record)
+            code = 0 if pr.wait_compiles(timeout=60) else 2
+        finally:
+            os._exit(code)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(pid, 9)
+        pytest.fail("the forked child hung")
+    assert os.waitstatus_to_exitcode(status) == 0
+    assert pr.wait_compiles(timeout=600)
 

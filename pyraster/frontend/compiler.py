@@ -378,8 +378,24 @@ class _Background(numba.core.event.Listener):
             while self.busy:
                 self.cond.wait()
 
+    # os.fork: a child must not inherit a compile under way (Numba's compile lock would stay
+    # held in it forever) nor a queue no thread of its own works on.
+    def _before_fork(self) -> None:
+        self.cond.acquire()  # held across the fork: the worker starts nothing meanwhile
+        while self.busy:
+            self.cond.wait()
+
+    def _after_fork_parent(self) -> None:
+        self.cond.release()
+
+    def _after_fork_child(self) -> None:
+        self.__init__()
+
 
 _background = _Background()
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(before=_background._before_fork, after_in_parent=_background._after_fork_parent,
+                        after_in_child=_background._after_fork_child)
 
 
 def wait_compiles(timeout: Optional[float] = None) -> bool:
