@@ -290,3 +290,20 @@ def test_a_process_forked_with_compiles_queued_draws_and_exits(tmp_path, record)
     assert os.waitstatus_to_exitcode(status) == 0
     assert pr.wait_compiles(timeout=600)
 
+
+def _broken_kernel(*args):
+    return undefined_name  # noqa: F821 - a quick kernel that does not compile
+
+
+def test_a_quick_kernel_that_fails_to_compile_falls_back_to_the_full_one(tmp_path, record, monkeypatch):
+    import types
+
+    import numba
+    fs_src, fb_kw, draw_kw = CASES["plain"]
+    full, _ = _draw(*_shaders(tmp_path, "broken", fs_src, 1), fb_kw, draw_kw, record)
+    broken = types.SimpleNamespace(_pr_raster=numba.njit(_broken_kernel))
+    monkeypatch.setattr(compiler, "_quick_module", lambda key: broken)
+    with pytest.warns(RuntimeWarning, match="did not compile"):
+        again, var = _draw(*_shaders(tmp_path, "broken", fs_src, 2), fb_kw, draw_kw, record)
+    assert again == full and var.module._pr_raster.overloads
+

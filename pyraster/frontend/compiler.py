@@ -146,9 +146,9 @@ class Variant:
         quick = self.vertex_tier.quick(kernel, (n,) + args, self._quick_vertex) if self.vertex_tier else None
         if quick is not None:
             qkernel, pointer = quick
-            with quiet_inlining():  # the quick kernel's first call may compile it
-                parallel.run(qkernel, n, *args, pointer, items=n, grain=assembly.PARALLEL_GRAIN)
-            return
+            if self.vertex_tier.run(lambda: parallel.run(qkernel, n, *args, pointer, items=n,
+                                                         grain=assembly.PARALLEL_GRAIN)):
+                return
         with quiet_inlining():  # the first call compiles (or loads) the kernel
             parallel.run(kernel, n, *args, items=n, grain=assembly.PARALLEL_GRAIN)
 
@@ -162,10 +162,9 @@ class Variant:
         quick = self.raster_tier.quick(kernel, args, self._quick_raster) if self.raster_tier else None
         if quick is not None:
             qkernel, pointer = quick
-            args = args[:_TARGETS] + (args[_TARGETS] + (pointer,),) + args[_TARGETS + 1:]
-            with quiet_inlining():  # the quick kernel's first call may compile it
-                parallel.run(qkernel, *args, items=tiles)
-            return
+            qargs = args[:_TARGETS] + (args[_TARGETS] + (pointer,),) + args[_TARGETS + 1:]
+            if self.raster_tier.run(lambda: parallel.run(qkernel, *qargs, items=tiles)):
+                return
         with quiet_inlining():
             parallel.run(kernel, *args, items=tiles)
 
@@ -265,6 +264,23 @@ class _Tier:
             if self.error is not None:
                 self.pointer = None  # the full kernel compiles now, in this thread (and says why)
             return self.pointer
+
+
+    def run(self, draw) -> bool:
+        """Run ``draw`` (the quick kernel's); False, with a warning, when the quick kernel fails
+        to compile (a bug of ours: the draw then runs the full kernel, which gives the same
+        bytes). Errors of the shader at run time propagate."""
+        try:
+            with quiet_inlining():  # the quick kernel's first call may compile it
+                draw()
+            return True
+        except numba.core.errors.NumbaError as e:
+            with self.lock:
+                self.pointer = None
+            warnings.warn(f"pyraster: the quick tier's kernel did not compile ({type(e).__name__}: "
+                          f"{str(e).splitlines()[0] if str(e) else ''}); drawing with the full kernel",
+                          RuntimeWarning, stacklevel=4)
+            return False
 
 
 def _shade_pointer(dispatcher, argtypes: tuple) -> tiers.ShaderPointer:
