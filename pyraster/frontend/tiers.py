@@ -1,23 +1,25 @@
-"""Tiered compilation: a program's first image from a tile kernel compiled once per pipeline.
+"""Tiered compilation: a program's first image from kernels compiled once per pipeline state.
 
-Stage: none at draw time but the call; the mechanism under ``compiler.Variant.raster``. A GPU
-driver links a pipeline fast first and optimises it in the background (Vulkan's graphics
-pipeline libraries); pyraster does the same with two kernels per program variant:
+Stage: none at draw time but the call; the mechanism under ``compiler.Variant.raster`` and
+``Variant.vertex``. A GPU driver links a pipeline fast first and optimises it in the background
+(Vulkan's graphics pipeline libraries); pyraster does the same with two tiers of each of a
+program variant's two kernels:
 
-- the **full** tier, ``pyraster_k{key}._pr_raster``: the fragment shader inlined into the tile
-  kernel. Its compile is most of a shader edit's wait (2-3 s here: the fixed-function code
-  around the shader is typed and lowered again for every shader);
-- the **quick** tier, ``pyraster_q{key}._pr_raster``: the same tile kernel with the shader call
-  replaced by an indirect call through a ``ShaderPointer``, to ``_pr_shade``, a small function
-  of the program's module that builds the varyings and uniforms and calls the fragment shader.
-  The quick module's source depends on the pipeline state and the varyings' layout, not on the
-  shader, so it is compiled once and loaded from Numba's disk cache after that; an edit
-  compiles only ``_pr_shade`` (with the shader).
+- the **full** tier, ``pyraster_k{key}._pr_raster`` and ``pyraster_v{key}._pr_vertex``: the
+  shaders inlined into the kernels. Their compile was most of a shader edit's wait (2-4 s here:
+  the fixed-function code around the shader is typed and lowered again for every shader);
+- the **quick** tier, ``pyraster_q{key}._pr_raster`` and ``pyraster_q{key}._pr_vertex``: the same
+  kernels with the shader call replaced by an indirect call through a ``ShaderPointer`` to
+  ``_pr_shade`` or ``_pr_vshade``, small functions of the program's module that build the
+  shader's arguments as the full kernels do and call the shader. A quick module's source
+  depends on the pipeline state and the layout of the varyings (or attributes), not on the
+  shaders, so it is compiled once and loaded from Numba's disk cache after that; an edit
+  compiles only the shaders and these two functions.
 
-Both tiers run the same code on the same values (the shader's code is the same machine code,
-called instead of inlined; nothing is compiled with fastmath, so inlining cannot change a
-rounding): their images are the same bytes (``tests/test_tiers.py``). The quick tier costs a
-call per shaded fragment (a few ns, with the uniforms passed by value).
+Both tiers do the same operations on the same values, and nothing is compiled with fastmath (no
+contraction, no reassociation), so inlining cannot change a rounding: their images are the same
+bytes (``tests/test_tiers.py``). A quick frame costs 1.2x to 5.7x the full one on the bench's
+rows (the call keeps a fill loop from being vectorised; ``benchmarks/profile/tier_frames.py``).
 
 The call goes through Numba's own calling convention (``call``), as between two compiled
 functions: an exception raised in the shader (a bounds-checked index) propagates as it does
