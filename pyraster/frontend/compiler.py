@@ -168,21 +168,20 @@ class Variant:
         with quiet_inlining():
             parallel.run(kernel, *args, items=tiles)
 
-    def _quick_raster(self, qkernel, args: tuple):
-        """The pointer to this program's compiled ``_pr_shade`` for the quick tile kernel."""
+    def _quick_raster(self, sig: tuple):
+        """The pointer to this program's compiled ``_pr_shade`` for the quick tile kernel;
+        ``sig``, the tile kernel's argument types."""
         meta = self.module._PR_META
         if "_pr_shade" not in self.module.__dict__:
             return None
-        argtypes = shader_types.shade_argtypes(numba.typeof(args[_UT]), meta["shade_floats"],
-                                               meta["fs_inputs"])
+        argtypes = shader_types.shade_argtypes(sig[2 + _UT], meta["shade_floats"], meta["fs_inputs"])
         return _shade_pointer(self.module._pr_shade, argtypes)
 
-    def _quick_vertex(self, qkernel, args: tuple):
+    def _quick_vertex(self, sig: tuple):
         """The pointer to this program's compiled ``_pr_vshade`` for the quick vertex kernel;
-        ``args`` as the vertex kernel's after (part, nparts): n, nv, divs, attributes, ut, ..."""
+        ``sig``, the vertex kernel's argument types (..., ut, pos_out, var_out)."""
         meta = self.module._PR_META
-        argtypes = shader_types.vshade_argtypes(numba.typeof(args[-3]), meta["attr_widths"],
-                                                len(meta["vs_inputs"]))
+        argtypes = shader_types.vshade_argtypes(sig[-3], meta["attr_widths"], len(meta["vs_inputs"]))
         return _shade_pointer(self.module._pr_vshade, argtypes)
 
     def uniforms(self, values: dict) -> tuple:
@@ -243,7 +242,8 @@ class _Tier:
 
     def quick(self, kernel, args: tuple, make):
         """(quick kernel, pointer) for this draw, or None: run the full ``kernel``. ``args`` are
-        the kernel's after (part, nparts); ``make(quick kernel, args)`` gives the pointer."""
+        the kernel's after (part, nparts); ``make(sig)`` gives the pointer, from the kernel's
+        argument types."""
         with self.lock:
             if not self.decided:
                 self.decided = True
@@ -255,7 +255,7 @@ class _Tier:
                     if qkernel is not None:
                         try:
                             with quiet_inlining():
-                                pointer = make(qkernel, args)
+                                pointer = make(sig)
                         except Exception:  # noqa: BLE001 - a bug of ours: the full tier draws it right
                             pointer = None
                     if pointer is not None:
