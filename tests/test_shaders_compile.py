@@ -235,6 +235,39 @@ def test_variant_memo_follows_the_uniforms_types_and_shapes():
         assert np.all(fb.color[..., 0] == round(float(k[0]) * 255))
 
 
+@pr.fragment
+def fs_tex(v, u):
+    return pr.texture(u.tex, (v[0][0], v[0][1]))
+
+
+def test_variant_memo_keys_texture_uniforms():
+    """A texture's uniform ends in its spec (a TextureSpec, or a render texture's SamplerSpec),
+    typed by its values: the lookup memoises it too (it used to fall back to numba.typeof and the
+    hashed key on every textured draw, 1.2 ms each), and textures of different specs reach their
+    own variants, the ones the full lookup finds."""
+    from pyraster.frontend import compiler
+
+    state = compiler.State(depth_func=None, depth_write=False, depth_format=None, color_format="rgba8",
+                           color_mask=(True, True, True, True), interpolation="perspective")
+    spec = (("color", 3), ("position", 4))
+    img = np.random.default_rng(3).random((4, 8, 4)).astype(np.float32)
+    target = pr.Framebuffer(8, 4, color="rgba32f")
+    textures = [pr.Texture(img, filter="linear", wrap="repeat"),
+                pr.Texture(img, filter="nearest", wrap="clamp"),
+                pr.Texture(img[:, :6], filter="linear", wrap="repeat", mipmap=True), target.texture()]
+    keys = []
+    for t in textures + textures[::-1]:
+        memo = compiler._memo_key(vs_k, fs_tex, spec, ("tex",), {"tex": t.uniform}, state, ("color",))
+        assert memo is not None
+        memoised = compiler.compile_variant(vs_k, fs_tex, spec, {"tex": t.uniform}, state)
+        again = compiler.compile_variant(vs_k, fs_tex, spec, {"tex": t.uniform}, state)
+        compiler._memo.clear()
+        full = compiler.compile_variant(vs_k, fs_tex, spec, {"tex": t.uniform}, state)
+        assert memoised.key == again.key == full.key and full.compiled_now is False
+        keys.append(full.key)
+    assert len(set(keys)) == 4 and keys[:4] == keys[4:][::-1]
+
+
 _MODULE = '''
 import pyraster as pr
 

@@ -19,6 +19,14 @@ Edits (an edit whose pattern is not in the source stops the run: the code has ch
     nolog    textured-mesh's ``texture_grad`` replaced by ``texture_lod`` at level 0.3
     notex    textured-mesh's texture replaced by a constant colour from the uv
     nonorm   textured-mesh's ``normalize`` removed
+    call     the fragment shader called (``_pr_fs``) instead of IR-inlined (``_pr_fs_inline``, as the
+             full kernels have done since 2026-12-25)
+    pack32   float32 tier: the rgba8 clamp and scale in float32 (no change measured)
+    zskip    a vectorised pass counting each row's fragments that pass the depth test; rows where
+             none does are skipped
+    zscan    each row's span narrowed, by scalar scans from both ends, to its first and last pixel
+             that pass the depth test
+    zblock   the same by blocks of 16 pixels, on spans longer than 32 (``zblock8``: blocks of 8)
     split    the span loop in two: everything up to the varyings' tuple per pixel into row
              buffers (the depth test included), then the shader and the stores
 
@@ -51,6 +59,10 @@ EDITS = {
     "nolog": [(_TEXGRAD, "pr.texture_lod(u.texture, v[1], 0.3)")],
     "notex": [(r"texel = " + _TEXGRAD, "texel = pr.vec4(v[1][0], v[1][1], 0.5, 1.0)")],
     "nonorm": [(r"n = pr\.normalize\(v\[0\]\)", "n = v[0]")],
+    "pack32": [(r"min\(1\.0, max\(0\.0, float\((o\d_\d)\)\)\)",
+                r"min(np.float32(1.0), max(np.float32(0.0), \1))"),
+               (r"\* 255\.0\)", "* np.float32(255.0))")],
+    "call": [(r"_pr_fs_inline\(v", "_pr_fs(v")],
 }
 
 
@@ -77,10 +89,68 @@ def split(src: str) -> str:
                        "    sok = np.empty(tile, np.bool_)\n", 1)
 
 
+def zskip(src: str) -> str:
+    """Before each row's span loop, a loop of its own counting the span's pixels that pass the
+    depth test (interpolation of z, encoding, comparison: no stores, so LLVM vectorises it); a row
+    where none passes is skipped."""
+    a = src.index(_LOOP)
+    head = src.index("\n", a) + 1
+    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
+    body = src[head:m.start()].split("\n")
+    body = [x for x in body if x.strip() and not x.strip().startswith("#")]
+    pre = [_I[4:] + "nvis = 0", _LOOP] + body + [_I + f"nvis += 1 if {m.group(1)} else 0",
+                                               _I[4:] + "if nvis == 0:", _I + "xr = xl - 1"]
+    return src[:a] + "\n".join(pre) + "\n" + src[a:]
+
+
+def zscan(src: str) -> str:
+    """Each row's span narrowed to its first and last pixel that pass the depth test, found by
+    scalar scans from both ends (the same interpolation, encoding and comparison as the span
+    loop's; ``o`` still counts from the span's left end, so the bytes are the same)."""
+    a = src.index(_LOOP)
+    head = src.index("\n", a) + 1
+    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
+    body = [x for x in src[head:m.start()].split("\n") if x.strip() and not x.strip().startswith("#")]
+    j = _I[4:]
+    pre = [j + "xs = xl", j + "while xs <= xr:", _I + "px = np.uint64(xs)"] + body + [
+        _I + f"if {m.group(1)}:", _I + "    break", _I + "xs += 1",
+        j + "xe = xr", j + "while xe > xs:", _I + "px = np.uint64(xe)"] + body + [
+        _I + f"if {m.group(1)}:", _I + "    break", _I + "xe -= 1",
+        j + "for px in range(np.uint64(xs), np.uint64(xe + 1)):"]
+    return src[:a] + "\n".join(pre) + "\n" + src[head:]
+
+
+def zblock(src: str, b: int = 16) -> str:
+    """On spans of more than 2 blocks of ``b`` pixels, whole blocks at either end in which no
+    pixel passes the depth test are cut off the span before its loop: each block's test is a
+    loop of ``b`` iterations counting the pixels that pass (no stores: LLVM vectorises it). The
+    span loop still tests every pixel it runs, from the same ``o``: same bytes."""
+    a = src.index(_LOOP)
+    head = src.index("\n", a) + 1
+    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
+    body = [x for x in src[head:m.start()].split("\n") if x.strip() and not x.strip().startswith("#")]
+    j = _I[4:]
+    k1, k2 = _I + "    ", _I + "        "
+    count = [k2 + x.strip() for x in body] + [k2 + f"nv += 1 if {m.group(1)} else 0"]
+    pre = [j + "xs = xl", j + "xe = xr", j + f"if xr - xl >= {2 * b}:",
+           _I + f"while xs + {b - 1} <= xr:", k1 + "nv = 0", k1 + f"for k in range({b}):",
+           k2 + "px = np.uint64(xs + k)"] + count + [
+           k1 + "if nv > 0:", k2 + "break", k1 + f"xs += {b}",
+           _I + f"while xe - {b - 1} >= xs:", k1 + "nv = 0", k1 + f"for k in range({b}):",
+           k2 + f"px = np.uint64(xe - {b - 1} + k)"] + count + [
+           k1 + "if nv > 0:", k2 + "break", k1 + f"xe -= {b}",
+           j + "for px in range(np.uint64(xs), np.uint64(xe + 1)):"]
+    return src[:a] + "\n".join(pre) + "\n" + src[head:]
+
+
 def edited(src: str, combo: list[str]) -> str:
     for e in combo:
         if e == "split":
             src = split(src)
+            continue
+        if e in ("zskip", "zscan", "zblock", "zblock8"):
+            src = {"zskip": zskip, "zscan": zscan, "zblock": zblock,
+                   "zblock8": lambda s: zblock(s, 8)}[e](src)
             continue
         for pat, rep in EDITS[e]:
             src, n = re.subn(pat, rep, src)

@@ -56,6 +56,8 @@ import numba.core.errors
 import numba.core.event
 import numpy as np
 
+from ..resources.render_textures import SamplerSpec
+from ..resources.textures import TextureSpec
 from ..stages import assembly, parallel, raster
 from ..targets.blend import Blend
 from . import cache, codegen, shader_types, tiers
@@ -479,6 +481,8 @@ def _structure(v) -> Any:
         return t
     if isinstance(v, tuple):  # the class too: a namedtuple types differently from a tuple
         return (t,) + tuple(_structure(x) for x in v)
+    if t is TextureSpec or t is SamplerSpec:  # a texture uniform's last element: typed by its key
+        return t, v.key()
     raise _Unkeyed
 
 
