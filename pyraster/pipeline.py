@@ -23,7 +23,7 @@ from .frontend import compiler
 from .frontend.compiler import State, Variant
 from .frontend.program import Program
 from .resources.render_textures import RenderTexture
-from .stages import assembly, binning, inputs, lines, points, raster
+from .stages import assembly, binning, inputs, lines, points, raster, scratch
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
 from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
@@ -312,22 +312,32 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
     if stats.triangles == 0:
         return stats
+    with scratch.draw_scratch() as arena:
+        _stages(call, variant, stats, arena.empty if arena is not None else scratch.fresh)
+    return stats
+
+
+def _stages(call: DrawCall, variant: Variant, stats: DrawStats, alloc) -> None:
+    """The draw's stages, filling ``stats``; ``alloc(name, shape, dtype)`` gives the large
+    per-draw arrays (``stages.scratch``: memory kept from the last draw on this thread)."""
+    framebuffer, program = call.framebuffer, call.program
     u = variant.uniforms(call.uniforms)
-    verts = _vertex_stage(call, variant, u)
+    verts = _vertex_stage(call, variant, u, alloc)
     point_ids = None
     if call.viewport is not None and call.point_size is None and call.line_width is None:
         verts = Vertices(verts.pos_clip @ _viewport_map(call.size, call.viewport).T, verts.var)
     if call.point_size is not None or call.line_width is not None:
         call, verts, point_ids = _expand_stage(call, verts, variant.point_size_column,
                                                "point_coord" in program.fragment_inputs,
-                                               variant.flat_columns)
+                                               variant.flat_columns, alloc)
         if point_ids.size == 0:
             stats.clipped = stats.triangles  # every point or segment clipped away
-            return stats
+            return
     width, height = call.size
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     tris = _assemble(call, verts, srange, parents=(bool(call.builtins & _NEEDS_PARENT) or variant.needs_parent
-                                                   or call.painter is not None or call.stencil is not None))
+                                                   or call.painter is not None or call.stencil is not None),
+                     alloc=alloc)
     if point_ids is not None:
         stats.clipped = stats.triangles - len(point_ids)  # points or segments clipped away
     else:
@@ -338,11 +348,10 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
         tris = _scissor(tris, call.scissor)
     stats.drawn = int(tris.tri.shape[0])
     if stats.drawn == 0:
-        return stats
-    bins = binning.bin_triangles(tris.tbox, width, height)
+        return
+    bins = binning.bin_triangles(tris.tbox, width, height, alloc=alloc)
     stats.fragments = _raster_stage(call, variant, u, verts, tris, bins)
     framebuffer.resolve()
-    return stats
 
 
 # ----------------------------------------------------------------------------------------------
@@ -373,7 +382,8 @@ def _faces(call: DrawCall, verts: Vertices, tris: assembly.Triangles) -> np.ndar
     return np.ascontiguousarray(back[tris.parent].astype(np.uint8))
 
 
-def _assemble(call: DrawCall, verts: Vertices, srange: tuple, parents: bool) -> assembly.Triangles:
+def _assemble(call: DrawCall, verts: Vertices, srange: tuple, parents: bool,
+              alloc=scratch.fresh) -> assembly.Triangles:
     """``assembly.assemble`` on the draw's vertices. With depth clamping, clip-space z goes to
     assembly as 0 (inside the near and far planes, so they never clip) and travels as an extra
     last varying column instead, which clipping against the other planes interpolates in clip
@@ -387,7 +397,7 @@ def _assemble(call: DrawCall, verts: Vertices, srange: tuple, parents: bool) -> 
         pos[:, 2] = 0.0
     width, height = call.size
     tris = assembly.assemble(pos, var, call.indices, width, height, call.cull, call.front_ccw,
-                             sample_range=srange, parents=parents)
+                             sample_range=srange, parents=parents, alloc=alloc)
     if call.depth_clamp:
         tris.win[:, 2] = tris.var[:, -1] * tris.win[:, 3] * 0.5 + 0.5
     return tris
@@ -407,12 +417,14 @@ def _scissor(tris: assembly.Triangles, box: tuple) -> assembly.Triangles:
 
 
 def _expand_stage(call: DrawCall, verts: Vertices, column: Optional[int] = None,
-                  coord: bool = False, flat: Optional[dict] = None) -> tuple[DrawCall, Vertices, np.ndarray]:
+                  coord: bool = False, flat: Optional[dict] = None,
+                  alloc=scratch.fresh) -> tuple[DrawCall, Vertices, np.ndarray]:
     """Each point's square or each segment's parallelogram as two triangles (``stages.points``,
     ``stages.lines``): the call and vertices that draw them, and the index of the point or
     segment each pair of triangles belongs to. ``column``: the varying column of the vertex
     shader's gl_PointSize; ``coord``: gl_PointCoord into the last two varying columns;
-    ``flat``: the flat varying columns (``Variant.flat_columns``)."""
+    ``flat``: the flat varying columns (``Variant.flat_columns``); ``alloc``: the draw's scratch
+    (``_stages``), for the segments' arrays."""
     width, height = call.size
     f = call.framebuffer.supersample
     vp = None if call.viewport is None else _viewport_map(call.size, call.viewport)
@@ -422,12 +434,13 @@ def _expand_stage(call: DrawCall, verts: Vertices, column: Optional[int] = None,
                                             width, height, viewport=vp, coord=coord,
                                             lower_left=call.point_lower_left)
     else:
-        p0, p1, v0, v1, clipped = lines.clip(verts.pos_clip, verts.var, call.indices, width, height)
+        p0, p1, v0, v1, clipped = lines.clip(verts.pos_clip, verts.var, call.indices, width, height, alloc)
         if vp is not None:  # clipped to the view volume first, as GL: then onto the viewport
             p0, p1 = p0 @ vp.T, p1 @ vp.T
         pos, var, tris, drawn = lines.quads(p0, p1, v0, v1, call.line_width * f, width, height,
                                             rectangular=call.framebuffer.samples > 1,
-                                            perspective=call.state.interpolation == "perspective")
+                                            perspective=call.state.interpolation == "perspective",
+                                            alloc=alloc)
         kept = clipped[drawn]
         for which, end in (("flat_last", 1), ("flat_first", 0)):  # GL's provoking vertex, unclipped
             cols = (flat or {}).get(which, [])
@@ -440,12 +453,12 @@ def _expand_stage(call: DrawCall, verts: Vertices, column: Optional[int] = None,
     return call, Vertices(pos, var), kept
 
 
-def _vertex_stage(call: DrawCall, variant: Variant, u) -> Vertices:
+def _vertex_stage(call: DrawCall, variant: Variant, u, alloc=scratch.fresh) -> Vertices:
     n = call.vertices
-    pos = np.empty((n, 4))
+    pos = alloc("vertex.pos", (n, 4), np.float64)
     # gl_PointCoord: two columns after the varyings (set for points by stages/points.py, 0 else)
     coord = 2 if "point_coord" in call.program.fragment_inputs else 0
-    var = np.empty((n, variant.nvar + coord))
+    var = alloc("vertex.var", (n, variant.nvar + coord), np.float64)
     var[:, variant.nvar:] = 0.0
     divs = np.array([call.divisors.get(name, 0) for name, _ in call.attr_spec] or [0], np.int64)
     variant.vertex(n, call.instance_vertices, divs, *(call.attributes[name] for name, _ in call.attr_spec),

@@ -237,7 +237,7 @@ def test_stencil_bytes_do_not_depend_on_threads_or_tiles(monkeypatch):
             for tile in (8, 16, 64):
                 numba.set_num_threads(threads)
                 monkeypatch.setattr(binning, "bin_triangles",
-                                    lambda tb, w, h, t=tile: bin_triangles(tb, w, h, t))
+                                    lambda tb, w, h, t=tile, **kw: bin_triangles(tb, w, h, t, **kw))
                 fb = _ours(state, passes)
                 results.append((fb.stencil.tobytes(), fb.color.tobytes(), fb.depth.tobytes()))
     finally:

@@ -38,8 +38,13 @@ def captured_raster() -> Iterator[list]:
     original = compiler.Variant.raster
 
     def raster(self, *args, tiles):
-        before = (args[13].copy(), args[14].copy())  # colour and depth (RASTER_TEMPLATE's order)
-        calls.append((self, args, before))
+        # the draw's own arrays: a draw's set-up triangles and tile lists are scratch memory that
+        # the next draw reuses (pyraster/stages/scratch.py)
+        # (the framebuffer's colour and depth, 13 and 14 in RASTER_TEMPLATE's order, stay shared)
+        kept = tuple(a.copy() if isinstance(a, np.ndarray) and i not in (13, 14) else a
+                     for i, a in enumerate(args))
+        before = (args[13].copy(), args[14].copy())
+        calls.append((self, kept, before))
         return original(self, *args, tiles=tiles)
 
     compiler.Variant.raster = raster

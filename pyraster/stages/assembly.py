@@ -24,12 +24,12 @@ Not here: binning (``binning.py``), coverage and interpolation (``raster.py``).
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from . import parallel
+from . import parallel, scratch
 
 SUBPIXEL_BITS = 8  # as OpenGL implementations (llvmpipe's FIXED_ORDER); exact edges at 1/256 px
 SUBPIXEL = 1 << SUBPIXEL_BITS
@@ -463,7 +463,7 @@ def guard_band_factors(width: int, height: int) -> tuple[float, float]:
 
 def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
              cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE,
-             parents: bool = False) -> Triangles:
+             parents: bool = False, alloc: Callable[..., np.ndarray] = scratch.fresh) -> Triangles:
     """Run projection, clipping, culling and setup.
 
     Parameters
@@ -482,6 +482,10 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     parents : bool
         Whether to fill ``Triangles.parent`` (else it is empty): only triangle ids and the
         painter read it, and on an 80k-triangle mesh it costs 10% of the frame.
+    alloc : callable
+        ``alloc(name, shape, dtype)`` gives the large arrays (``scratch.Scratch.empty`` in a
+        draw: the result is then valid until the next draw on this thread); ``np.empty`` by
+        default.
 
     Returns
     -------
@@ -494,15 +498,15 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     if parallel.parts(max(n, m), PARALLEL_GRAIN) == 1:
         return Triangles(*_assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull,
                                              front_ccw, slo, shi, parents))
-    win = np.empty((n, 4))
-    fix = np.empty((n, 2), np.int64)
-    code = np.empty(n, np.uint8)
+    win = alloc("assembly.win", (n, 4), np.float64)
+    fix = alloc("assembly.fix", (n, 2), np.int64)
+    code = alloc("assembly.code", n, np.uint8)
     parallel.run(project_vertices, pos_clip, var, width, height, gx, gy, win, fix, code,
                  items=n, grain=PARALLEL_GRAIN)
     m = indices.shape[0]
-    ntri = np.empty(m, np.uint8)  # at most MAX_POLY - 2 triangles and MAX_POLY vertices each
-    nvert = np.empty(m, np.uint8)
-    status = np.empty(m, np.uint8)
+    ntri = alloc("assembly.ntri", m, np.uint8)  # at most MAX_POLY - 2 triangles and MAX_POLY vertices each
+    nvert = alloc("assembly.nvert", m, np.uint8)
+    status = alloc("assembly.status", m, np.uint8)
     blk = np.empty(((m + BLOCK - 1) // BLOCK, 10), np.int64)
     parallel.run(setup_count, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width, height,
                  slo, shi, ntri, nvert, status, blk, items=m, grain=PARALLEL_GRAIN)
@@ -513,9 +517,9 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
         win = np.concatenate([win, np.empty((extra, 4))])
         fix = np.concatenate([fix, np.empty((extra, 2), np.int64)])
         var = np.concatenate([var, np.empty((extra, var.shape[1]))])
-    tri = np.empty((T, 3), np.int32)
-    tbox = np.empty((T, 4), np.int32)
-    parent = np.empty(T if parents else 0, np.int32)
+    tri = alloc("assembly.tri", (T, 3), np.int32)
+    tbox = alloc("assembly.tbox", (T, 4), np.int32)
+    parent = alloc("assembly.parent", T if parents else 0, np.int32)
     if T:
         parallel.run(setup_write, pos_clip, var, code, fix, indices, gx, gy, cull, front_ccw, width,
                      height, slo, shi, ntri, nvert, blk_off, n, win, fix, var, tri, tbox, parent, items=m,

@@ -16,12 +16,12 @@ misses it, which costs the rasterizer a few empty rows, never a wrong pixel.
 """
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import numpy as np
 from numba import njit
 
-from . import parallel
+from . import parallel, scratch
 
 TILE_SIZE = 128  # px; long rows amortise per-row span setup (64 px was 25% slower); 64 tiles at 1024x1024
 CHUNK = 4096  # triangles per binning chunk
@@ -113,8 +113,10 @@ class Bins(NamedTuple):
         return int(np.count_nonzero(self.work))  # work > 0 exactly where a tile has a triangle
 
 
-def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SIZE) -> Bins:
-    """Bin the triangles with pixel boxes ``tbox`` (T, 4) to the tiles of a width x height frame."""
+def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SIZE,
+                  alloc: Callable[..., np.ndarray] = scratch.fresh) -> Bins:
+    """Bin the triangles with pixel boxes ``tbox`` (T, 4) to the tiles of a width x height frame;
+    ``alloc(name, shape, dtype)`` gives the tile lists (``assembly.assemble``'s ``alloc``)."""
     ntx, nty = tile_grid(width, height, tile)
     ntiles = ntx * nty
     T = tbox.shape[0]
@@ -133,7 +135,7 @@ def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SI
     bin_start = np.empty(ntiles + 1, np.int64)
     bin_start[:ntiles] = cursor[0]
     bin_start[ntiles] = total
-    items = np.empty(total, np.int32)
+    items = alloc("binning.items", total, np.int32)
     if T:
         parallel.run(_fill, tbox, tile, ntx, nchunks, cursor, items, items=nchunks)
     return Bins(bin_start, items, tile, ntx, nty, work.sum(axis=0))

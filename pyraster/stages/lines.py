@@ -28,10 +28,12 @@ keeps as the reference.
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 from numba import njit
 
-from . import parallel
+from . import parallel, scratch
 from .assembly import PARALLEL_GRAIN, SUBPIXEL, W_EPSILON
 
 __all__ = ["MAX_LINE_WIDTH", "clip", "quads"]
@@ -127,7 +129,8 @@ def _clip_write(part, nparts, pos, var, pairs, kept, t0s, t1s, p0, p1, v0, v1):
             v0[r, c], v1[r, c] = a + t0 * d, a + t1 * d
 
 
-def clip(pos: np.ndarray, var: np.ndarray, pairs: np.ndarray, width: int, height: int):
+def clip(pos: np.ndarray, var: np.ndarray, pairs: np.ndarray, width: int, height: int,
+         alloc: Callable[..., np.ndarray] = scratch.fresh):
     """Clip the segments ``pairs`` ((m, 2) vertex indices) in clip space to -w <= x, y, z <= w
     and w > 0 (Liang-Barsky: each end moved along the segment to the plane it is outside of).
     As llvmpipe (Mesa's draw module), lines are clipped at the viewport, not a guard band.
@@ -135,18 +138,20 @@ def clip(pos: np.ndarray, var: np.ndarray, pairs: np.ndarray, width: int, height
     Returns (p0, p1, v0, v1, kept): the clipped end points (k, 4), their varyings (k, c) and the
     index of each kept segment in ``pairs``. A segment wholly outside one plane, or with a NaN or
     inf in its ends, is dropped. ``pos`` and ``var`` are float64 (the vertex stage's).
+    ``alloc(name, shape, dtype)`` gives the large arrays (``assembly.assemble``'s ``alloc``).
     """
     pos = np.ascontiguousarray(pos, np.float64)
     var = np.ascontiguousarray(var, np.float64)
     pairs = np.ascontiguousarray(pairs, np.int64)
     m = pairs.shape[0]
-    ok = np.empty(m, np.bool_)
-    t0s, t1s = np.empty(m), np.empty(m)
+    ok = alloc("lines.ok", m, np.bool_)
+    t0s, t1s = alloc("lines.t0", m, np.float64), alloc("lines.t1", m, np.float64)
     parallel.run(_clip_mark, pos, var, pairs, ok, t0s, t1s, items=m, grain=PARALLEL_GRAIN)
     kept = np.flatnonzero(ok)
     k = kept.shape[0]
-    p0, p1 = np.empty((k, 4)), np.empty((k, 4))
-    v0, v1 = np.empty((k, var.shape[1])), np.empty((k, var.shape[1]))
+    p0, p1 = alloc("lines.p0", (k, 4), np.float64), alloc("lines.p1", (k, 4), np.float64)
+    v0 = alloc("lines.v0", (k, var.shape[1]), np.float64)
+    v1 = alloc("lines.v1", (k, var.shape[1]), np.float64)
     parallel.run(_clip_write, pos, var, pairs, kept, t0s, t1s, p0, p1, v0, v1, items=k, grain=PARALLEL_GRAIN)
     return p0, p1, v0, v1, kept
 
@@ -352,8 +357,10 @@ def _quads_write(part, nparts, p0, p1, v0, v1, drawn, width, half, W, H, rectang
 
 
 def quads(p0, p1, v0, v1, width: float, fb_width: int, fb_height: int, rectangular: bool,
-          perspective: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The clipped segments (``clip``'s end points and varyings, float64) as two triangles each.
+          perspective: bool, alloc: Callable[..., np.ndarray] = scratch.fresh
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The clipped segments (``clip``'s end points and varyings, float64) as two triangles each;
+    ``alloc`` as ``clip``'s.
 
     Returns (positions (4k, 4), varyings (4k, c), triangles (2k, 3), segments drawn (k,): indices
     into the clipped segments; zero-length segments draw nothing, as llvmpipe's).
@@ -362,15 +369,16 @@ def quads(p0, p1, v0, v1, width: float, fb_width: int, fb_height: int, rectangul
     v0, v1 = np.ascontiguousarray(v0, np.float64), np.ascontiguousarray(v1, np.float64)
     W, H = int(fb_width), int(fb_height)
     n = p0.shape[0]
-    flag = np.empty(n, np.bool_)
+    flag = alloc("lines.flag", n, np.bool_)
     parallel.run(_quads_mark, p0, p1, W, H, flag, items=n, grain=PARALLEL_GRAIN)
     drawn = np.flatnonzero(flag)
     k = drawn.shape[0]
     # as the numpy set-up did: only the kind of line drawn reads the width, each its own way
     half = 0 if rectangular else int(np.rint(width)) * SUBPIXEL // 2
     width32 = np.float32(width) if rectangular else np.float32(0.0)
-    pos, var = np.empty((4 * k, 4)), np.empty((4 * k, v0.shape[1]))
-    tris = np.empty((2 * k, 3), np.int64)
+    pos = alloc("lines.pos", (4 * k, 4), np.float64)
+    var = alloc("lines.var", (4 * k, v0.shape[1]), np.float64)
+    tris = alloc("lines.tris", (2 * k, 3), np.int64)
     parallel.run(_quads_write, p0, p1, v0, v1, drawn, width32, half, W, H, bool(rectangular),
                  bool(perspective), pos, var, tris, items=k, grain=PARALLEL_GRAIN)
     return pos, var, tris, drawn
