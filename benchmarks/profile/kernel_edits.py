@@ -19,8 +19,7 @@ Edits (an edit whose pattern is not in the source stops the run: the code has ch
     nolog    textured-mesh's ``texture_grad`` replaced by ``texture_lod`` at level 0.3
     notex    textured-mesh's texture replaced by a constant colour from the uv
     nonorm   textured-mesh's ``normalize`` removed
-    call     the fragment shader called (``_pr_fs``) instead of IR-inlined (``_pr_fs_inline``, as the
-             full kernels have done since 2026-12-25)
+    inline   the fragment shader IR-inlined into the tile kernel (Numba's ``inline="always"``)
     pack32   float32 tier: the rgba8 clamp and scale in float32 (no change measured)
     zskip    a vectorised pass counting each row's fragments that pass the depth test; rows where
              none does are skipped
@@ -62,7 +61,7 @@ EDITS = {
     "pack32": [(r"min\(1\.0, max\(0\.0, float\((o\d_\d)\)\)\)",
                 r"min(np.float32(1.0), max(np.float32(0.0), \1))"),
                (r"\* 255\.0\)", "* np.float32(255.0))")],
-    "call": [(r"_pr_fs_inline\(v", "_pr_fs(v")],
+    "inline": [(r"_pr_njit\(_pr_fs_py, \*\*_PR_COPY\)", "_pr_njit(_pr_fs_py, inline='always', **_PR_COPY)")],
 }
 
 

@@ -103,6 +103,7 @@ def frames(vs, fs, n=7):
     prog = pr.Program(vs, fs)
     ts = []
     for _ in range(n):
+        fb.clear()  # else every frame after the first is rejected by the first's depth
         t = time.perf_counter()
         pr.draw(fb, prog, {"position": v, "normal": v}, f, uni, cull="back")
         ts.append(time.perf_counter() - t)
