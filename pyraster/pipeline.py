@@ -517,7 +517,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
     variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
                    tris.tbox, tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets),
                    tris.parent, verts.pos_clip, _kernel_indices(call), call.inv_proj, uv, call.draw_id,
-                   call.nprim or 2**62, bins.work, tiles=bins.busy)
+                   call.nprim or 2**62, bins.work, raster.tile_queue(), tiles=bins.busy)
     return int(frags.sum())
 
 

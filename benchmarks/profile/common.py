@@ -64,14 +64,17 @@ def with_precision(spec: bench.SceneSpec, precision: Optional[str]) -> bench.Sce
 
 
 def restore(args: tuple, before: tuple) -> None:
-    """Put back the colour and depth buffers a captured draw found (``captured_raster``)."""
+    """Put back the colour and depth buffers a captured draw found (``captured_raster``), and
+    empty its tile queue's count (the kernel's last argument, ``raster.tile_queue``)."""
     args[13][...] = before[0]
     args[14][...] = before[1]
+    args[-1][...] = 0
 
 
 def time_draws(calls: list, kernels: Optional[list] = None, part: int = 0, nparts: int = 1) -> float:
-    """This thread's CPU seconds running part ``part`` of ``nparts`` of every captured draw's tile
-    kernel (or of ``kernels[i]`` for draw i), each on its own arguments, buffers restored first."""
+    """This thread's CPU seconds running every captured draw's tile kernel (or ``kernels[i]`` for
+    draw i) on its own arguments, buffers and tile queue restored first: all of its tiles, since
+    the parts share the queue (``part`` and ``nparts`` are passed on as given)."""
     total = 0.0
     for i, (variant, args, before) in enumerate(calls):
         kernel = kernels[i] if kernels else variant.module._pr_raster

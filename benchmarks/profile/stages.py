@@ -11,10 +11,9 @@ launches" are ``parallel.run`` calls, each waking the pool's threads. Numbers ar
 ``--repeat`` frames per thread count (the thread count is changed in this process: pyraster
 reads Numba's setting at each draw).
 
-Before the timed frames, the tile kernel runs on one thread as one part and as parts 0 and 1 of 2
-one after the other (CPU time): how evenly its interleaved tiles split the work, so the best its
-2-thread time can be. Around each scene, ``bench.parallel_headroom(2)`` says whether a second core
-was free at all (2.00) while the 2-thread frames ran.
+Around each scene, ``bench.parallel_headroom(2)`` says whether a second core was free at all
+(2.00) while the 2-thread frames ran. (The tile kernel's parts take tiles from a shared queue,
+``raster.next_tile``, so there is no fixed split to measure apart any more.)
 
 Also measured: the cost of one ``parallel.run`` of a kernel that does nothing, on 1 and 2
 threads, and of calling the tile kernel's dispatcher with no tile to do (argument typing).
@@ -33,7 +32,7 @@ from typing import Callable
 
 import numba
 import numpy as np
-from common import bench, captured_raster, first_draw, median_time, pr, scene, set_threads
+from common import bench, captured_raster, first_draw, pr, scene, set_threads
 
 from pyraster.stages import assembly, binning, parallel
 from pyraster.targets import framebuffer
@@ -112,25 +111,6 @@ def profile(spec: bench.SceneSpec, size: int, threads: int, repeat: int) -> dict
     return out
 
 
-def tile_split(spec: bench.SceneSpec, size: int, repeat: int) -> tuple[float, float, float]:
-    """CPU ms of the tile kernel as one part, and of parts 0 and 1 of 2 run one after the other on
-    this thread: how evenly the interleaved tiles split the work (the framebuffer restored each
-    time)."""
-    with captured_raster() as calls:
-        first_draw(spec, size)
-    variant, args, (color0, depth0) = calls[-1]
-    kern = variant.module._pr_raster
-    color, depth = args[13], args[14]
-
-    def reset() -> None:
-        color[...] = color0
-        depth[...] = depth0
-
-    whole = median_time(lambda: kern(0, 1, *args), repeat, reset)
-    parts = [median_time(lambda p=p: kern(p, 2, *args), repeat, reset) for p in (0, 1)]
-    return whole * 1e3, parts[0] * 1e3, parts[1] * 1e3
-
-
 def launch_costs() -> dict[str, float]:
     """µs per parallel.run of an empty kernel, at 1 and 2 threads; µs of a tile-kernel dispatch."""
     @numba.njit(nogil=True)
@@ -153,11 +133,11 @@ def launch_costs() -> dict[str, float]:
         first_draw(spec, 1024)
     variant, args, _ = calls[-1]
     kern = variant.module._pr_raster
-    ntiles = args[1] * args[2]
+    args = args[:-1] + (np.zeros(0, np.int64),)  # an empty tile queue: the tile loop runs no iteration
     times = []
     for _ in range(2000):
         t = time.perf_counter()
-        kern(ntiles, 1, *args)  # part = ntiles: the tile loop runs no iteration
+        kern(0, 1, *args)
         times.append(time.perf_counter() - t)
     key = "tile kernel dispatch with no tile (argument typing and unboxing), us"
     out[key] = statistics.median(times) * 1e6
@@ -171,11 +151,6 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=15)
     args = ap.parse_args()
     costs = launch_costs()
-    splits = {}
-    for name in args.scenes:
-        set_threads(1)
-        spec = bunny() if name == "bunny" else scene(name, args.size)
-        splits[name] = tile_split(spec, args.size, args.repeat)
     install()
     for name in args.scenes:
         spec = bunny() if name == "bunny" else scene(name, args.size)
@@ -191,9 +166,6 @@ def main() -> None:
             a, b = res[1].get(k, 0.0), res[2].get(k, 0.0)
             up = f"{a / b:.2f}" if b > 0.005 and not k.endswith("per frame") else ""
             print(f"| {k} | {a:.3f} | {b:.3f} | {up} |")
-        whole, p0, p1 = splits[name]
-        print(f"| tile kernel on one thread, CPU ms: whole, part 0 of 2, part 1 of 2 | {whole:.3f} | "
-              f"{p0:.3f} + {p1:.3f} | best {whole / max(p0, p1):.2f} |")
         print(f"| parallel headroom before and after (2.00: a free core) | {before:.2f} | {after:.2f} | |")
     print("\n| fixed costs | us |")
     print("|---|---|")

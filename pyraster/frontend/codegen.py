@@ -76,7 +76,8 @@ BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set()
 BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
-MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "tile_share", "njit",
+MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order", "next_tile",
+                            "njit",
                             "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes", "_PrUniforms",
                             "_PrVec2",
                             "_PrVec3", "_PrVec4", "_PrDerivatives"})
@@ -97,7 +98,7 @@ from numba import njit as _numba_njit
 
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
-from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, tile_share
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
 
 
 def _pr_njit(fn=None, **options):

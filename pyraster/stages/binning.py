@@ -26,7 +26,7 @@ from . import parallel, scratch
 TILE_SIZE = 128  # px; long rows amortise per-row span setup (64 px was 25% slower); 64 tiles at 1024x1024
 CHUNK = 4096  # triangles per binning chunk
 # A triangle's fixed cost in the tile kernel (set-up, bin traversal, row spans), in pixels' worth:
-# only the tile kernel's schedule reads it (``raster.tile_share``), never the output.
+# only the tile kernel's schedule reads it (``raster.tile_order``), never the output.
 TRIANGLE_COST = 16
 
 

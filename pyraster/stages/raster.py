@@ -5,8 +5,9 @@ of the tile kernel and the table of the names its code shares; ``frontend/codege
 the pieces that fill the template (one generator per fixed-function sub-stage: weights,
 interpolation, derivatives, coverage, depth test, built-in outputs, stores; blending in
 ``targets/blend.py``) and ``stages/emitter.py`` places them. Tiles run in parallel (each thread of
-``parallel.py`` takes a share balanced by binning's work estimate, ``tile_share``); within a tile,
-triangles run in submission order, so output bytes do not depend on the thread count.
+``parallel.py`` claims the next tile from a shared queue, heaviest first by binning's work
+estimate, ``tile_order`` and ``next_tile``); within a tile, triangles run in submission order, so
+output bytes do not depend on the thread count or on which thread drew which tile.
 
 Rules (as OpenGL implementations, llvmpipe among them):
 - vertices are snapped to 1/256 pixel (``SUBPIXEL_BITS``) and edge functions are exact int64;
@@ -122,11 +123,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
-__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_share",
+__all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_order", "next_tile",
+           "tile_queue",
            "RASTER_TEMPLATE", "MSAA4_POSITIONS", "MSAA4_RANGE"]
 
 # The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
@@ -218,28 +222,46 @@ def _by_work(work):
     return a
 
 
+def tile_queue() -> np.ndarray:
+    """A launch's tile queue for ``next_tile``: one int64, the next place in the order, at 0."""
+    return np.zeros(1, np.int64)
+
+
 @njit(cache=True, nogil=True, error_model="numpy")
-def tile_share(work, part, nparts):
-    """The tiles part ``part`` of ``nparts`` draws: the heaviest tile first to the least loaded
-    part (ties to the lower tile index and the lower part), from the estimated ``work`` per
-    tile (``binning.Bins.work``). Every part computes the same assignment; which thread draws a
-    tile never changes its pixels (a tile's triangles run in submission order)."""
+def tile_order(work):
+    """The tiles with work, heaviest first (ties in tile order): the order ``next_tile`` hands
+    them out in. Every part computes the same order."""
     order = _by_work(work)
-    load = np.zeros(nparts, np.int64)
-    mine = np.empty(work.shape[0], np.int64)
     n = 0
-    for t in order:
-        if work[t] == 0:
-            break  # the rest is empty: nothing to draw, nothing to count
-        p = 0
-        for q in range(1, nparts):
-            if load[q] < load[p]:
-                p = q
-        load[p] += work[t]
-        if p == part:
-            mine[n] = t
-            n += 1
-    return mine[:n]
+    while n < order.shape[0] and work[order[n]] > 0:
+        n += 1
+    return order[:n]
+
+
+@intrinsic
+def _claim(typingctx, queue):
+    """Atomically ``queue[0] += 1``, returning the value before (monotonic ordering: the parts
+    only need distinct places; the tiles they write are joined by ``parallel.run``)."""
+    if not (isinstance(queue, types.Array) and queue.dtype == types.int64 and queue.ndim == 1
+            and queue.layout == "C"):
+        return None
+
+    def codegen(context, builder, sig, args):
+        data = context.make_array(sig.args[0])(context, builder, args[0]).data
+        return builder.atomic_rmw("add", data, ir.Constant(ir.IntType(64), 1), "monotonic")
+
+    return types.int64(queue), codegen
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def next_tile(queue, order):
+    """The next tile for this part from the launch's shared ``queue`` (``tile_queue``), -1 when
+    none is left: a part that runs slower (a busy core, a tile that costs more than estimated)
+    simply takes fewer tiles. ``queue`` must have one element (checked: an empty queue has none)."""
+    if queue.shape[0] < 1:
+        return -1
+    i = _claim(queue)
+    return order[i] if 0 <= i < order.shape[0] else -1
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -306,14 +328,20 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 # that requests none passes empty arrays, which the generated code never reads. ``nprim`` is the
 # number of primitives per instance: gl_PrimitiveID and the triangle ids are ``pid % nprim``
 # (for points and lines ``indices`` has a 4th column, the point's or segment's index, read instead).
+# ``work`` is binning's estimate per tile; ``queue``, the launch's tile queue (``tile_queue``),
+# shared by its parts (so a kernel run again on the same arguments needs a fresh one).
 RASTER_TEMPLATE = '''
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id, nprim, work):
+               draw_id, nprim, work, queue):
     u = _PrUniforms(*ut)
     {prologue}
-    for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work
+    order = tile_order(work)
+    while True:
+        t = next_tile(queue, order)  # tiles from the launch's queue, heaviest first
+        if t < 0:
+            break
         ty = t // ntx
         tx = t - ty * ntx
         tx0 = tx * tile

@@ -11,7 +11,7 @@ from numba import njit as _numba_njit
 
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
-from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, tile_share
+from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
 
 
 def _pr_njit(fn=None, **options):
@@ -82,9 +82,13 @@ def _pr_vertex(part, nparts, n, nv, divs, A_color, A_position, ut, pos_out, var_
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items, tri, tbox, fix, win,
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
-               draw_id, nprim, work):
+               draw_id, nprim, work, queue):
     u = _PrUniforms(*ut)
-    for t in tile_share(work, part, nparts):  # tiles balanced by their estimated work
+    order = tile_order(work)
+    while True:
+        t = next_tile(queue, order)  # tiles from the launch's queue, heaviest first
+        if t < 0:
+            break
         ty = t // ntx
         tx = t - ty * ntx
         tx0 = tx * tile
