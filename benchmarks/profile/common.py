@@ -71,16 +71,15 @@ def restore(args: tuple, before: tuple) -> None:
     args[-1][...] = 0
 
 
-def time_draws(calls: list, kernels: Optional[list] = None, part: int = 0, nparts: int = 1) -> float:
+def time_draws(calls: list, kernels: Optional[list] = None) -> float:
     """This thread's CPU seconds running every captured draw's tile kernel (or ``kernels[i]`` for
-    draw i) on its own arguments, buffers and tile queue restored first: all of its tiles, since
-    the parts share the queue (``part`` and ``nparts`` are passed on as given)."""
+    draw i) on its own arguments, as one part, buffers and tile queue restored first."""
     total = 0.0
     for i, (variant, args, before) in enumerate(calls):
         kernel = kernels[i] if kernels else variant.module._pr_raster
         restore(args, before)
         t = time.thread_time()
-        kernel(part, nparts, *args)
+        kernel(0, 1, *args)
         total += time.thread_time() - t
     return total
 

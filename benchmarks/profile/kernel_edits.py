@@ -88,16 +88,24 @@ def split(src: str) -> str:
                        "    sok = np.empty(tile, np.bool_)\n", 1)
 
 
+def _early_test(src: str) -> tuple[int, int, str, list[str]]:
+    """Where the span loop starts and its body begins, the early depth test's condition, and the
+    body's lines before that test (the interpolation of z and its encoding)."""
+    a = src.index(_LOOP)
+    head = src.index("\n", a) + 1
+    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
+    if m is None:
+        raise SystemExit("the span loop has no early depth test to rewrite")
+    body = [x for x in src[head:m.start()].split("\n") if x.strip() and not x.strip().startswith("#")]
+    return a, head, m.group(1), body
+
+
 def zskip(src: str) -> str:
     """Before each row's span loop, a loop of its own counting the span's pixels that pass the
     depth test (interpolation of z, encoding, comparison: no stores, so LLVM vectorises it); a row
     where none passes is skipped."""
-    a = src.index(_LOOP)
-    head = src.index("\n", a) + 1
-    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
-    body = src[head:m.start()].split("\n")
-    body = [x for x in body if x.strip() and not x.strip().startswith("#")]
-    pre = [_I[4:] + "nvis = 0", _LOOP] + body + [_I + f"nvis += 1 if {m.group(1)} else 0",
+    a, _, cond, body = _early_test(src)
+    pre = [_I[4:] + "nvis = 0", _LOOP] + body + [_I + f"nvis += 1 if {cond} else 0",
                                                _I[4:] + "if nvis == 0:", _I + "xr = xl - 1"]
     return src[:a] + "\n".join(pre) + "\n" + src[a:]
 
@@ -106,15 +114,12 @@ def zscan(src: str) -> str:
     """Each row's span narrowed to its first and last pixel that pass the depth test, found by
     scalar scans from both ends (the same interpolation, encoding and comparison as the span
     loop's; ``o`` still counts from the span's left end, so the bytes are the same)."""
-    a = src.index(_LOOP)
-    head = src.index("\n", a) + 1
-    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
-    body = [x for x in src[head:m.start()].split("\n") if x.strip() and not x.strip().startswith("#")]
+    a, head, cond, body = _early_test(src)
     j = _I[4:]
     pre = [j + "xs = xl", j + "while xs <= xr:", _I + "px = np.uint64(xs)"] + body + [
-        _I + f"if {m.group(1)}:", _I + "    break", _I + "xs += 1",
+        _I + f"if {cond}:", _I + "    break", _I + "xs += 1",
         j + "xe = xr", j + "while xe > xs:", _I + "px = np.uint64(xe)"] + body + [
-        _I + f"if {m.group(1)}:", _I + "    break", _I + "xe -= 1",
+        _I + f"if {cond}:", _I + "    break", _I + "xe -= 1",
         j + "for px in range(np.uint64(xs), np.uint64(xe + 1)):"]
     return src[:a] + "\n".join(pre) + "\n" + src[head:]
 
@@ -124,13 +129,10 @@ def zblock(src: str, b: int = 16) -> str:
     pixel passes the depth test are cut off the span before its loop: each block's test is a
     loop of ``b`` iterations counting the pixels that pass (no stores: LLVM vectorises it). The
     span loop still tests every pixel it runs, from the same ``o``: same bytes."""
-    a = src.index(_LOOP)
-    head = src.index("\n", a) + 1
-    m = re.compile(r"^" + _I + r"if not \((.*)\):\n" + _I + r"    continue\n", re.M).search(src, head)
-    body = [x for x in src[head:m.start()].split("\n") if x.strip() and not x.strip().startswith("#")]
+    a, head, cond, body = _early_test(src)
     j = _I[4:]
     k1, k2 = _I + "    ", _I + "        "
-    count = [k2 + x.strip() for x in body] + [k2 + f"nv += 1 if {m.group(1)} else 0"]
+    count = [k2 + x.strip() for x in body] + [k2 + f"nv += 1 if {cond} else 0"]
     pre = [j + "xs = xl", j + "xe = xr", j + f"if xr - xl >= {2 * b}:",
            _I + f"while xs + {b - 1} <= xr:", k1 + "nv = 0", k1 + f"for k in range({b}):",
            k2 + "px = np.uint64(xs + k)"] + count + [
@@ -142,14 +144,15 @@ def zblock(src: str, b: int = 16) -> str:
     return src[:a] + "\n".join(pre) + "\n" + src[head:]
 
 
+# the edits that rewrite the source's structure rather than substitute patterns
+REWRITES = {"split": split, "zskip": zskip, "zscan": zscan, "zblock": zblock,
+            "zblock8": lambda s: zblock(s, 8)}
+
+
 def edited(src: str, combo: list[str]) -> str:
     for e in combo:
-        if e == "split":
-            src = split(src)
-            continue
-        if e in ("zskip", "zscan", "zblock", "zblock8"):
-            src = {"zskip": zskip, "zscan": zscan, "zblock": zblock,
-                   "zblock8": lambda s: zblock(s, 8)}[e](src)
+        if e in REWRITES:
+            src = REWRITES[e](src)
             continue
         for pat, rep in EDITS[e]:
             src, n = re.subn(pat, rep, src)

@@ -77,10 +77,8 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
 MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order", "next_tile",
-                            "njit",
-                            "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes", "_PrUniforms",
-                            "_PrVec2",
-                            "_PrVec3", "_PrVec4", "_PrDerivatives"})
+                            "njit", "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes",
+                            "_PrUniforms", "_PrVec2", "_PrVec3", "_PrVec4", "_PrDerivatives"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:

@@ -267,7 +267,6 @@ class _Tier:
                 self.pointer = None  # the full kernel compiles now, in this thread (and says why)
             return self.pointer
 
-
     def run(self, draw) -> bool:
         """Run ``draw`` (the quick kernel's); False, with a warning, when the quick kernel fails
         to compile (a bug of ours: the draw then runs the full kernel, which gives the same
