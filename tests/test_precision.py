@@ -86,3 +86,39 @@ def test_float32_agrees_with_llvmpipe(gl):  # noqa: F811 - the fixture of test_s
     covered = ours[..., 3] > 0
     diff = np.abs(ours - theirs).max(-1)[covered]
     assert covered.sum() > 20000 and (diff <= 1).mean() >= 0.999, (diff.max(), (diff <= 1).mean())
+
+
+def _unlit_layers(program, gl_=None):
+    """Overlapping random triangles with per-vertex colours and depths, depth test less (what
+    the bench's large-tris row draws), in ``program``'s precision, or by llvmpipe (``gl_``)."""
+    from pyraster.tools.bench import UNLIT_FS, UNLIT_VS
+
+    rng = np.random.default_rng(7)
+    n = 60
+    centre = rng.uniform(-0.8, 0.8, (n, 1, 2))
+    xy = centre + rng.uniform(-0.5, 0.5, (n, 3, 2))
+    pos = np.concatenate([xy, rng.uniform(-0.9, 0.9, (n, 3, 1))], axis=2).reshape(-1, 3)
+    col = rng.uniform(0.0, 1.0, (3 * n, 3))
+    tris = np.arange(3 * n).reshape(n, 3)
+    if gl_ is not None:
+        got, _ = gl_.render(gl_.program(UNLIT_VS, UNLIT_FS), {"in_position": pos, "in_color": col}, tris,
+                            {"mvp": np.eye(4)}, depth_func="less")
+        return got.astype(np.int32)
+    fb = pr.Framebuffer(GL_W, GL_H).clear((0.0, 0.0, 0.0, 0.0))
+    pr.draw(fb, program, {"position": pos, "color": col}, tris, {"mvp": np.eye(4)})
+    return fb.color.astype(np.int32)
+
+
+def test_float32_colour_conversion_of_an_unlit_shader(gl):  # noqa: F811
+    # The float32 tier converts float32 colour to RGBA8 in float32 (8 lanes of the span loop):
+    # within one step of float64's conversion and of llvmpipe's, on the same pixels.
+    f64, f32 = _unlit_layers(unlit.program), _unlit_layers(in_float32(unlit.program))
+    theirs = _unlit_layers(None, gl)
+    covered = f64[..., 3] > 0
+    assert covered.sum() > 30000
+    for other in (f32, theirs):
+        np.testing.assert_array_equal(other[..., 3] > 0, covered)
+    d64 = np.abs(f32 - f64).max(-1)[covered]
+    dgl = np.abs(f32 - theirs).max(-1)[covered]
+    assert d64.max() <= 1 and (d64 == 0).mean() >= 0.999, (d64.max(), (d64 == 0).mean())
+    assert dgl.max() <= 1 and (dgl == 0).mean() >= 0.999, (dgl.max(), (dgl == 0).mean())

@@ -843,9 +843,10 @@ def color_store(comps: list[str], state, idx: str) -> Store:
     ``packed_rgba8``), rounded once to float32 for rgba32f, encoded to sRGB first for srgb8 (RGB,
     not alpha); only the channels of the colour mask."""
     packed = packed_rgba8(state.color_format, state.color_mask)
+    prec = state.precision
 
     def unorm8(c):
-        lines = unorm8_code(comps[c], c)
+        lines = unorm8_code(comps[c], c, precision=prec)
         return lines + srgb_encode_code(f"ch{c}") if state.color_format == "srgb8" and c < 3 else lines
 
     blend = None
@@ -856,14 +857,14 @@ def color_store(comps: list[str], state, idx: str) -> Store:
     if packed:
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         conv = [x for c in range(4) for x in unorm8(c)]
-        packed_px = " | ".join(f"({unorm_code(f'ch{c}', '255.0', 32)} << np.uint32({8 * c}))"
+        packed_px = " | ".join(f"({unorm_code(f'ch{c}', '255.0', 32, prec)} << np.uint32({8 * c}))"
                                for c in range(4))
         pieces.append((conv + [f"pk = {packed_px}"], [f"color[{idx}] = pk"]))
     else:
         for c in (c for c in range(4) if state.color_mask[c]):
             if state.color_format in UNORM8_FORMATS:
                 pieces.append((unorm8(c),
-                               [f"color[{idx}, {c}] = {unorm_code(f'ch{c}', '255.0', 8)}"]))
+                               [f"color[{idx}, {c}] = {unorm_code(f'ch{c}', '255.0', 8, prec)}"]))
             else:
                 pieces.append(([], [f"color[{idx}, {c}] = np.float32({comps[c]})"]))
     title = f"colour ({state.color_format})"
@@ -874,14 +875,16 @@ def color_store(comps: list[str], state, idx: str) -> Store:
                  code(*[x for _, w in pieces for x in w], title=f"{title}: store"))
 
 
-def target_store(name: str, tg: str, fmt: str, comps: list[str], idx: str) -> Store:
+def target_store(name: str, tg: str, fmt: str, comps: list[str], idx: str,
+                 precision: str = "float64") -> Store:
     """Store ``comps`` into the extra render target of output ``name``, array ``tg`` of format
-    ``fmt``, at ``tg[idx]``. Targets are never blended."""
+    ``fmt``, at ``tg[idx]`` (rgba8 converted in the draw's ``precision``, as the colour).
+    Targets are never blended."""
     ch = ATTACHMENT_FORMATS[fmt][1]
     title = f"output {name!r} ({fmt})"
     if fmt == "rgba8":
-        values = [x for c in range(4) for x in unorm8_code(comps[c], c, f"{tg}c")]
-        writes = [f"{tg}[{idx}, {c}] = {unorm_code(f'{tg}c{c}', '255.0', 8)}" for c in range(4)]
+        values = [x for c in range(4) for x in unorm8_code(comps[c], c, f"{tg}c", precision)]
+        writes = [f"{tg}[{idx}, {c}] = {unorm_code(f'{tg}c{c}', '255.0', 8, precision)}" for c in range(4)]
         return Store(code(*values, title=title), code(*writes, title=f"{title}: store"))
     if fmt == "r32i":
         writes = [f"{tg}[{idx}] = np.int32({comps[0]})"]
@@ -911,7 +914,7 @@ def output_stores(info: ShaderInfo, state, builtin_comps: dict[str, list[str]],
         if name == "color":
             store = color_store(comps, state, idx)
         else:
-            store = target_store(name, targets[name], fmt, comps, idx)
+            store = target_store(name, targets[name], fmt, comps, idx, state.precision)
         values += store.values
         writes += store.writes
     if state.samples > 1 and writes:

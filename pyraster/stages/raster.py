@@ -48,6 +48,7 @@ order                       the tiles with work, heaviest first (``tile_order``)
 t, tx, ty                   tile index, its column and row                                template
 tx0, ty0, tx1, ty1          the tile's first and last pixel (window px)                   template
 nfrag                       fragments written in the tile                                 template
+nrow                        fragments written in the row (int32: 8 float32 lanes)         template
 k, ti                       bin entry; its triangle, a row of ``tri``                     template
 bx0, by0, bx1, by1          the triangle's pixel box within the tile (window px)          template
 i{k}                        the triangle's vertices (rows of fix, win, var)               template
@@ -413,6 +414,10 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # Unsigned: Numba then emits no negative-index wrap-around for the depth and
                     # colour accesses, and LLVM vectorises the span loop (3x on an overdraw fill,
                     # docs/performance.md); the bytes written do not change.
+                    # The row's count in int32: a 64-bit counter in the span loop made LLVM
+                    # vectorise the float32 tier's loops 4 lanes wide instead of 8 (an i64 vector
+                    # takes two AVX2 registers; overdraw-8x's kernel 1.65x, docs/performance.md)
+                    nrow = np.int32(0)
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
                         o = px - np.uint64(xl)
                         {barycentrics}
@@ -422,7 +427,8 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         {weights}
                         {interp}
                         {shade}
-                        nfrag += 1
+                        nrow = np.int32(nrow + 1)
+                    nfrag += nrow
                 c0 += d0
                 c1 += d1
                 c2 += d2

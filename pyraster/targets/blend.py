@@ -141,22 +141,29 @@ def as_blend(blend: Union[None, str, Blend]) -> Optional[Blend]:
 # Code generation of the blend sub-stage (names: raster.py's table)
 
 
-def unorm8_code(value: str, c: int, var: str = "ch") -> list[str]:
+def unorm8_code(value: str, c: int, var: str = "ch", precision: str = "float64") -> list[str]:
     """Channel ``c`` of an RGBA8 value as ``{var}{c}``: clamped to [0, 1] (NaN becomes 0), as
-    every rgba8 store (and the blend's source) converts it."""
+    every rgba8 store (and the blend's source) converts it; in float32 for the float32 tier."""
     v = f"{var}{c}"
     # Numba's max(0.0, NaN) is 0.0, as the select ``v if v > 0.0 else 0.0`` gives, and -0.0 becomes
     # 0.0 either way: the same values, but LLVM emits vmaxpd / vminpd for this form where the
     # selects became compare-and-mask sequences around the packing (fill-8x's tile kernel 1.6x,
     # docs/performance.md section 8).
+    if precision == "float32":
+        # float64 literals would widen the value again, and with it the span loop's lanes
+        return [f"{v} = min(np.float32(1.0), max(np.float32(0.0), np.float32({value})))"]
     return [f"{v} = min(1.0, max(0.0, float({value})))"]
 
 
-def unorm_code(value: str, scale: str, bits: int) -> str:
+def unorm_code(value: str, scale: str, bits: int, precision: str = "float64") -> str:
     """``rint(value * scale)`` as the unsigned integer of ``bits`` bits a buffer stores, for a
     ``value`` already in [0, 1]: converted through int32, which AVX2 does in one instruction
     (vcvttpd2dq) where a direct float -> uint32 conversion takes six; the same integer, since
-    ``scale`` is below 2^31."""
+    ``scale`` is below 2^31. In ``precision`` "float32" the product is a float32 one, as GPUs
+    and llvmpipe convert colour (exact enough for ``scale`` 255: used for colour only, not for
+    the 24-bit depth scale, which float32 cannot hold to the unit)."""
+    if precision == "float32":
+        return f"np.uint{bits}(np.int32(np.rint({value} * np.float32({scale}))))"
     return f"np.uint{bits}(np.int32(np.rint({value} * {scale})))"
 
 

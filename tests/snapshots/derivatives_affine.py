@@ -215,6 +215,10 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # Unsigned: Numba then emits no negative-index wrap-around for the depth and
                     # colour accesses, and LLVM vectorises the span loop (3x on an overdraw fill,
                     # docs/performance.md); the bytes written do not change.
+                    # The row's count in int32: a 64-bit counter in the span loop made LLVM
+                    # vectorise the float32 tier's loops 4 lanes wide instead of 8 (an i64 vector
+                    # takes two AVX2 registers; overdraw-8x's kernel 1.65x, docs/performance.md)
+                    nrow = np.int32(0)
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
                         o = px - np.uint64(xl)
                         l0 = l0s + fa0 * o
@@ -245,7 +249,8 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         color[py, px, 0] = np.float32(o0_0)
                         color[py, px, 1] = np.float32(o0_1)
                         color[py, px, 3] = np.float32(o0_3)
-                        nfrag += 1
+                        nrow = np.int32(nrow + 1)
+                    nfrag += nrow
                 c0 += d0
                 c1 += d1
                 c2 += d2

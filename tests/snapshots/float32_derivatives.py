@@ -227,6 +227,10 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # Unsigned: Numba then emits no negative-index wrap-around for the depth and
                     # colour accesses, and LLVM vectorises the span loop (3x on an overdraw fill,
                     # docs/performance.md); the bytes written do not change.
+                    # The row's count in int32: a 64-bit counter in the span loop made LLVM
+                    # vectorise the float32 tier's loops 4 lanes wide instead of 8 (an i64 vector
+                    # takes two AVX2 registers; overdraw-8x's kernel 1.65x, docs/performance.md)
+                    nrow = np.int32(0)
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
                         o = px - np.uint64(xl)
                         so = np.float32(np.int32(o))
@@ -266,14 +270,15 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         res = _pr_fs(v, u, _PrVec4(px + 0.5, fy, float(z), float(ws)), dv)
                         o0_0, o0_1, o0_2, o0_3 = res
                         # colour (rgba8)
-                        ch0 = min(1.0, max(0.0, float(o0_0)))
-                        ch1 = min(1.0, max(0.0, float(o0_1)))
-                        ch2 = min(1.0, max(0.0, float(o0_2)))
-                        ch3 = min(1.0, max(0.0, float(o0_3)))
-                        pk = (np.uint32(np.int32(np.rint(ch0 * 255.0))) << np.uint32(0)) | (np.uint32(np.int32(np.rint(ch1 * 255.0))) << np.uint32(8)) | (np.uint32(np.int32(np.rint(ch2 * 255.0))) << np.uint32(16)) | (np.uint32(np.int32(np.rint(ch3 * 255.0))) << np.uint32(24))
+                        ch0 = min(np.float32(1.0), max(np.float32(0.0), np.float32(o0_0)))
+                        ch1 = min(np.float32(1.0), max(np.float32(0.0), np.float32(o0_1)))
+                        ch2 = min(np.float32(1.0), max(np.float32(0.0), np.float32(o0_2)))
+                        ch3 = min(np.float32(1.0), max(np.float32(0.0), np.float32(o0_3)))
+                        pk = (np.uint32(np.int32(np.rint(ch0 * np.float32(255.0)))) << np.uint32(0)) | (np.uint32(np.int32(np.rint(ch1 * np.float32(255.0)))) << np.uint32(8)) | (np.uint32(np.int32(np.rint(ch2 * np.float32(255.0)))) << np.uint32(16)) | (np.uint32(np.int32(np.rint(ch3 * np.float32(255.0)))) << np.uint32(24))
                         # colour (rgba8): store
                         color[py, px] = pk
-                        nfrag += 1
+                        nrow = np.int32(nrow + 1)
+                    nfrag += nrow
                 c0 += d0
                 c1 += d1
                 c2 += d2
