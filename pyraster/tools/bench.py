@@ -101,7 +101,10 @@ the cores are free, 1 when other work holds them): a speed-up can be no better t
 
 Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--meshes DIR]
 [--rows a,b] [--quick] [--big] [--outputs] [--threads N] [--scaling [1,2]] [--main-only]
-[--json PATH] [--markdown]``. Without moderngl / EGL only the pyraster columns are filled.
+[--precision float32] [--json PATH] [--markdown]``. Without moderngl / EGL only the pyraster
+columns are filled. ``--precision float32`` draws the scene table's scenes with their programs'
+float32 twins (``Program(..., precision="float32")``: interpolation and depth in llvmpipe's
+precision; the GLSL side is unchanged).
 """
 from __future__ import annotations
 
@@ -1309,6 +1312,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--scaling", nargs="?", const="1,2", default=None, metavar="COUNTS",
                     help="run the scene tables at each thread count (default 1,2), each in a child "
                          "process, and print the speed-up per row")
+    ap.add_argument("--precision", choices=("float64", "float32"), default=None,
+                    help="draw the scene table's scenes with their programs' twins in this precision "
+                         "(Program's precision=; default: each scene's program as it is, float64)")
     ap.add_argument("--main-only", action="store_true", help="only the scene and per-pixel tables")
     ap.add_argument("--json", default=None, metavar="PATH", help="also write the scene rows as JSON")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")
@@ -1363,6 +1369,8 @@ def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional
             rows.append(Row(name, 0, error=f"setup: {type(e).__name__}: {e}"))
             continue
         if isinstance(spec, SceneSpec):
+            if args.precision is not None:
+                spec = in_precision(spec, args.precision)
             rows.append(bench_scene(spec, size, repeat, gl))
         else:  # a multi-pass scene
             rows.append(bench_multipass(spec, repeat, gl))
@@ -1373,6 +1381,18 @@ def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional
         rows[-1].notes.append("3840x2160, pyraster only")
         print("  done big-4k", file=sys.stderr, flush=True)
     return rows
+
+
+def in_precision(spec: SceneSpec, precision: str) -> SceneSpec:
+    """``spec`` drawn by its program's twin in ``precision`` ("float64" or "float32"), noted
+    beside the row when that is not the program's own."""
+    import pyraster as pr
+
+    p = spec.program
+    if p.precision == precision:
+        return spec
+    twin = pr.Program(p.vertex_shader, p.fragment_shader, interpolation=p.interpolation, precision=precision)
+    return dataclasses.replace(spec, program=twin, notes=[*spec.notes, f"precision {precision}"])
 
 
 def _scene_table(rows: list[Row], markdown: bool) -> str:
@@ -1462,7 +1482,7 @@ def write_json(path: str, rows: list[Row], gl: Optional[GLBench],
 def _child_argv(args: argparse.Namespace, threads: int, json_path: str) -> list[str]:
     """The command line of the child that runs the scene tables at ``threads`` threads."""
     out = ["--main-only", "--threads", str(threads), "--json", json_path]
-    for opt in ("size", "repeat", "mesh", "meshes", "rows"):
+    for opt in ("size", "repeat", "mesh", "meshes", "rows", "precision"):
         if getattr(args, opt) is not None:
             out += [f"--{opt}", str(getattr(args, opt))]
     out += [f"--{opt}" for opt in ("quick", "big", "markdown") if getattr(args, opt)]
