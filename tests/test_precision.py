@@ -60,6 +60,17 @@ def test_float32_draws_the_same_pixels_within_one_step_of_colour_and_two_ulps_of
     assert ulps[covered].max() <= 2, ulps[covered].max()
 
 
+def test_float32_unorm_depth_within_one_unit():
+    # The float32 tier scales depth to 24 and 16 bits in float32, as llvmpipe: within one unit
+    # of the float64 tier's exact product, on the same pixels.
+    for fmt in ("depth24", "depth16"):
+        a, b = _phong(phong.program, depth=fmt), _phong(PHONG32, depth=fmt)
+        covered = a.color[..., 3] > 0
+        np.testing.assert_array_equal(covered, b.color[..., 3] > 0)
+        units = np.abs(a.depth.astype(np.int64) - b.depth.astype(np.int64))[covered]
+        assert units.max() <= 1 and (units == 0).mean() > 0.5, (fmt, units.max(), (units == 0).mean())
+
+
 def test_float32_is_the_same_bytes_whatever_the_thread_count():
     one, two = _phong(PHONG32, threads=1), _phong(PHONG32, threads=2)
     assert np.array_equal(one.color, two.color) and np.array_equal(one.depth, two.depth)

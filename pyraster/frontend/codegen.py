@@ -51,7 +51,8 @@ from .analysis import BARY_INPUTS as BARY_FS
 from .analysis import Item, items_code
 from .shader_types import COPY_OPTIONS, ShaderInfo, build_tuple, varying_expr, zeros_expr
 
-__all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
+__all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "DEPTH_ENCODE32", "depth_encode",
+           "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
            "flat_loads", "fragment_inputs", "barycentric_inputs", "depth_offset", "interpolation",
@@ -67,6 +68,17 @@ DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "le
 DEPTH_ENCODE = {"float32": "np.float32({z})",
                 "depth24": unorm_code("{z}", "16777215.0", 32),
                 "depth16": unorm_code("{z}", "65535.0", 16)}
+# The float32 tier's: the unorm scale in float32, as llvmpipe converts depth (float32 products:
+# a 24-bit value within one unit of the float64 tier's exact one), so its span loops stay 8
+# float32 lanes wide; a float64 sample depth (MSAA's zs) is still scaled in float64.
+DEPTH_ENCODE32 = {"float32": "np.float32({z})",
+                  "depth24": unorm_code("{z}", "16777215.0", 32, "float32"),
+                  "depth16": unorm_code("{z}", "65535.0", 16, "float32")}
+
+
+def depth_encode(fmt: str, z: str, precision: str = "float64") -> str:
+    """Depth ``z`` (in [0, 1]) as the depth buffer of format ``fmt`` stores it, in ``precision``."""
+    return (DEPTH_ENCODE32 if precision == "float32" else DEPTH_ENCODE)[fmt].format(z=z)
 
 # Built-in outputs: what each needs per triangle and per pixel (``builtin_outputs``).
 BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
@@ -576,7 +588,7 @@ def coverage(samples: int) -> Coverage:
                     code(*pix, title="coverage of the samples"))
 
 
-def depth_test(func, write: bool, fmt, samples: int) -> Code:
+def depth_test(func, write: bool, fmt, samples: int, precision: str = "float64") -> Code:
     """The depth test ``func`` (a key of DEPTH_FUNCS, None for none) against a depth buffer of
     format ``fmt``: at the centre (a fragment that fails is dropped), or per covered sample
     (MSAA: the mask ``m`` of those that pass; a fragment with none is dropped)."""
@@ -584,7 +596,7 @@ def depth_test(func, write: bool, fmt, samples: int) -> Code:
         if func is None:
             return Code()
         cond = DEPTH_FUNCS[func].format(z="zb", d="depth[py, px]")
-        lines = [f"zb = {DEPTH_ENCODE[fmt].format(z='z')}", block(f"if not ({cond}):", "continue")]
+        lines = [f"zb = {depth_encode(fmt, 'z', precision)}", block(f"if not ({cond}):", "continue")]
         if write:
             lines.append("depth[py, px] = zb")
         return code(*lines, title=f"depth test: {func}, {fmt}")
@@ -595,12 +607,12 @@ def depth_test(func, write: bool, fmt, samples: int) -> Code:
         cond = DEPTH_FUNCS[func].format(z="zb", d=f"depth[py, px, {s}]")
         passed = [f"m |= {1 << s}"] + ([f"depth[py, px, {s}] = zb"] if write else [])
         lines.append(block(f"if cv & {1 << s}:", f"zs = min(max(zr + zo{s}, 0.0), 1.0)",
-                           f"zb = {DEPTH_ENCODE[fmt].format(z='zs')}", block(f"if {cond}:", *passed)))
+                           f"zb = {depth_encode(fmt, 'zs', precision)}", block(f"if {cond}:", *passed)))
     lines.append(block("if m == 0:", "continue"))
     return code(*lines, title=f"depth test per sample: {func}, {fmt}")
 
 
-def stencil_depth_test(func, write: bool, fmt, samples: int = 1) -> Staged:
+def stencil_depth_test(func, write: bool, fmt, samples: int = 1, precision: str = "float64") -> Staged:
     """The stencil test, then the depth test ``func`` (None: none), in GL's order: a fragment
     failing the stencil test takes the face's sfail operation and is dropped, one failing the
     depth test takes dpfail and is dropped, one passing both takes dppass (and writes depth).
@@ -612,12 +624,12 @@ def stencil_depth_test(func, write: bool, fmt, samples: int = 1) -> Staged:
            *(f"sop{k} = stencil_state[sfc, {4 + k}]" for k in range(3)), "srr = sref & srm"]
     if samples > 1:
         return Staged(code(*tri, title="stencil: the face's state"),
-                      stencil_depth_test_samples(func, write, fmt, samples))
+                      stencil_depth_test_samples(func, write, fmt, samples, precision))
     pix = ["sv = np.int64(stencil[py, px])", "svm = sv & srm",
            block(f"if not {stencil_test_code()}:", *stencil_op_code("sop0", "py, px"), "continue")]
     if func is not None:
         cond = DEPTH_FUNCS[func].format(z="zb", d="depth[py, px]")
-        pix += [f"zb = {DEPTH_ENCODE[fmt].format(z='z')}",
+        pix += [f"zb = {depth_encode(fmt, 'z', precision)}",
                 block(f"if not ({cond}):", *stencil_op_code("sop1", "py, px"), "continue")]
     pix += stencil_op_code("sop2", "py, px")
     if func is not None and write:
@@ -626,7 +638,7 @@ def stencil_depth_test(func, write: bool, fmt, samples: int = 1) -> Staged:
                   code(*pix, title=f"stencil test, then depth test: {func}, {fmt}"))
 
 
-def stencil_depth_test_samples(func, write: bool, fmt, samples: int) -> Code:
+def stencil_depth_test_samples(func, write: bool, fmt, samples: int, precision: str = "float64") -> Code:
     """Per covered sample s (``cv``): the stencil test on ``stencil[py, px, s]``, then the depth
     test at the sample's depth (as ``depth_test``'s), each sample taking sfail, dpfail or dppass
     on its own value; ``m`` marks those passing both (a fragment with none is dropped)."""
@@ -638,7 +650,7 @@ def stencil_depth_test_samples(func, write: bool, fmt, samples: int) -> Code:
             after = passed
         else:
             cond = DEPTH_FUNCS[func].format(z="zb", d=f"depth[{idx}]")
-            after = [f"zs = min(max(zr + zo{s}, 0.0), 1.0)", f"zb = {DEPTH_ENCODE[fmt].format(z='zs')}",
+            after = [f"zs = min(max(zr + zo{s}, 0.0), 1.0)", f"zb = {depth_encode(fmt, 'zs', precision)}",
                      block(f"if {cond}:", *passed, *([f"depth[{idx}] = zb"] if write else [])),
                      block("else:", *stencil_op_code("sop1", idx))]
         lines.append(block(f"if cv & {1 << s}:", f"sv = np.int64(stencil[{idx}])", "svm = sv & srm",
@@ -944,11 +956,12 @@ def tile_slots(info: ShaderInfo, state, quick: bool = False) -> dict[str, Code]:
     cov = coverage(state.samples)
     deriv = (derivatives(info, state.interpolation, not quick) if "derivatives" in info.fs_inputs
              else Staged(Code(), Code()))
-    depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples)
+    depth = depth_test(state.depth_func, state.depth_write, state.depth_format, state.samples,
+                       state.precision)
     stencil_load = Code()
     if state.stencil:
         stencil_load, depth = stencil_depth_test(state.depth_func, state.depth_write, state.depth_format,
-                                                 state.samples)
+                                                 state.samples, state.precision)
     shader = fragment_shader(info, state.outputs, state.precision, quick) if run_shader else Code()
     screen = screen_weights(state.precision, state.depth_offset)
     # Fixed-function numbers that change per draw, not per variant, come after the render targets

@@ -160,8 +160,8 @@ def unorm_code(value: str, scale: str, bits: int, precision: str = "float64") ->
     ``value`` already in [0, 1]: converted through int32, which AVX2 does in one instruction
     (vcvttpd2dq) where a direct float -> uint32 conversion takes six; the same integer, since
     ``scale`` is below 2^31. In ``precision`` "float32" the product is a float32 one, as GPUs
-    and llvmpipe convert colour (exact enough for ``scale`` 255: used for colour only, not for
-    the 24-bit depth scale, which float32 cannot hold to the unit)."""
+    and llvmpipe convert (the float32 tier's colour and depth: for the 24-bit depth scale within
+    one unit of the exact product, which float32 cannot always hold)."""
     if precision == "float32":
         return f"np.uint{bits}(np.int32(np.rint({value} * np.float32({scale}))))"
     return f"np.uint{bits}(np.int32(np.rint({value} * {scale})))"

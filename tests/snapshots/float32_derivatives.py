@@ -240,7 +240,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         zr = szr + sdz * so
                         z = min(max(zr, np.float32(0.0)), np.float32(1.0))
                         # depth test: less, depth24
-                        zb = np.uint32(np.int32(np.rint(z * 16777215.0)))
+                        zb = np.uint32(np.int32(np.rint(z * np.float32(16777215.0))))
                         if not (zb < depth[py, px]):
                             continue
                         depth[py, px] = zb
