@@ -61,8 +61,9 @@ def test_float32_draws_the_same_pixels_within_one_step_of_colour_and_two_ulps_of
 
 
 def test_float32_unorm_depth_within_one_unit():
-    # The float32 tier scales depth to 24 and 16 bits in float32, as llvmpipe: within one unit
-    # of the float64 tier's exact product, on the same pixels.
+    # The float32 tier scales depth to 24 and 16 bits in float32, as llvmpipe: on the sphere,
+    # within one unit of the float64 tier's exact product, on the same pixels (its depth there
+    # interpolates to the same float32; in general two ulps more: the next test).
     for fmt in ("depth24", "depth16"):
         a, b = _phong(phong.program, depth=fmt), _phong(PHONG32, depth=fmt)
         covered = a.color[..., 3] > 0
@@ -133,3 +134,36 @@ def test_float32_colour_conversion_of_an_unlit_shader(gl):  # noqa: F811
     dgl = np.abs(f32 - theirs).max(-1)[covered]
     assert d64.max() <= 1 and (d64 == 0).mean() >= 0.999, (d64.max(), (d64 == 0).mean())
     assert dgl.max() <= 1 and (dgl == 0).mean() >= 0.999, (dgl.max(), (dgl == 0).mean())
+
+
+@pytest.mark.parametrize("state", ["blend", "srgb", "mask", "stencil"])
+def test_float32_conversions_under_fixed_function_state(state):
+    # The float32 tier's colour conversion in each store path the state selects (blended,
+    # sRGB-encoded, per channel under a colour mask, after the stencil test with depth24), against
+    # the float64 tier: the same pixels, within one step.
+    rng = np.random.default_rng(11)
+    n = 40
+    xy = rng.uniform(-0.8, 0.8, (n, 1, 2)) + rng.uniform(-0.5, 0.5, (n, 3, 2))
+    pos = np.concatenate([xy, rng.uniform(-0.9, 0.9, (n, 3, 1))], axis=2).reshape(-1, 3)
+    col = rng.uniform(0.0, 1.0, (3 * n, 3))
+    tris = np.arange(3 * n).reshape(n, 3)
+    kw = {"blend": {"blend": "alpha"}, "mask": {"color_mask": (True, False, True, True)},
+          "stencil": {"stencil": pr.Stencil("always", dppass="incr_wrap")}}.get(state, {})
+    out = []
+    for program in (unlit.program, in_float32(unlit.program)):
+        fb = pr.Framebuffer(64, 64, depth="depth24", srgb=state == "srgb", stencil=state == "stencil")
+        fb.clear((0.1, 0.2, 0.3, 0.5))
+        pr.draw(fb, program, {"position": pos, "color": col}, tris, {"mvp": np.eye(4)}, **kw)
+        out.append((fb.color.astype(np.int32), fb.depth.astype(np.int64),
+                    None if fb.stencil is None else fb.stencil.copy()))
+    (c64, d64, s64), (c32, d32, s32) = out
+    drawn = d64 < fb.encode_depth(1.0)
+    assert drawn.sum() > 1500
+    np.testing.assert_array_equal(drawn, d32 < fb.encode_depth(1.0))
+    diff = np.abs(c64 - c32).max(-1)
+    assert diff.max() <= 1 and (diff == 0).mean() >= 0.99, (state, diff.max(), (diff == 0).mean())
+    # depth24: two float32 ulps of interpolation (one unit each at most) and the scale's rounding
+    assert np.abs(d64 - d32).max() <= 3, (state, np.abs(d64 - d32).max())
+    if s64 is not None:
+        np.testing.assert_array_equal(s64, s32)
+
