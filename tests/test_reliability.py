@@ -10,8 +10,9 @@
   this process compiled for the host CPU, float32 colour and depth included: no fastmath, so no
   FMA contraction or reassociation that would depend on the instruction set.
 
-Scenes reuse test_determinism's program and scene (rgba8, depth24), the shared coverage program
-and the built-in diffuse shaders in rgba32f (the one variant this file adds).
+Scenes reuse test_determinism's program and scene (rgba8, depth24), the shared coverage program,
+the built-in diffuse shaders in rgba32f and the unlit shaders in the float32 tier (the two
+variants this file adds).
 """
 from __future__ import annotations
 
@@ -70,10 +71,26 @@ def render_diffuse_scene(W: int = 203, H: int = 157) -> dict:
     return dict(_digest(fb), fragments=s.fragments)
 
 
+def render_float32_scene(W: int = 189, H: int = 143, n: int = 120, seed: int = 9) -> dict:
+    """The float32 tier (8-lane span loops on AVX2): overlapping per-vertex-coloured triangles,
+    larger than tiles, into RGBA8 and depth24, both converted in float32."""
+    from pyraster.shaders import unlit
+
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(-0.9, 0.9, (n, 1, 2)) + rng.uniform(-0.6, 0.6, (n, 3, 2))
+    pos = np.concatenate([xy, rng.uniform(-0.9, 0.9, (n, 3, 1))], axis=2).reshape(-1, 3)
+    col = rng.uniform(0.0, 1.0, (3 * n, 3))
+    prog = pr.Program(unlit.vs, unlit.fs, precision="float32")
+    fb = pr.Framebuffer(W, H, depth="depth24").clear((0.0, 0.0, 0.0, 0.0))
+    s = pr.draw(fb, prog, {"position": pos, "color": col}, np.arange(3 * n).reshape(n, 3), {"mvp": np.eye(4)})
+    return dict(_digest(fb), fragments=s.fragments)
+
+
 def render_all() -> dict:
     det = test_determinism.render()
     return {"determinism": {k: det[k] for k in ("color", "depth", "stats")},
-            "coverage": render_coverage_scene(), "diffuse": render_diffuse_scene()}
+            "coverage": render_coverage_scene(), "diffuse": render_diffuse_scene(),
+            "float32": render_float32_scene()}
 
 
 @pytest.fixture(scope="module")
