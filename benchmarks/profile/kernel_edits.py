@@ -22,6 +22,7 @@ Edits (an edit whose pattern is not in the source stops the run: the code has ch
     inline   the fragment shader IR-inlined into the tile kernel (Numba's ``inline="always"``)
     pack32   float32 tier: the rgba8 clamp and scale in float32 (no change measured alone, with the
              int64 counter; on main with the int32 counter since b077649)
+    c64      float32 tier: the rgba8 clamp and scale in float64 again (pack32's inverse)
     z64      float32 tier: the unorm depth scale in float64 again (as before this edit's commit)
     cnt64    the row's fragment counter as an int64 again (as before b077649): the float32
              tier's span loops then vectorise 4 lanes wide instead of 8
@@ -65,6 +66,9 @@ EDITS = {
     "pack32": [(r"min\(1\.0, max\(0\.0, float\((o\d_\d)\)\)\)",
                 r"min(np.float32(1.0), max(np.float32(0.0), \1))"),
                (r"\* 255\.0\)", "* np.float32(255.0))")],
+    "c64": [(r"min\(np\.float32\(1\.0\), max\(np\.float32\(0\.0\), np\.float32\((o\d_\d)\)\)\)",
+             r"min(1.0, max(0.0, float(\1)))"),
+            (r"\* np\.float32\(255\.0\)\)", "* 255.0)")],
     "z64": [(r"np\.rint\(z \* np\.float32\((\d+\.0)\)\)", r"np.rint(z * \1)")],
     "cnt64": [(r"nrow = np\.int32\(nrow \+ 1\)", "nrow += 1")],
     "inline": [(r"_pr_njit\(_pr_fs_py, \*\*_PR_COPY\)", "_pr_njit(_pr_fs_py, inline='always', **_PR_COPY)")],

@@ -135,10 +135,10 @@ class Program:
         the per-triangle setup once and interpolates the screen barycentrics, depth, 1/w and the
         varyings in float32, as GPUs and llvmpipe do (colour within 1/255 of the float64 image on
         typical scenes), and converts colour and unorm depth to the buffers' formats in float32.
-        Coverage is exact integer arithmetic in both. The fragment shader gets float32 varyings;
-        its arithmetic stays float32 where every operand is (a Python float literal or a
-        uniform is float64 and widens it). A shader that stays float32, such as ``unlit``'s, runs
-        8 lanes wide on AVX2: 1.3-2x faster fill than float64 (README, Speed).
+        Coverage is exact integer arithmetic in both. A shader's own arithmetic is float64 in
+        both (``pr``'s vectors, Python floats and uniforms are float64); one that passes its
+        interpolated values on, such as ``unlit``'s, runs 8 lanes wide on AVX2 in float32:
+        1.3-2x faster fill than float64 (README, Speed).
 
     Examples
     --------
