@@ -484,8 +484,9 @@ def _varying_floats(info: ShaderInfo, precision: str) -> list[str]:
 
 def interpolation(info: ShaderInfo, precision: str = "float64", tuple_v: bool = True) -> Code:
     """Per pixel: each stored varying float interpolated, f{j}, and the tuple ``v`` passed to
-    the fragment shader (float32 in the float32 precision: Numba's ``float`` keeps a float32 one,
-    ``interpolated_types``); without ``tuple_v``
+    the fragment shader (a scalar varying float32 in the float32 precision: Numba's ``float``
+    keeps a float32 one, ``interpolated_types``; a vector one is ``pr``'s vector, whose
+    components are float64 in compiled code); without ``tuple_v``
     (the quick tier, whose ``_pr_shade`` builds ``v``) the floats alone."""
     lines = []
     for j, q in enumerate(info.stored_qualifiers()):
