@@ -166,4 +166,3 @@ def test_float32_conversions_under_fixed_function_state(state):
     assert np.abs(d64 - d32).max() <= 3, (state, np.abs(d64 - d32).max())
     if s64 is not None:
         np.testing.assert_array_equal(s64, s32)
-

@@ -23,7 +23,7 @@ Edits (an edit whose pattern is not in the source stops the run: the code has ch
     pack32   float32 tier: the rgba8 clamp and scale in float32 (no change measured alone, with the
              int64 counter; on main with the int32 counter since b077649)
     c64      float32 tier: the rgba8 clamp and scale in float64 again (pack32's inverse)
-    z64      float32 tier: the unorm depth scale in float64 again (as before this edit's commit)
+    z64      float32 tier: the unorm depth scale in float64 again (as before 157f075)
     cnt64    the row's fragment counter as an int64 again (as before b077649): the float32
              tier's span loops then vectorise 4 lanes wide instead of 8
     zskip    a vectorised pass counting each row's fragments that pass the depth test; rows where
