@@ -20,9 +20,8 @@ Edits (an edit whose pattern is not in the source stops the run: the code has ch
     notex    textured-mesh's texture replaced by a constant colour from the uv
     nonorm   textured-mesh's ``normalize`` removed
     inline   the fragment shader IR-inlined into the tile kernel (Numba's ``inline="always"``)
-    pack32   float32 tier: the rgba8 clamp and scale in float32 (no change measured alone, with the
-             int64 counter; on main with the int32 counter since b077649)
-    c64      float32 tier: the rgba8 clamp and scale in float64 again (pack32's inverse)
+    c64      float32 tier: the rgba8 clamp and scale in float64 again (as before b077649; alone,
+             with the int64 counter, the float32 conversion had measured no change)
     z64      float32 tier: the unorm depth scale in float64 again (as before 157f075)
     cnt64    the row's fragment counter as an int64 again (as before b077649): the float32
              tier's span loops then vectorise 4 lanes wide instead of 8
@@ -63,9 +62,6 @@ EDITS = {
     "nolog": [(_TEXGRAD, "pr.texture_lod(u.texture, v[1], 0.3)")],
     "notex": [(r"texel = " + _TEXGRAD, "texel = pr.vec4(v[1][0], v[1][1], 0.5, 1.0)")],
     "nonorm": [(r"n = pr\.normalize\(v\[0\]\)", "n = v[0]")],
-    "pack32": [(r"min\(1\.0, max\(0\.0, float\((o\d_\d)\)\)\)",
-                r"min(np.float32(1.0), max(np.float32(0.0), \1))"),
-               (r"\* 255\.0\)", "* np.float32(255.0))")],
     "c64": [(r"min\(np\.float32\(1\.0\), max\(np\.float32\(0\.0\), np\.float32\((o\d_\d)\)\)\)",
              r"min(1.0, max(0.0, float(\1)))"),
             (r"\* np\.float32\(255\.0\)\)", "* 255.0)")],

@@ -51,7 +51,7 @@ from .analysis import BARY_INPUTS as BARY_FS
 from .analysis import Item, items_code
 from .shader_types import COPY_OPTIONS, ShaderInfo, build_tuple, varying_expr, zeros_expr
 
-__all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "DEPTH_ENCODE32", "depth_encode",
+__all__ = ["DEPTH_FUNCS", "DEPTH_UNORM", "depth_encode",
            "BUILTIN_NEEDS", "BUILTINS", "packed_rgba8", "module_source",
            "tile_module_source", "vertex_module_source",
            "vertex_kernel", "tile_kernel", "tile_slots", "varying_loads", "screen_weights", "weights",
@@ -65,20 +65,20 @@ __all__ = ["DEPTH_FUNCS", "DEPTH_ENCODE", "DEPTH_ENCODE32", "depth_encode",
 DEPTH_FUNCS = {"never": "False", "less": "{z} < {d}", "equal": "{z} == {d}", "lequal": "{z} <= {d}",
                "greater": "{z} > {d}", "notequal": "{z} != {d}", "gequal": "{z} >= {d}",
                "always": "True"}
-DEPTH_ENCODE = {"float32": "np.float32({z})",
-                "depth24": unorm_code("{z}", "16777215.0", 32),
-                "depth16": unorm_code("{z}", "65535.0", 16)}
-# The float32 tier's: the unorm scale in float32, as llvmpipe converts depth (float32 products:
-# a 24-bit value within one unit of the float64 tier's exact one), so its span loops stay 8
-# float32 lanes wide; a float64 sample depth (MSAA's zs) is still scaled in float64.
-DEPTH_ENCODE32 = {"float32": "np.float32({z})",
-                  "depth24": unorm_code("{z}", "16777215.0", 32, "float32"),
-                  "depth16": unorm_code("{z}", "65535.0", 16, "float32")}
+# The unorm depth formats' scale and storage bits (float32 depth is stored as it is).
+DEPTH_UNORM = {"depth24": ("16777215.0", 32), "depth16": ("65535.0", 16)}
 
 
 def depth_encode(fmt: str, z: str, precision: str = "float64") -> str:
-    """Depth ``z`` (in [0, 1]) as the depth buffer of format ``fmt`` stores it, in ``precision``."""
-    return (DEPTH_ENCODE32 if precision == "float32" else DEPTH_ENCODE)[fmt].format(z=z)
+    """Depth ``z`` (in [0, 1]) as the depth buffer of format ``fmt`` stores it. In the float32
+    tier the unorm scale is a float32, as llvmpipe converts depth (a 24-bit value within one unit
+    of the float64 tier's exact product), so its span loops stay 8 float32 lanes wide; a float64
+    ``z`` (MSAA's per-sample ``zs``) is still scaled exactly, in float64."""
+    if fmt == "float32":
+        return f"np.float32({z})"
+    scale, bits = DEPTH_UNORM[fmt]
+    return unorm_code(z, scale, bits, precision)
+
 
 # Built-in outputs: what each needs per triangle and per pixel (``builtin_outputs``).
 BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set(), "depth_ndc": set(),
