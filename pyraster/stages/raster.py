@@ -416,7 +416,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # docs/performance.md); the bytes written do not change.
                     # The row's count in int32: a 64-bit counter in the span loop made LLVM
                     # vectorise the float32 tier's loops 4 lanes wide instead of 8 (an i64 vector
-                    # takes two AVX2 registers; overdraw-8x's kernel 1.65x, docs/performance.md)
+                    # takes two AVX2 registers; overdraw-8x's kernel 1.3x, docs/performance.md)
                     nrow = np.int32(0)
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
                         o = px - np.uint64(xl)
