@@ -73,7 +73,9 @@ def render_diffuse_scene(W: int = 203, H: int = 157) -> dict:
 
 def render_float32_scene(W: int = 189, H: int = 143, n: int = 120, seed: int = 9) -> dict:
     """The float32 tier (8-lane span loops on AVX2): overlapping per-vertex-coloured triangles,
-    larger than tiles, into RGBA8 and depth24, both converted in float32."""
+    larger than tiles, into RGBA8 and depth24, both converted in float32, and into float32 depth,
+    which keeps every float32 rounding of the interpolation (a row started at the span's first pixel
+    in each tile gave other depth bytes for another tile size)."""
     from pyraster.shaders import unlit
 
     rng = np.random.default_rng(seed)
@@ -81,9 +83,13 @@ def render_float32_scene(W: int = 189, H: int = 143, n: int = 120, seed: int = 9
     pos = np.concatenate([xy, rng.uniform(-0.9, 0.9, (n, 3, 1))], axis=2).reshape(-1, 3)
     col = rng.uniform(0.0, 1.0, (3 * n, 3))
     prog = pr.Program(unlit.vs, unlit.fs, precision="float32")
-    fb = pr.Framebuffer(W, H, depth="depth24").clear((0.0, 0.0, 0.0, 0.0))
-    s = pr.draw(fb, prog, {"position": pos, "color": col}, np.arange(3 * n).reshape(n, 3), {"mvp": np.eye(4)})
-    return dict(_digest(fb), fragments=s.fragments)
+    out = {}
+    for fmt in ("depth24", "float32"):
+        fb = pr.Framebuffer(W, H, depth=fmt).clear((0.0, 0.0, 0.0, 0.0))
+        s = pr.draw(fb, prog, {"position": pos, "color": col}, np.arange(3 * n).reshape(n, 3),
+                    {"mvp": np.eye(4)})
+        out[fmt] = dict(_digest(fb), fragments=s.fragments)
+    return out
 
 
 def render_all() -> dict:
@@ -107,6 +113,15 @@ def test_tile_size_does_not_change_bytes(reference, monkeypatch, tile):
     got = render_all()
     for name in reference:
         assert got[name] == reference[name], f"{name}: different bytes with {tile} px tiles"
+
+
+@pytest.mark.parametrize("tile", [0, 48, 256])
+def test_a_tile_size_that_does_not_divide_the_row_block_is_refused(tile):
+    from pyraster.stages import raster
+
+    with pytest.raises(ValueError, match="tile size must divide raster.ROW_BLOCK"):
+        binning.bin_triangles(np.zeros((1, 4), np.int32), 64, 64, tile)
+    assert raster.ROW_BLOCK % binning.TILE_SIZE == 0
 
 
 # ----------------------------------------------------------------------------------------------

@@ -88,8 +88,8 @@ BUILTIN_NEEDS = {"triangle_id": {"pid"}, "draw_id": set(), "depth_window": set()
 BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
-MODULE_GLOBALS = frozenset({"math", "np", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order", "next_tile",
-                            "njit", "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes",
+MODULE_GLOBALS = frozenset({"math", "np", "ROW_BLOCK", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order",
+                            "next_tile", "njit", "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes",
                             "_PrUniforms", "_PrVec2", "_PrVec3", "_PrVec4", "_PrDerivatives"})
 
 
@@ -108,7 +108,7 @@ from numba import njit as _numba_njit
 
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
-from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
+from pyraster.stages.raster import ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
 
 
 def _pr_njit(fn=None, **options):
@@ -317,7 +317,8 @@ class ScreenWeights(NamedTuple):
 
 def screen_weights(precision: str, offset: bool = False) -> ScreenWeights:
     """The screen barycentrics l0, l1, l2 at the pixel centre, stepped along the row from its
-    first pixel, and the window depth zr interpolated with them, then clamped to [0, 1] as z.
+    first pixel in the block of ``raster.ROW_BLOCK`` columns holding the tile (``xa``), and the
+    window depth zr interpolated with them, then clamped to [0, 1] as z.
 
     In float64 (the default precision) everything is computed from the template's float64 values.
     In float32 (``Program(precision="float32")``, as GPUs and llvmpipe interpolate) the row's
@@ -341,7 +342,7 @@ def screen_weights(precision: str, offset: bool = False) -> ScreenWeights:
         code(*tri, title="float32 precision: slopes, 1/w"),
         code(*(f"sl{k} = np.float32(l{k}s)" for k in range(3)),
              "szr = np.float32(l0s * z0 + l1s * z1 + l2s * z2)"),
-        # o (unsigned, below the tile width) through int32: AVX2 converts int32 lanes to float32
+        # o (unsigned, below ROW_BLOCK) through int32: AVX2 converts int32 lanes to float32
         # in one instruction and has no packed conversion from 64-bit integers (the same value)
         code("so = np.float32(np.int32(o))", *(f"l{k} = sl{k} + sa{k} * so" for k in range(3))),
         code("zr = szr + sdz * so" + (" + spo" if offset else ""),
@@ -547,13 +548,15 @@ def edge_walks(offset: str) -> list[str]:
 
 
 def span_step(offset: str) -> Code:
-    """Per row: the covered span [xl, xr] from the three edge walks (the exact spans
-    ``raster.row_span`` solves with divisions), then each walk stepped to the next row."""
-    lines = ["xl = bx0", "xr = bx1"]
+    """Per row: the covered span [xl, xr] in the tile from the three edge walks (the exact spans
+    ``raster.row_span`` solves with divisions), with ``xs`` its first pixel in the triangle's box
+    whatever the tile (where its interpolation starts), then each walk stepped to the next row."""
+    lines = ["xs = xt", "xr = bx1"]
     for e in range(3):
-        lines += [block(f"if a{e} > 0:", f"xl = max(xl, wq{e} + 1)"),
+        lines += [block(f"if a{e} > 0:", f"xs = max(xs, wq{e} + 1)"),
                   block(f"elif a{e} < 0:", f"xr = min(xr, wq{e})"),
                   block(f"elif c{e}{offset.format(e=e)} < 0:", "xr = bx0 - 1")]
+    lines.append("xl = max(xs, bx0)")
     for e in range(3):
         lines += [f"wq{e} += wg{e}", f"wr{e} += wh{e}", block(f"if wr{e} >= wd{e}:", f"wr{e} -= wd{e}",
                                                                  f"wq{e} += 1")]

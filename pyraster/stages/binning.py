@@ -16,14 +16,15 @@ misses it, which costs the rasterizer a few empty rows, never a wrong pixel.
 """
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 from numba import njit
 
 from . import parallel, scratch
+from .raster import ROW_BLOCK
 
-TILE_SIZE = 128  # px; long rows amortise per-row span setup (64 px was 25% slower); 64 tiles at 1024x1024
+TILE_SIZE = 128  # px, dividing raster.ROW_BLOCK; long rows amortise per-row set-up (64 px was 25% slower)
 CHUNK = 4096  # triangles per binning chunk
 # A triangle's fixed cost in the tile kernel (set-up, bin traversal, row spans), in pixels' worth:
 # only the tile kernel's schedule reads it (``raster.tile_order``), never the output.
@@ -93,8 +94,9 @@ def _bin_one_chunk(tbox, tile, ntx, ntiles):
     return start, items, work[0]
 
 
-def tile_grid(width: int, height: int, tile: int = TILE_SIZE) -> tuple[int, int]:
-    """Number of tiles across and down."""
+def tile_grid(width: int, height: int, tile: Optional[int] = None) -> tuple[int, int]:
+    """Number of tiles across and down (``tile`` None: ``TILE_SIZE``)."""
+    tile = TILE_SIZE if tile is None else tile
     return (width + tile - 1) // tile, (height + tile - 1) // tile
 
 
@@ -113,10 +115,14 @@ class Bins(NamedTuple):
         return int(np.count_nonzero(self.work))  # work > 0 exactly where a tile has a triangle
 
 
-def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: int = TILE_SIZE,
+def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: Optional[int] = None,
                   alloc: Callable[..., np.ndarray] = scratch.fresh) -> Bins:
-    """Bin the triangles with pixel boxes ``tbox`` (T, 4) to the tiles of a width x height frame;
-    ``alloc(name, shape, dtype)`` gives the tile lists (``assembly.assemble``'s ``alloc``)."""
+    """Bin the triangles with pixel boxes ``tbox`` (T, 4) to the tiles of a width x height frame,
+    ``tile`` px square (None: ``TILE_SIZE`` as it is at the call, so that the tests can change
+    it); ``alloc(name, shape, dtype)`` gives the tile lists (``assembly.assemble``'s ``alloc``)."""
+    tile = TILE_SIZE if tile is None else int(tile)
+    if tile < 1 or ROW_BLOCK % tile:
+        raise ValueError(f"tile size must divide raster.ROW_BLOCK ({ROW_BLOCK}), got {tile}")
     ntx, nty = tile_grid(width, height, tile)
     ntiles = ntx * nty
     T = tbox.shape[0]

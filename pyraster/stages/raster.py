@@ -50,6 +50,7 @@ tx0, ty0, tx1, ty1          the tile's first and last pixel (window px)         
 nfrag                       fragments written in the tile                                 template
 nrow                        fragments written in the row (int32: 8 float32 lanes)         template
 k, ti                       bin entry; its triangle, a row of ``tri``                     template
+xt                          the triangle's first pixel column, its box's (window px)      template
 bx0, by0, bx1, by1          the triangle's pixel box within the tile (window px)          template
 i{k}                        the triangle's vertices (rows of fix, win, var)               template
 X{k}, Y{k}                  snapped vertex position (window, 1/256 px)                    template
@@ -59,11 +60,14 @@ af, ia                      twice the signed area (window px^2); its inverse    
 fa{k}, fb{k}                d l_k / dx, d l_k / dy (per px)                               template
 z{k}, q{k}                  vertex depth (window, [0, 1]); 1 / w_clip                     template
 py, px                      pixel row and column (window px; px unsigned)                 template
-xl, xr                      the row's covered pixels (window px)                          coverage
+xl, xr                      the row's covered pixels in the tile (window px)              coverage
+xs                          the row's first covered pixel, whatever the tile (window px)  coverage
+xa                          where the row's interpolation starts: its first pixel in the  template
+                            ROW_BLOCK columns holding the tile
 wq{e}, wr{e}, wg{e}, wh{e}  edge e's x bound on this row, remainder; their steps per row     coverage
 wd{e}                       edge e's divisor, abs(a{e}) (1/256^2 px per px)               coverage
-fy, fx                      centre of row py; of pixel xl (window px)                     template
-l0s, l1s, l2s, o            screen barycentrics at (fx, fy); px - xl                      template
+fy, fx                      centre of row py; of pixel xa (window px)                     template
+l0s, l1s, l2s, o            screen barycentrics at (fx, fy); px - xa                      template
 sa{k}, sq{k}, sdz           float32 precision: fa{k}, q{k}, d z / dx, in float32          screen_weights
 sl{k}, szr, so              float32 precision: l{k}s, the row's first depth; o            screen_weights
 l{k}                        screen (affine) barycentrics at the pixel centre              screen_weights
@@ -133,7 +137,7 @@ from .assembly import SUBPIXEL, SUBPIXEL_BITS
 
 __all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "tile_order", "next_tile",
            "tile_queue",
-           "RASTER_TEMPLATE", "MSAA4_POSITIONS", "MSAA4_RANGE"]
+           "RASTER_TEMPLATE", "MSAA4_POSITIONS", "MSAA4_RANGE", "ROW_BLOCK"]
 
 # The standard 4x multisample pattern, (0.375, 0.125), (0.875, 0.375), (0.125, 0.625),
 # (0.625, 0.875) as llvmpipe has it, with y measured up from the pixel's bottom edge (GL window
@@ -142,6 +146,10 @@ __all__ = ["SUBPIXEL", "SUBPIXEL_BITS", "edge_setup", "edge_walk", "row_span", "
 # our rows; all on the 1/256 grid, so per-sample coverage uses the exact integer edge functions.
 MSAA4_POSITIONS = ((96, 224), (224, 160), (32, 96), (160, 32))
 MSAA4_RANGE = (32, 224)  # the extreme offsets on either axis, for pixel boxes (assembly.assemble)
+# The tile kernel interpolates a row from its first pixel in each block of ROW_BLOCK columns, a
+# fixed grid, so that no pixel's value depends on the tile size; a tile must lie in one block (its
+# size divides ROW_BLOCK: binning.bin_triangles checks), and the default tile is one block.
+ROW_BLOCK = 128  # a power of two: a block's first column is x & -ROW_BLOCK
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -317,7 +325,8 @@ def row_span(lo, hi, a0, c0, a1, c1, a2, c2):
 #   {prologue} per-draw bindings: the extra render targets, built-in outputs' constants
 #   {load}     per triangle: the varyings the fragment shader reads, derivative slopes, sample
 #              offsets (MSAA), built-in outputs' setup
-#   {span}     the row's covered pixels [xl, xr]: at centres, or the union over the samples (MSAA)
+#   {span}     the row's covered pixels [xl, xr] in the tile, and its first one xs whatever the
+#              tile: at centres, or the union over the samples (MSAA)
 #   {row}      per row: the row's screen barycentrics in the draw's precision (float32 only)
 #   {barycentrics}  per pixel: the screen barycentrics l0, l1, l2
 #   {coverage} per-pixel sample coverage mask ``cv`` (MSAA only)
@@ -353,7 +362,8 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
         nfrag = 0
         for k in range(bin_start[t], bin_start[t + 1]):
             ti = bin_items[k]
-            bx0 = max(tbox[ti, 0], tx0)
+            xt = tbox[ti, 0]
+            bx0 = max(xt, tx0)
             by0 = max(tbox[ti, 1], ty0)
             bx1 = min(tbox[ti, 2], tx1)
             by1 = min(tbox[ti, 3], ty1)
@@ -406,7 +416,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                 {span}
                 if xl <= xr:
                     fy = py + 0.5
-                    fx = xl + 0.5
+                    # Interpolated from the span's first pixel in its block of ROW_BLOCK columns
+                    # (a tile lies in one), not in the tile: no pixel's rounding, float32's above
+                    # all, depends on the tile size. At the default tile size, xa == xl.
+                    xa = max(xs, xl & -ROW_BLOCK)
+                    fx = xa + 0.5
                     l0s = ((xf2 - xf1) * (fy - yf1) - (yf2 - yf1) * (fx - xf1)) * ia
                     l1s = ((xf0 - xf2) * (fy - yf2) - (yf0 - yf2) * (fx - xf2)) * ia
                     l2s = ((xf1 - xf0) * (fy - yf0) - (yf1 - yf0) * (fx - xf0)) * ia
@@ -419,7 +433,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # takes two AVX2 registers; overdraw-8x's kernel 1.3x, docs/performance.md)
                     nrow = np.int32(0)
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
-                        o = px - np.uint64(xl)
+                        o = px - np.uint64(xa)
                         {barycentrics}
                         {coverage}
                         {window_depth}

@@ -11,7 +11,7 @@ from numba import njit as _numba_njit
 
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
-from pyraster.stages.raster import SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
+from pyraster.stages.raster import ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
 
 
 def _pr_njit(fn=None, **options):
@@ -98,7 +98,8 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
         nfrag = 0
         for k in range(bin_start[t], bin_start[t + 1]):
             ti = bin_items[k]
-            bx0 = max(tbox[ti, 0], tx0)
+            xt = tbox[ti, 0]
+            bx0 = max(xt, tx0)
             by0 = max(tbox[ti, 1], ty0)
             bx1 = min(tbox[ti, 2], tx1)
             by1 = min(tbox[ti, 3], ty1)
@@ -171,26 +172,27 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             wq2, wr2, wg2, wh2, wd2 = edge_walk(a2, c2, d2)
             for py in range(by0, by1 + 1):
                 # coverage: the row's span
-                xl = bx0
+                xs = xt
                 xr = bx1
                 if a0 > 0:
-                    xl = max(xl, wq0 + 1)
+                    xs = max(xs, wq0 + 1)
                 elif a0 < 0:
                     xr = min(xr, wq0)
                 elif c0 < 0:
                     xr = bx0 - 1
                 if a1 > 0:
-                    xl = max(xl, wq1 + 1)
+                    xs = max(xs, wq1 + 1)
                 elif a1 < 0:
                     xr = min(xr, wq1)
                 elif c1 < 0:
                     xr = bx0 - 1
                 if a2 > 0:
-                    xl = max(xl, wq2 + 1)
+                    xs = max(xs, wq2 + 1)
                 elif a2 < 0:
                     xr = min(xr, wq2)
                 elif c2 < 0:
                     xr = bx0 - 1
+                xl = max(xs, bx0)
                 wq0 += wg0
                 wr0 += wh0
                 if wr0 >= wd0:
@@ -208,7 +210,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     wq2 += 1
                 if xl <= xr:
                     fy = py + 0.5
-                    fx = xl + 0.5
+                    # Interpolated from the span's first pixel in its block of ROW_BLOCK columns
+                    # (a tile lies in one), not in the tile: no pixel's rounding, float32's above
+                    # all, depends on the tile size. At the default tile size, xa == xl.
+                    xa = max(xs, xl & -ROW_BLOCK)
+                    fx = xa + 0.5
                     l0s = ((xf2 - xf1) * (fy - yf1) - (yf2 - yf1) * (fx - xf1)) * ia
                     l1s = ((xf0 - xf2) * (fy - yf2) - (yf0 - yf2) * (fx - xf2)) * ia
                     l2s = ((xf1 - xf0) * (fy - yf0) - (yf1 - yf0) * (fx - xf0)) * ia
@@ -220,7 +226,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                     # takes two AVX2 registers; overdraw-8x's kernel 1.3x, docs/performance.md)
                     nrow = np.int32(0)
                     for px in range(np.uint64(xl), np.uint64(xr + 1)):
-                        o = px - np.uint64(xl)
+                        o = px - np.uint64(xa)
                         l0 = l0s + fa0 * o
                         l1 = l1s + fa1 * o
                         l2 = l2s + fa2 * o
