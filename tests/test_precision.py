@@ -72,6 +72,35 @@ def test_float32_unorm_depth_within_one_unit():
         assert units.max() <= 1 and (units == 0).mean() > 0.5, (fmt, units.max(), (units == 0).mean())
 
 
+@pr.vertex
+def _const_vs(a, u):
+    return a.position, pr.varyings(c=a.color, s=pr.noperspective(a.color.x))
+
+
+@pr.fragment
+def _const_fs(v, u):
+    return pr.vec4(v.c.x, v.c.y, v.s, 1.0)
+
+
+def test_float32_interpolates_a_value_equal_at_the_vertices_to_that_value():
+    # as a GPU's plane equations, t0 + b1 (t1 - t0) + b2 (t2 - t0): exact where t0 == t1 == t2 (the
+    # weighted sum b0 t + b1 t + b2 t missed by an ulp here and there, whose weights sum to 1 only
+    # to a few ulps: flat shading by equal corners and additive strips showed it)
+    rng = np.random.default_rng(3)
+    n = 40
+    xy = rng.uniform(-0.9, 0.9, (n, 1, 2)) + rng.uniform(-0.5, 0.5, (n, 3, 2))
+    w = rng.uniform(0.5, 4.0, (n, 3, 1))  # in perspective: the weights are quotients
+    pos = np.concatenate([xy * w, rng.uniform(-0.5, 0.5, (n, 3, 1)) * w, w], axis=2).reshape(-1, 4)
+    col = np.repeat(rng.uniform(0.0, 1.0, (n, 1, 3)), 3, axis=1).reshape(-1, 3)
+    fb = pr.Framebuffer(97, 83, color="rgba32f", depth=None).clear((0.0, 0.0, 0.0, 0.0))
+    prog = pr.Program(_const_vs, _const_fs, precision="float32")
+    pr.draw(fb, prog, {"position": pos, "color": col}, np.arange(3 * n).reshape(n, 3), depth_func=None)
+    got = fb.color[fb.color[..., 3] > 0][:, :3]
+    assert got.shape[0] > 3000
+    allowed = {tuple(np.float32(c[[0, 1, 0]])) for c in col[::3]}
+    assert {tuple(c) for c in got} <= allowed
+
+
 def test_float32_is_the_same_bytes_whatever_the_thread_count():
     one, two = _phong(PHONG32, threads=1), _phong(PHONG32, threads=2)
     assert np.array_equal(one.color, two.color) and np.array_equal(one.depth, two.depth)

@@ -302,10 +302,12 @@ class Staged(NamedTuple):
 
 def varying_loads(nvar: int, precision: str = "float64") -> Code:
     """Per triangle: stored varying float j at vertex k, as t{j}_{k} (rounded to float32 in the
-    float32 precision)."""
+    float32 precision, with dt{j}_1, dt{j}_2 its differences from vertex 0: ``interpolation``)."""
     load = "np.float32(var[i{k}, {j}])" if precision == "float32" else "var[i{k}, {j}]"
-    return code(*(f"t{j}_{k} = " + load.format(j=j, k=k) for j in range(nvar) for k in range(3)),
-                title="varyings at the vertices")
+    lines = [f"t{j}_{k} = " + load.format(j=j, k=k) for j in range(nvar) for k in range(3)]
+    if precision == "float32":
+        lines += [f"dt{j}_{k} = t{j}_{k} - t{j}_0" for j in range(nvar) for k in (1, 2)]
+    return code(*lines, title="varyings at the vertices")
 
 
 class ScreenWeights(NamedTuple):
@@ -488,15 +490,22 @@ def interpolation(info: ShaderInfo, precision: str = "float64", tuple_v: bool = 
     the fragment shader (a scalar varying float32 in the float32 precision: Numba's ``float``
     keeps a float32 one, ``interpolated_types``; a vector one is ``pr``'s vector, whose
     components are float64 in compiled code); without ``tuple_v``
-    (the quick tier, whose ``_pr_shade`` builds ``v``) the floats alone."""
+    (the quick tier, whose ``_pr_shade`` builds ``v``) the floats alone.
+
+    float32 interpolates from vertex 0 along the differences, t0 + b1 (t1 - t0) + b2 (t2 - t0),
+    as a GPU's plane equations do: a value equal at the three vertices is that value at every
+    pixel (b0 t + b1 t + b2 t is not, in float32: the weights' sum is 1 only to a few ulps).
+    float64 keeps the weighted sum, whose ulps vanish when stored (and whose bytes it keeps)."""
     lines = []
+    f32 = precision == "float32"
     for j, q in enumerate(info.stored_qualifiers()):
-        if q == "smooth":
-            lines.append(f"f{j} = b0 * t{j}_0 + b1 * t{j}_1 + b2 * t{j}_2")
-        elif q == "noperspective":  # screen-linear: the screen barycentrics
-            lines.append(f"f{j} = l0 * t{j}_0 + l1 * t{j}_1 + l2 * t{j}_2")
-        else:
+        w = {"smooth": "b", "noperspective": "l"}.get(q)  # noperspective: the screen barycentrics
+        if w is None:
             lines.append(f"f{j} = tf{j}")
+        elif f32:
+            lines.append(f"f{j} = t{j}_0 + {w}1 * dt{j}_1 + {w}2 * dt{j}_2")
+        else:
+            lines.append(f"f{j} = {w}0 * t{j}_0 + {w}1 * t{j}_1 + {w}2 * t{j}_2")
     if tuple_v:
         lines.append(f"v = {varyings_tuple(info, _varying_floats(info, precision))}")
     return code(*lines, title="interpolation")

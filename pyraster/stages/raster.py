@@ -73,6 +73,7 @@ sl{k}, szr, so              float32 precision: l{k}s, the row's first depth; o  
 l{k}                        screen (affine) barycentrics at the pixel centre              screen_weights
 zr, z                       depth at the centre (window); clamped to [0, 1]               screen_weights
 t{j}_{k}                    stored varying float j at vertex k                            varying_loads
+dt{j}_{k}                   float32 precision: t{j}_{k} - t{j}_0, k = 1, 2                varying_loads
 sx, sy                      slopes of s = sum l_k q_k (per px)                            derivatives
 nx{j}, ny{j}                slopes of N_j = sum l_k q_k t{j}_k (per px)                   derivatives
 dx{j}, dy{j}                d f_j / dx, d f_j / dy (per px)                               derivatives

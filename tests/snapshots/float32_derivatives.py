@@ -165,6 +165,12 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
             t2_0 = np.float32(var[i0, 2])
             t2_1 = np.float32(var[i1, 2])
             t2_2 = np.float32(var[i2, 2])
+            dt0_1 = t0_1 - t0_0
+            dt0_2 = t0_2 - t0_0
+            dt1_1 = t1_1 - t1_0
+            dt1_2 = t1_2 - t1_0
+            dt2_1 = t2_1 - t2_0
+            dt2_2 = t2_2 - t2_0
             # derivatives: slopes
             sx = fa0 * q0 + fa1 * q1 + fa2 * q2
             nx0 = fa0 * q0 * t0_0 + fa1 * q1 * t0_1 + fa2 * q2 * t0_2
@@ -260,9 +266,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         b1 = w1 * iw
                         b2 = w2 * iw
                         # interpolation
-                        f0 = b0 * t0_0 + b1 * t0_1 + b2 * t0_2
-                        f1 = b0 * t1_0 + b1 * t1_1 + b2 * t1_2
-                        f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
+                        f0 = t0_0 + b1 * dt0_1 + b2 * dt0_2
+                        f1 = t1_0 + b1 * dt1_1 + b2 * dt1_2
+                        f2 = t2_0 + b1 * dt2_1 + b2 * dt2_2
                         v = (_PrVec3(float(f0), float(f1), float(f2)), )
                         # derivatives
                         dx0 = (nx0 - f0 * sx) * iw
