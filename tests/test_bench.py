@@ -69,13 +69,13 @@ def test_bench_quick_runs() -> None:
 def test_bench_scaling_runs_one_child_per_thread_count() -> None:
     rows = "small-scene,overdraw-8x"
     p = subprocess.run([sys.executable, "-m", "pyraster.bench", "--quick", "--markdown", "--scaling",
-                        "--rows", rows, "--precision", "float32"],
+                        "--rows", rows, "--precision", "float64"],
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stdout + p.stderr
     for n in (1, 2):  # each child's header: Numba's threads and llvmpipe's
         assert f" {n} threads; GL: " in p.stdout and f"LP_NUM_THREADS={n}" in p.stdout, p.stdout
-    # --precision reaches the children: each drew both rows with the float32 twins
-    assert p.stdout.count("; precision float32") == 4, p.stdout
+    # --precision reaches the children: each drew both rows with the float64 twins
+    assert p.stdout.count("; precision float64") == 4, p.stdout
     scaling = _tables(p.stdout)["scene"]  # the child tables share the header; the last one wins
     assert "pyraster speed-up 1->2" in scaling["__header__"], p.stdout
     for name in rows.split(","):

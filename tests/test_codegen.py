@@ -79,10 +79,12 @@ def gradient_fs(v, u, frag_coord, d):
 HERE = Path(__file__).parent
 ROOT = HERE.parent
 SNAPSHOTS = HERE / "snapshots"
-PLAIN = pr.Program(plain_vs, plain_fs)
-CUTOUT = pr.Program(plain_vs, cutout_fs)
-POSITION = pr.Program(position_vs, position_fs)
-GRADIENT = pr.Program(plain_vs, gradient_fs, interpolation="affine")
+# float64 for the snapshots of the template's paths (the default float32 tier's own lines:
+# float32_derivatives, GRADIENT32)
+PLAIN = pr.Program(plain_vs, plain_fs, precision="float64")
+CUTOUT = pr.Program(plain_vs, cutout_fs, precision="float64")
+POSITION = pr.Program(position_vs, position_fs, precision="float64")
+GRADIENT = pr.Program(plain_vs, gradient_fs, interpolation="affine", precision="float64")
 GRADIENT32 = pr.Program(plain_vs, gradient_fs, precision="float32")
 BUILTINS = ("triangle_id", "draw_id", "depth_linear", "depth_window", "depth_ndc", "normal",
             "barycentric", "uv")

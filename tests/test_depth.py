@@ -31,8 +31,10 @@ def fs_checker(v, u, frag):
     return (v[0][0], v[0][1], v[0][2], 1.0)
 
 
-PROG = pr.Program(vs, fs)
-CHECKER = pr.Program(vs, fs_checker)
+# float64: these tests pin depth to the bit (the formats' exact round trip, ties, the depth
+# functions); the float32 tier's depth is within 2 float32 ulps of it (tests/test_precision.py).
+PROG = pr.Program(vs, fs, precision="float64")
+CHECKER = pr.Program(vs, fs_checker, precision="float64")
 W = H = 8
 FUNCS = {"never": np.zeros_like, "less": np.less, "equal": np.equal, "lequal": np.less_equal,
          "greater": np.greater, "notequal": np.not_equal, "gequal": np.greater_equal,

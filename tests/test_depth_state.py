@@ -259,10 +259,11 @@ def test_depth_clamp_is_for_triangles():
 def test_polygon_offset_in_float32_precision():
     """Program(precision="float32") adds the same offset, rounded once to float32."""
     prog32 = pr.Program(clip_vs, color_fs, precision="float32")
+    prog64 = pr.Program(clip_vs, color_fs, precision="float64")
     pos, colors = _triangles(np.random.default_rng(9), 8)
     for fmt in ("depth24", "float32"):
         got = {}
-        for prog in (PROG, prog32):
+        for prog in (prog64, prog32):
             fbs = [pr.Framebuffer(SIZE, SIZE, depth=fmt) for _ in range(2)]
             for fb, offset in zip(fbs, (None, (1.5, 4.0))):
                 pr.draw(fb, prog, {"position": pos, "color": colors}, depth_func="always",

@@ -1,9 +1,9 @@
-"""The float32 precision tier (``Program(precision="float32")``) against the float64 default,
+"""The float32 precision tier (the default, ``Program(precision="float32")``) against float64,
 exact references and llvmpipe.
 
-float64 keeps every exactness test in the other files (it is the default they run with). float32
-rounds the triangle's setup once per triangle and row and interpolates in float32, as GPUs and
-llvmpipe do; coverage stays exact integer arithmetic, so the pixels drawn are the same.
+float64 (``precision="float64"``) keeps every exactness test in the other files, which ask for it.
+float32 rounds the triangle's setup once per triangle and row and interpolates in float32, as
+GPUs and llvmpipe do; coverage stays exact integer arithmetic, so the pixels drawn are the same.
 """
 from __future__ import annotations
 
@@ -17,12 +17,22 @@ from pyraster import lighting, scene
 from pyraster.shaders import phong, unlit
 
 
-def in_float32(program: pr.Program) -> pr.Program:
+def in_precision(program: pr.Program, precision: str) -> pr.Program:
     return pr.Program(program.vertex_shader, program.fragment_shader,
-                      interpolation=program.interpolation, precision="float32")
+                      interpolation=program.interpolation, precision=precision)
+
+
+def in_float32(program: pr.Program) -> pr.Program:
+    return in_precision(program, "float32")
+
+
+def in_float64(program: pr.Program) -> pr.Program:
+    return in_precision(program, "float64")
 
 
 PHONG32 = in_float32(phong.program)
+PHONG64 = in_float64(phong.program)
+UNLIT64 = in_float64(unlit.program)
 SPHERE_V, SPHERE_F = scene.icosphere(3)
 
 
@@ -48,7 +58,7 @@ def test_precision_is_checked():
 
 
 def test_float32_draws_the_same_pixels_within_one_step_of_colour_and_two_ulps_of_depth():
-    a, b = _phong(phong.program), _phong(PHONG32)
+    a, b = _phong(PHONG64), _phong(PHONG32)
     np.testing.assert_array_equal(a.color[..., 3] > 0, b.color[..., 3] > 0)  # exact coverage
     covered = a.color[..., 3] > 0
     assert covered.sum() > 20000
@@ -65,7 +75,7 @@ def test_float32_unorm_depth_within_one_unit():
     # within one unit of the float64 tier's exact product, on the same pixels (its depth there
     # interpolates to the same float32; in general two ulps more: the next test).
     for fmt in ("depth24", "depth16"):
-        a, b = _phong(phong.program, depth=fmt), _phong(PHONG32, depth=fmt)
+        a, b = _phong(PHONG64, depth=fmt), _phong(PHONG32, depth=fmt)
         covered = a.color[..., 3] > 0
         np.testing.assert_array_equal(covered, b.color[..., 3] > 0)
         units = np.abs(a.depth.astype(np.int64) - b.depth.astype(np.int64))[covered]
@@ -107,7 +117,7 @@ def test_float32_is_the_same_bytes_whatever_the_thread_count():
 
 
 def test_float32_perspective_interpolation_at_a_grazing_angle():
-    err64, _ = _render_u(VARYING, 64)
+    err64, _ = _render_u(in_float64(VARYING), 64)
     err32, covered = _render_u(in_float32(VARYING), 64)
     assert covered.sum() > 800
     # Measured, u in [0, 1] stored in an rgba32f target: float64 2.3e-8 (the target's own
@@ -153,7 +163,7 @@ def _unlit_layers(program, gl_=None):
 def test_float32_colour_conversion_of_an_unlit_shader(gl):  # noqa: F811
     # The float32 tier converts float32 colour to RGBA8 in float32 (8 lanes of the span loop):
     # within one step of float64's conversion and of llvmpipe's, on the same pixels.
-    f64, f32 = _unlit_layers(unlit.program), _unlit_layers(in_float32(unlit.program))
+    f64, f32 = _unlit_layers(UNLIT64), _unlit_layers(in_float32(unlit.program))
     theirs = _unlit_layers(None, gl)
     covered = f64[..., 3] > 0
     assert covered.sum() > 30000
@@ -179,7 +189,7 @@ def test_float32_conversions_under_fixed_function_state(state):
     kw = {"blend": {"blend": "alpha"}, "mask": {"color_mask": (True, False, True, True)},
           "stencil": {"stencil": pr.Stencil("always", dppass="incr_wrap")}}.get(state, {})
     out = []
-    for program in (unlit.program, in_float32(unlit.program)):
+    for program in (UNLIT64, in_float32(unlit.program)):
         fb = pr.Framebuffer(64, 64, depth="depth24", srgb=state == "srgb", stencil=state == "stencil")
         fb.clear((0.1, 0.2, 0.3, 0.5))
         pr.draw(fb, program, {"position": pos, "color": col}, tris, {"mvp": np.eye(4)}, **kw)

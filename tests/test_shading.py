@@ -42,6 +42,9 @@ LIGHTS = [lighting.directional((0.4, 0.6, 1.0), (0.8, 0.8, 0.75)),
           lighting.directional((-1.0, -0.2, 0.3), (0.2, 0.3, 0.6))]
 MATERIAL = lighting.Material(color=(0.7, 0.5, 0.3), ka=0.15, kd=0.6, ks=0.5, shininess=24.0, alpha=0.75)
 SPHERE_V, SPHERE_F = scene.icosphere(2)  # 320 triangles, vertex normals = positions
+# float64 where a test holds a lighting model to 1e-6 against its float64 reference through
+# fall-offs as steep as a spot light's cone (the float32 tier's interpolation: 1.4e-6 there)
+PHONG64 = pr.Program(phong.vs, phong.fs, precision="float64")
 
 
 def _fb() -> pr.Framebuffer:
@@ -201,7 +204,7 @@ def test_spot_light_cone_per_pixel():
                          ("fill", [fill])):
         u = _uniforms(lights=lights)
         fb = _fb()
-        pr.draw(fb, phong.program, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
+        pr.draw(fb, PHONG64, {"position": SPHERE_V, "normal": SPHERE_V}, SPHERE_F, u, cull="back")
         n_eye = SPHERE_V @ u["normal_matrix"].T
         ref = ref_shade(interp(p_eye, SPHERE_F, tri, bary), _unit(interp(n_eye, SPHERE_F, tri, bary)),
                         MATERIAL.color, u)

@@ -18,7 +18,7 @@ from .vectors import VECTORS
 
 __all__ = ["Program", "vertex", "fragment", "PRECISIONS", "as_uniforms", "as_attributes"]
 
-PRECISIONS = ("float64", "float32")  # of per-pixel interpolation and depth (``Program``)
+PRECISIONS = ("float32", "float64")  # of per-pixel interpolation and depth (``Program``)
 
 
 def vertex(fn: Callable) -> Callable:
@@ -129,26 +129,28 @@ class Program:
     interpolation : {"perspective", "affine"}
         How varyings are interpolated: perspective-correct (as OpenGL's ``smooth``) or linearly
         in screen space (``noperspective``), for comparison.
-    precision : {"float64", "float32"}
-        The arithmetic of interpolation and depth per pixel. "float64" (the default) keeps the
-        exactness the accuracy studies measure, also for huge coordinate ranges; "float32" rounds
-        the per-triangle setup once and interpolates the screen barycentrics, depth, 1/w and the
-        varyings in float32, as GPUs and llvmpipe do (colour within 1/255 of the float64 image on
-        typical scenes), and converts colour and unorm depth to the buffers' formats in float32.
-        Coverage is exact integer arithmetic in both. A shader's own arithmetic is float64 in
-        both (``pr``'s vectors, Python floats and uniforms are float64); one that passes its
-        interpolated values on, such as ``unlit``'s, runs 8 lanes wide on AVX2 in float32:
-        1.3-2x faster fill than float64 (README, Speed).
+    precision : {"float32", "float64"}
+        The arithmetic of interpolation and depth per pixel. "float32" (the default) rounds the
+        per-triangle setup once and interpolates the screen barycentrics, depth, 1/w and the
+        varyings in float32, as GPUs and llvmpipe do (colour within 1/255 of the float64 image
+        and of llvmpipe, depth within 2 float32 ulps of float64's), and converts colour and unorm
+        depth to the buffers' formats in float32; no frame measured slower than float64, fill
+        1.3-2x faster (README, "Precision"). "float64" keeps the exactness the accuracy studies
+        measure (perspective error 2e-8 at grazing angles), also for huge coordinate ranges and
+        scenes far from the origin. Coverage is exact integer arithmetic in both, and a shader's
+        own arithmetic is float64 in both (``pr``'s vectors, Python floats and uniforms).
 
     Examples
     --------
     >>> from pyraster.shaders import unlit
-    >>> Program(unlit.vs, unlit.fs, precision="float32")
+    >>> Program(unlit.vs, unlit.fs)
     Program(vs, fs, interpolation='perspective', precision='float32')
+    >>> Program(unlit.vs, unlit.fs, precision="float64").precision
+    'float64'
     """
 
     def __init__(self, vertex_shader: Callable, fragment_shader: Callable,
-                 interpolation: str = "perspective", precision: str = "float64") -> None:
+                 interpolation: str = "perspective", precision: str = "float32") -> None:
         for fn, want in ((vertex_shader, "vertex"), (fragment_shader, "fragment")):
             if not callable(fn):
                 raise TypeError(f"{want} shader must be a function, got {type(fn).__name__}")

@@ -101,10 +101,10 @@ the cores are free, 1 when other work holds them): a speed-up can be no better t
 
 Run ``python -m pyraster.bench [--size 1024] [--repeat 15] [--mesh PATH] [--meshes DIR]
 [--rows a,b] [--quick] [--big] [--outputs] [--threads N] [--scaling [1,2]] [--main-only]
-[--precision float32] [--json PATH] [--markdown]``. Without moderngl / EGL only the pyraster
-columns are filled. ``--precision float32`` draws the scene table's scenes with their programs'
-float32 twins (``Program(..., precision="float32")``: interpolation and depth in llvmpipe's
-precision; the GLSL side is unchanged).
+[--precision float64] [--json PATH] [--markdown]``. Without moderngl / EGL only the pyraster
+columns are filled. The scenes' programs are float32, the default (``Program``'s
+``precision``: interpolation and depth in llvmpipe's precision); ``--precision float64`` draws
+the scene table's scenes with their programs' float64 twins (the GLSL side is unchanged).
 """
 from __future__ import annotations
 
@@ -1312,9 +1312,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--scaling", nargs="?", const="1,2", default=None, metavar="COUNTS",
                     help="run the scene tables at each thread count (default 1,2), each in a child "
                          "process, and print the speed-up per row")
-    ap.add_argument("--precision", choices=("float64", "float32"), default=None,
+    ap.add_argument("--precision", choices=("float32", "float64"), default=None,
                     help="draw the scene table's scenes with their programs' twins in this precision "
-                         "(Program's precision=; default: each scene's program as it is, float64)")
+                         "(Program's precision=; default: each scene's program as it is, float32)")
     ap.add_argument("--main-only", action="store_true", help="only the scene and per-pixel tables")
     ap.add_argument("--json", default=None, metavar="PATH", help="also write the scene rows as JSON")
     ap.add_argument("--markdown", action="store_true", help="print Markdown tables")

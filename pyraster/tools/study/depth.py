@@ -63,9 +63,12 @@ def measure(near: float, far: float, depth_format: str, reversed_z: bool, size: 
     fb.clear((0.0, 0.0, 0.0, 0.0), depth=0.0 if reversed_z else 1.0)
     opts = dict(depth_func="greater" if reversed_z else "less",
                 clip_depth="zero_to_one" if reversed_z else "negative_one_to_one")
+    # float64 interpolation: the study measures the buffer's precision, not the interpolation's
+    # (the float32 tier's depth is within 2 float32 ulps of it; study 7 compares the tiers)
+    program = pr.Program(unlit.vs_position, unlit.fs_uniform_color, precision="float64")
     for rect, color in zip(shapes, COLORS):
         pos, _ = rect.corners()
-        pr.draw(fb, unlit.program_uniform_color, {"position": pos}, np.array([[0, 1, 2], [0, 2, 3]]),
+        pr.draw(fb, program, {"position": pos}, np.array([[0, 1, 2], [0, 2, 3]]),
                 {"mvp": proj @ view, "color": color}, **opts)
     drawn = np.where(fb.color[..., 1] > 0, 1, np.where(fb.color[..., 0] > 0, 0, -1))
     # Theory from the exact depths of both floors at every pixel centre, each cast alone.

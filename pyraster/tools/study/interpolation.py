@@ -42,8 +42,9 @@ def uv_fs(v, u):
     return (uv[0], uv[1], 0.0, 1.0)  # the interpolated texture coordinates, as colour
 
 
-PERSPECTIVE = pr.Program(uv_vs, uv_fs)
-AFFINE = pr.Program(uv_vs, uv_fs, interpolation="affine")
+# float64: the error of the interpolation mode itself (the float32 tier's: study 7, precision)
+PERSPECTIVE = pr.Program(uv_vs, uv_fs, precision="float64")
+AFFINE = pr.Program(uv_vs, uv_fs, interpolation="affine", precision="float64")
 
 
 def tilted_square(angle_deg: float) -> truth.Rectangle:
