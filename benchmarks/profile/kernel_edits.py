@@ -56,8 +56,8 @@ EDITS = {
                r"\1 = min(1.0, max(0.0, \1))")],
     "cvt32": [(r"np\.uint32\(np\.rint\(([^()]*(?:\([^()]*\))?[^()]*)\)\)",
                r"np.uint32(np.int32(np.rint(\1)))")],
-    "o32": [(r"o = px - np\.uint64\(xl\)", "o = np.float64(np.int32(px - np.uint64(xl)))")],
-    "ofl": [(r"o = px - np\.uint64\(xl\)", "o = float(np.int64(px) - np.int64(xl))")],
+    "o32": [(r"o = px - np\.uint64\(xa\)", "o = np.float64(np.int32(px - np.uint64(xa)))")],
+    "ofl": [(r"o = px - np\.uint64\(xa\)", "o = float(np.int64(px) - np.int64(xa))")],
     "so32": [(r"so = np\.float32\(o\)", "so = np.float32(np.int32(o))")],
     "nolog": [(_TEXGRAD, "pr.texture_lod(u.texture, v[1], 0.3)")],
     "notex": [(r"texel = " + _TEXGRAD, "texel = pr.vec4(v[1][0], v[1][1], 0.5, 1.0)")],
@@ -77,16 +77,16 @@ def split(src: str) -> str:
     the names the rest reads into row buffers with a flag per pixel; the second runs the rest
     for the flagged pixels."""
     a = src.index(_LOOP)
-    b = src.index(_I + "nfrag += 1", a) + len(_I + "nfrag += 1\n")
+    b = src.index(_I + "nrow = np.int32(nrow + 1)", a) + len(_I + "nrow = np.int32(nrow + 1)\n")
     lines = src[a:b].split("\n")[1:]
     cut = next(i for i, x in enumerate(lines) if x.startswith(_I + "v = "))
     first, rest = lines[:cut], lines[cut:]
     defined = set(re.findall(r"^\s*(\w+) = ", "\n".join(first), re.M)) - {"o"}
     used = sorted(n for n in defined if re.search(rf"\b{n}\b", "\n".join(rest)))
-    out = [_LOOP, _I + "o = px - np.uint64(xl)", _I + "sok[o] = False"]
-    out += [x for x in first if x.strip() != "o = px - np.uint64(xl)"]
+    out = [_LOOP, _I + "o = px - np.uint64(xa)", _I + "sok[o] = False"]
+    out += [x for x in first if x.strip() != "o = px - np.uint64(xa)"]
     out += [_I + f"sbuf[{k}, o] = {n}" for k, n in enumerate(used)] + [_I + "sok[o] = True"]
-    out += [_LOOP, _I + "o = px - np.uint64(xl)", _I + "if not sok[o]:", _I + "    continue"]
+    out += [_LOOP, _I + "o = px - np.uint64(xa)", _I + "if not sok[o]:", _I + "    continue"]
     out += [_I + f"{n} = sbuf[{k}, o]" for k, n in enumerate(used)] + rest
     src = src[:a] + "\n".join(out) + src[b:]
     return src.replace("    u = _PrUniforms(*ut)\n", "    u = _PrUniforms(*ut)\n"
@@ -122,11 +122,11 @@ def zscan(src: str) -> str:
     loop's; ``o`` still counts from the span's left end, so the bytes are the same)."""
     a, head, cond, body = _early_test(src)
     j = _I[4:]
-    pre = [j + "xs = xl", j + "while xs <= xr:", _I + "px = np.uint64(xs)"] + body + [
-        _I + f"if {cond}:", _I + "    break", _I + "xs += 1",
-        j + "xe = xr", j + "while xe > xs:", _I + "px = np.uint64(xe)"] + body + [
+    pre = [j + "xq = xl", j + "while xq <= xr:", _I + "px = np.uint64(xq)"] + body + [
+        _I + f"if {cond}:", _I + "    break", _I + "xq += 1",
+        j + "xe = xr", j + "while xe > xq:", _I + "px = np.uint64(xe)"] + body + [
         _I + f"if {cond}:", _I + "    break", _I + "xe -= 1",
-        j + "for px in range(np.uint64(xs), np.uint64(xe + 1)):"]
+        j + "for px in range(np.uint64(xq), np.uint64(xe + 1)):"]
     return src[:a] + "\n".join(pre) + "\n" + src[head:]
 
 
@@ -139,14 +139,14 @@ def zblock(src: str, b: int = 16) -> str:
     j = _I[4:]
     k1, k2 = _I + "    ", _I + "        "
     count = [k2 + x.strip() for x in body] + [k2 + f"nv += 1 if {cond} else 0"]
-    pre = [j + "xs = xl", j + "xe = xr", j + f"if xr - xl >= {2 * b}:",
-           _I + f"while xs + {b - 1} <= xr:", k1 + "nv = 0", k1 + f"for k in range({b}):",
-           k2 + "px = np.uint64(xs + k)"] + count + [
-           k1 + "if nv > 0:", k2 + "break", k1 + f"xs += {b}",
-           _I + f"while xe - {b - 1} >= xs:", k1 + "nv = 0", k1 + f"for k in range({b}):",
+    pre = [j + "xq = xl", j + "xe = xr", j + f"if xr - xl >= {2 * b}:",
+           _I + f"while xq + {b - 1} <= xr:", k1 + "nv = 0", k1 + f"for k in range({b}):",
+           k2 + "px = np.uint64(xq + k)"] + count + [
+           k1 + "if nv > 0:", k2 + "break", k1 + f"xq += {b}",
+           _I + f"while xe - {b - 1} >= xq:", k1 + "nv = 0", k1 + f"for k in range({b}):",
            k2 + f"px = np.uint64(xe - {b - 1} + k)"] + count + [
            k1 + "if nv > 0:", k2 + "break", k1 + f"xe -= {b}",
-           j + "for px in range(np.uint64(xs), np.uint64(xe + 1)):"]
+           j + "for px in range(np.uint64(xq), np.uint64(xe + 1)):"]
     return src[:a] + "\n".join(pre) + "\n" + src[head:]
 
 

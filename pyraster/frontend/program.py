@@ -134,11 +134,12 @@ class Program:
         per-triangle setup once and interpolates the screen barycentrics, depth, 1/w and the
         varyings in float32, as GPUs and llvmpipe do (colour within 1/255 of the float64 image
         and of llvmpipe, depth within 2 float32 ulps of float64's), and converts colour and unorm
-        depth to the buffers' formats in float32; no frame measured slower than float64, fill
-        1.3-2x faster (README, "Precision"). "float64" keeps the exactness the accuracy studies
-        measure (perspective error 2e-8 at grazing angles), also for huge coordinate ranges and
-        scenes far from the origin. Coverage is exact integer arithmetic in both, and a shader's
-        own arithmetic is float64 in both (``pr``'s vectors, Python floats and uniforms).
+        depth to the buffers' formats in float32: unlit fill, overdraw and large triangles
+        1.3-1.8x faster than in float64, the other bench rows within a few percent to 9%
+        (README, "Precision"). "float64" keeps the exactness the accuracy studies measure
+        (perspective error 2e-8 at grazing angles), also for huge coordinate ranges and scenes
+        far from the origin. Coverage is exact integer arithmetic in both, and a shader's own
+        arithmetic is float64 in both (``pr``'s vectors, Python floats and uniforms).
 
     Examples
     --------
