@@ -322,8 +322,8 @@ def screen_weights(precision: str, offset: bool = False) -> ScreenWeights:
     first pixel in the block of ``raster.ROW_BLOCK`` columns holding the tile (``xa``), and the
     window depth zr interpolated with them, then clamped to [0, 1] as z.
 
-    In float64 (the default precision) everything is computed from the template's float64 values.
-    In float32 (``Program(precision="float32")``, as GPUs and llvmpipe interpolate) the row's
+    In float64 (``Program(precision="float64")``) everything is computed from the template's
+    float64 values. In float32 (the default, as GPUs and llvmpipe interpolate) the row's
     start, the slopes, the vertex depths and 1/w are rounded to float32 once and the per-pixel
     arithmetic, the weights and the varyings' interpolation are float32; coverage stays exact
     integer arithmetic either way. With ``offset`` the triangle's polygon offset ``po``

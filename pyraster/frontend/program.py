@@ -93,6 +93,7 @@ def as_uniforms(uniforms: Mapping[str, Any]) -> tuple:
     ``fs(v, pr.as_uniforms(u))``. A named tuple: (4, 4), (3, 3), (2, 2) arrays as mat4, mat3,
     mat2; 2 to 4 numbers as vectors; dataclass or NamedTuple instances as structs.
 
+    >>> import numpy as np
     >>> u = as_uniforms({"mvp": np.eye(4), "color": (1.0, 0.5, 0.0)})
     >>> u.color.bgr
     vec3(0.0, 0.5, 1.0)
@@ -106,6 +107,7 @@ def as_attributes(attributes: Mapping[str, Any], i: int = 0, instance: int = 0) 
     ``vs(pr.as_attributes(attrs, 5), pr.as_uniforms(u))``; rows of (n, 2..4) arrays as vectors.
     A per-instance attribute (``pr.per_instance``) gives the row of instance ``instance``.
 
+    >>> import numpy as np
     >>> as_attributes({"position": np.zeros((3, 3))}, 1).position
     vec3(0.0, 0.0, 0.0)
     """

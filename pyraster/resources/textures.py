@@ -18,7 +18,7 @@ of an axis of ``n`` texels has its centre at ``(i + 0.5) / n``.
 (2, (2, 1), 1)
 >>> from pyraster import texture
 >>> texture(tex, (0.75, 0.5))            # luminance L is read as (L, L, L, 1), as in OpenGL
-(1.0, 1.0, 1.0, 1.0)
+vec4(1.0, 1.0, 1.0, 1.0)
 """
 from __future__ import annotations
 
