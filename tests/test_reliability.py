@@ -11,8 +11,8 @@
   FMA contraction or reassociation that would depend on the instruction set.
 
 Scenes reuse test_determinism's program and scene (rgba8, depth24), the shared coverage program,
-the built-in diffuse shaders in rgba32f and the unlit shaders in the float32 tier (the two
-variants this file adds).
+the built-in diffuse shaders in rgba32f (all in float32, the default precision), and the unlit
+shaders in each precision into depth24 and float32 depth.
 """
 from __future__ import annotations
 
@@ -71,18 +71,18 @@ def render_diffuse_scene(W: int = 203, H: int = 157) -> dict:
     return dict(_digest(fb), fragments=s.fragments)
 
 
-def render_float32_scene(W: int = 189, H: int = 143, n: int = 120, seed: int = 9) -> dict:
-    """The float32 tier (8-lane span loops on AVX2): overlapping per-vertex-coloured triangles,
-    larger than tiles, into RGBA8 and depth24, both converted in float32, and into float32 depth,
-    which keeps every float32 rounding of the interpolation (a row started at the span's first pixel
-    in each tile gave other depth bytes for another tile size)."""
+def render_precision_scene(precision: str, W: int = 189, H: int = 143, n: int = 120, seed: int = 9) -> dict:
+    """Overlapping per-vertex-coloured triangles, larger than tiles, in ``precision``, into RGBA8
+    and depth24 (both converted in float32 in the float32 tier, whose span loops are 8 lanes wide
+    on AVX2) and into float32 depth, which keeps every rounding of the interpolation (a float32 row
+    started at the span's first pixel in each tile gave other depth bytes for another tile size)."""
     from pyraster.shaders import unlit
 
     rng = np.random.default_rng(seed)
     xy = rng.uniform(-0.9, 0.9, (n, 1, 2)) + rng.uniform(-0.6, 0.6, (n, 3, 2))
     pos = np.concatenate([xy, rng.uniform(-0.9, 0.9, (n, 3, 1))], axis=2).reshape(-1, 3)
     col = rng.uniform(0.0, 1.0, (3 * n, 3))
-    prog = pr.Program(unlit.vs, unlit.fs, precision="float32")
+    prog = pr.Program(unlit.vs, unlit.fs, precision=precision)
     out = {}
     for fmt in ("depth24", "float32"):
         fb = pr.Framebuffer(W, H, depth=fmt).clear((0.0, 0.0, 0.0, 0.0))
@@ -96,7 +96,7 @@ def render_all() -> dict:
     det = test_determinism.render()
     return {"determinism": {k: det[k] for k in ("color", "depth", "stats")},
             "coverage": render_coverage_scene(), "diffuse": render_diffuse_scene(),
-            "float32": render_float32_scene()}
+            "float32": render_precision_scene("float32"), "float64": render_precision_scene("float64")}
 
 
 @pytest.fixture(scope="module")
