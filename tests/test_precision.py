@@ -17,17 +17,12 @@ from pyraster import lighting, scene
 from pyraster.shaders import phong, unlit
 
 
-def in_precision(program: pr.Program, precision: str) -> pr.Program:
-    return pr.Program(program.vertex_shader, program.fragment_shader,
-                      interpolation=program.interpolation, precision=precision)
-
-
 def in_float32(program: pr.Program) -> pr.Program:
-    return in_precision(program, "float32")
+    return program.with_precision("float32")
 
 
 def in_float64(program: pr.Program) -> pr.Program:
-    return in_precision(program, "float64")
+    return program.with_precision("float64")
 
 
 PHONG32 = in_float32(phong.program)

@@ -44,7 +44,7 @@ MATERIAL = lighting.Material(color=(0.7, 0.5, 0.3), ka=0.15, kd=0.6, ks=0.5, shi
 SPHERE_V, SPHERE_F = scene.icosphere(2)  # 320 triangles, vertex normals = positions
 # float64 where a test holds a lighting model to 1e-6 against its float64 reference through
 # fall-offs as steep as a spot light's cone (the float32 tier's interpolation: 1.4e-6 there)
-PHONG64 = pr.Program(phong.vs, phong.fs, precision="float64")
+PHONG64 = phong.program.with_precision("float64")
 
 
 def _fb() -> pr.Framebuffer:

@@ -58,9 +58,7 @@ def with_precision(spec: bench.SceneSpec, precision: Optional[str]) -> bench.Sce
     """The scene drawn with its program's twin in ``precision`` ("float64", "float32"; None: as is)."""
     if not precision:
         return spec
-    p = spec.program
-    twin = pr.Program(p.vertex_shader, p.fragment_shader, p.interpolation, precision=precision)
-    return dataclasses.replace(spec, program=twin)
+    return dataclasses.replace(spec, program=spec.program.with_precision(precision))
 
 
 def restore(args: tuple, before: tuple) -> None:

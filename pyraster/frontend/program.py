@@ -193,6 +193,18 @@ class Program:
         self.uniforms_read = vu | fu
         self.reads_all_uniforms = vu_all or fu_all
 
+    def with_precision(self, precision: str) -> "Program":
+        """This program's twin in ``precision`` ("float32" or "float64"): the same shaders and
+        interpolation (compiled for it on its first draw; ``self`` when it already is).
+
+        >>> from pyraster.shaders import unlit
+        >>> unlit.program.with_precision("float64")
+        Program(vs, fs, interpolation='perspective', precision='float64')
+        """
+        if precision == self.precision:
+            return self
+        return Program(self.vertex_shader, self.fragment_shader, self.interpolation, precision=precision)
+
     def __repr__(self) -> str:
         return (f"Program({self.vertex_shader.__name__}, {self.fragment_shader.__name__}, "
                 f"interpolation={self.interpolation!r}, precision={self.precision!r})")

@@ -94,9 +94,8 @@ def _bin_one_chunk(tbox, tile, ntx, ntiles):
     return start, items, work[0]
 
 
-def tile_grid(width: int, height: int, tile: Optional[int] = None) -> tuple[int, int]:
-    """Number of tiles across and down (``tile`` None: ``TILE_SIZE``)."""
-    tile = TILE_SIZE if tile is None else tile
+def tile_grid(width: int, height: int, tile: int) -> tuple[int, int]:
+    """Number of tiles across and down."""
     return (width + tile - 1) // tile, (height + tile - 1) // tile
 
 

@@ -1386,13 +1386,10 @@ def _scene_rows(args, names: Sequence[str], size: int, repeat: int, gl: Optional
 def in_precision(spec: SceneSpec, precision: str) -> SceneSpec:
     """``spec`` drawn by its program's twin in ``precision`` ("float64" or "float32"), noted
     beside the row when that is not the program's own."""
-    import pyraster as pr
-
-    p = spec.program
-    if p.precision == precision:
+    if spec.program.precision == precision:
         return spec
-    twin = pr.Program(p.vertex_shader, p.fragment_shader, interpolation=p.interpolation, precision=precision)
-    return dataclasses.replace(spec, program=twin, notes=[*spec.notes, f"precision {precision}"])
+    return dataclasses.replace(spec, program=spec.program.with_precision(precision),
+                               notes=[*spec.notes, f"precision {precision}"])
 
 
 def _scene_table(rows: list[Row], markdown: bool) -> str:

@@ -17,6 +17,7 @@ stays about 2^-24 whatever n, and fighting disappears.
 """
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +47,16 @@ def camera() -> np.ndarray:
     return scene.look_at((0.0, EYE_HEIGHT, 0.0), (0.0, 0.0, -EYE_HEIGHT))
 
 
+@functools.lru_cache(maxsize=None)
+def _program():
+    """The floors' program, in float64: the study measures the buffer's precision, not the
+    interpolation's (the float32 tier's depth is within 2 float32 ulps of it; study 7 compares
+    the tiers)."""
+    from pyraster.shaders import unlit
+
+    return unlit.program_uniform_color.with_precision("float64")
+
+
 def measure(near: float, far: float, depth_format: str, reversed_z: bool, size: int,
             separation: float = SEPARATION) -> dict[str, Any]:
     """Render the two floors once; the measured and predicted fraction of z-fighting pixels.
@@ -54,7 +65,6 @@ def measure(near: float, far: float, depth_format: str, reversed_z: bool, size: 
     depths), expected (resolution theory) and the number of pixels where the upper floor is seen.
     """
     import pyraster as pr
-    from pyraster.shaders import unlit
 
     view = camera()
     proj = scene.perspective(FOVY, 1.0, near, far, reversed_z=reversed_z)
@@ -63,12 +73,9 @@ def measure(near: float, far: float, depth_format: str, reversed_z: bool, size: 
     fb.clear((0.0, 0.0, 0.0, 0.0), depth=0.0 if reversed_z else 1.0)
     opts = dict(depth_func="greater" if reversed_z else "less",
                 clip_depth="zero_to_one" if reversed_z else "negative_one_to_one")
-    # float64 interpolation: the study measures the buffer's precision, not the interpolation's
-    # (the float32 tier's depth is within 2 float32 ulps of it; study 7 compares the tiers)
-    program = pr.Program(unlit.vs_position, unlit.fs_uniform_color, precision="float64")
     for rect, color in zip(shapes, COLORS):
         pos, _ = rect.corners()
-        pr.draw(fb, program, {"position": pos}, np.array([[0, 1, 2], [0, 2, 3]]),
+        pr.draw(fb, _program(), {"position": pos}, np.array([[0, 1, 2], [0, 2, 3]]),
                 {"mvp": proj @ view, "color": color}, **opts)
     drawn = np.where(fb.color[..., 1] > 0, 1, np.where(fb.color[..., 0] > 0, 0, -1))
     # Theory from the exact depths of both floors at every pixel centre, each cast alone.
