@@ -161,7 +161,7 @@ def test_clip_depth_matches_llvmpipe_glclipcontrol(mode):
     both = ours & theirs
     d = np.abs(fb.depth_values()[both] - gl_depth[both].astype(np.float64))
     # within 3 units of 24 bits: both interpolate and scale depth in float32, rounding in their
-    # own order (measured 2.2 units; float64 interpolation, precision="float64": 2)
+    # own order (measured 2.2 units; with precision="float64" this test held 2 units)
     assert d.max() <= 3.0 / (2 ** 24 - 1), d.max()
 
 
