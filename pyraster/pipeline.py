@@ -23,7 +23,7 @@ from .frontend import compiler
 from .frontend.compiler import State, Variant
 from .frontend.program import Program
 from .resources.render_textures import RenderTexture
-from .stages import assembly, binning, inputs, lines, points, raster, scratch
+from .stages import assembly, binning, inputs, lines, points, raster, scratch, warmup
 from .stages import painter as painter_stage
 from .targets.blend import Blend, as_blend
 from .targets.framebuffer import K_NEAREST_OUTPUTS, Framebuffer
@@ -307,6 +307,7 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      point_size=point_size, line_width=line_width, viewport=viewport,
                      scissor=scissor, polygon_offset=polygon_offset, depth_clamp=depth_clamp,
                      stencil=stencil, instances=instances, point_coord_origin=point_coord_origin)
+    warmup.start()  # a cold machine's first draw: assembly compiles in a second process
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -334,6 +335,9 @@ def _stages(call: DrawCall, variant: Variant, stats: DrawStats, alloc) -> None:
             stats.clipped = stats.triangles  # every point or segment clipped away
             return
     width, height = call.size
+    if warmup.running():
+        _compile_ahead(call, variant, u, verts)
+        warmup.wait()
     srange = raster.MSAA4_RANGE if framebuffer.samples > 1 else assembly.CENTRE_RANGE
     tris = _assemble(call, verts, srange, parents=(bool(call.builtins & _NEEDS_PARENT) or variant.needs_parent
                                                    or call.painter is not None or call.stencil is not None),
@@ -485,9 +489,27 @@ def _painter_stage(call: DrawCall, tris: assembly.Triangles, stats: DrawStats) -
     return tris._replace(parent=tris.parent.astype(np.int32))  # split pieces keep their user triangle
 
 
+def _compile_ahead(call: DrawCall, variant: Variant, u, verts: Vertices) -> None:
+    """Compile the tile kernel now, for the types this draw will give it, while the helper
+    process compiles assembly and binning (``stages.warmup``): from no triangles and no bins,
+    whose arrays have the types of any."""
+    tris = assembly.no_triangles(verts.var.shape[1])
+    args, _ = _raster_args(call, variant, u, verts, tris, binning.no_bins())
+    variant.compile_raster(*args)
+
+
 def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
                   bins: binning.Bins) -> int:
     """Run the tile kernel over the bins; returns the number of fragments written."""
+    args, frags = _raster_args(call, variant, u, verts, tris, bins)
+    variant.raster(*args, tiles=bins.busy)
+    return int(frags.sum())
+
+
+def _raster_args(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
+                 bins: binning.Bins) -> tuple[tuple, np.ndarray]:
+    """The tile kernel's arguments after (part, nparts), and among them the per-tile fragment
+    counts it fills."""
     fb = call.framebuffer
 
     def target(name: str) -> np.ndarray:
@@ -514,11 +536,10 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
         uv = inputs.instanced_rows(uv, call.instance_vertices, call.instances, call.divisors.get("uv", 0))
     width, height = call.size
     frags = np.zeros(bins.ntx * bins.nty, np.int64)
-    variant.raster(bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri,
-                   tris.tbox, tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets),
-                   tris.parent, verts.pos_clip, _kernel_indices(call), call.inv_proj, uv, call.draw_id,
-                   call.nprim or 2**62, bins.work, raster.tile_queue(), tiles=bins.busy)
-    return int(frags.sum())
+    return (bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri, tris.tbox,
+            tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets), tris.parent, verts.pos_clip,
+            _kernel_indices(call), call.inv_proj, uv, call.draw_id, call.nprim or 2**62, bins.work,
+            raster.tile_queue()), frags
 
 
 def _kernel_indices(call: DrawCall) -> np.ndarray:

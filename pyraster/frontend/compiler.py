@@ -170,6 +170,18 @@ class Variant:
         with quiet_inlining():
             parallel.run(kernel, *args, items=tiles)
 
+    def compile_raster(self, *args) -> None:
+        """Compile (or load) now the tile kernel that ``raster(*args)`` would run, without running
+        it: the tier is decided as ``raster`` decides it, from the arguments' types."""
+        kernel = self.module._pr_raster
+        if getattr(kernel, "overloads", True):
+            return
+        tier = self.raster_tier
+        if tier is not None and tier.quick(kernel, args, self._quick_raster) is not None:
+            return  # the quick tier draws: its kernel is loaded at its first call
+        with quiet_inlining():
+            kernel.compile((numba.int64, numba.int64) + tuple(numba.typeof(a) for a in args))
+
     def _quick_raster(self, sig: tuple):
         """The pointer to this program's compiled ``_pr_shade`` for the quick tile kernel;
         ``sig``, the tile kernel's argument types."""

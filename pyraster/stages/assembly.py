@@ -456,6 +456,14 @@ class Triangles(NamedTuple):
     status_counts: np.ndarray  # (8,) int64: how many input triangles have each ST_* status
 
 
+def no_triangles(k: int) -> Triangles:
+    """Triangles with no rows, of the types ``assemble`` returns for ``k`` varyings: for
+    compiling what reads them before any exist (``pipeline``'s cold start)."""
+    return Triangles(np.empty((0, 4)), np.empty((0, 2), np.int64), np.empty((0, k)),
+                     np.empty((0, 3), np.int32), np.empty((0, 4), np.int32), np.empty(0, np.int32),
+                     np.empty(0, np.uint8), np.zeros(8, np.int64))
+
+
 def guard_band_factors(width: int, height: int) -> tuple[float, float]:
     """NDC extent of the guard band per axis: |x_ndc| <= gx keeps x within GUARD_BAND px of the frame."""
     return 1.0 + 2.0 * GUARD_BAND / width, 1.0 + 2.0 * GUARD_BAND / height

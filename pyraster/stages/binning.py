@@ -114,6 +114,12 @@ class Bins(NamedTuple):
         return int(np.count_nonzero(self.work))  # work > 0 exactly where a tile has a triangle
 
 
+def no_bins() -> Bins:
+    """Bins of one tile holding nothing, of the types ``bin_triangles`` returns: for compiling
+    the tile kernel before any triangle is binned (``pipeline``'s cold start)."""
+    return Bins(np.zeros(2, np.int64), np.empty(0, np.int32), TILE_SIZE, 1, 1, np.zeros(1, np.int64))
+
+
 def bin_triangles(tbox: np.ndarray, width: int, height: int, tile: Optional[int] = None,
                   alloc: Callable[..., np.ndarray] = scratch.fresh) -> Bins:
     """Bin the triangles with pixel boxes ``tbox`` (T, 4) to the tiles of a width x height frame,
