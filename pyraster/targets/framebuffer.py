@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from ..resources.colorspace import srgb8, srgb_to_linear
-from ..resources.images import png_bytes
+from ..resources.images import png_bytes, save_image
 from ..resources.render_textures import RenderTexture
 from ..stages import parallel
 
@@ -402,10 +402,9 @@ class Framebuffer:
         return np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
 
     def save(self, path: str, name: str = "color") -> None:
-        """Write an attachment (default the colour) to an image file (PNG recommended), via imageio."""
-        import imageio.v3 as iio
-
-        iio.imwrite(path, self.image(name))
+        """Write an attachment (default the colour) to an image file (PNG recommended; other
+        formats through imageio)."""
+        save_image(path, self.image(name))
 
     def _repr_png_(self) -> bytes:
         return png_bytes(self.image())

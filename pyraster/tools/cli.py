@@ -159,11 +159,17 @@ def _check_output(path: Path, turntable: int) -> str:
 
 
 def _write(path: Path, frames: list, fps: float) -> None:
-    import imageio.v3 as iio
     import numpy as np
+
+    from pyraster import images
 
     ext = path.suffix.lower()
     try:
+        if ext == ".png":  # Pillow's own bytes, without imageio's plugin search (0.1 s)
+            images.save_image(path, frames[0])
+            return
+        import imageio.v3 as iio
+
         if ext in VIDEO_FORMATS:
             rgb = np.stack([f[..., :3] for f in frames])
             if ext == ".gif":
