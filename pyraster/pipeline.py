@@ -299,6 +299,9 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
     -------
     DrawStats
     """
+    # A cold machine's first draw: assembly and binning compile in a second process from now on
+    # (stages/warmup.py; started before validation, whose first run compiles too).
+    warmup.start()
     call = _validate(framebuffer, program, attributes, indices, uniforms, cull=cull,
                      front_face=front_face, depth_func=depth_func, depth_write=depth_write,
                      color_mask=color_mask, blend=blend, painter=painter, painter_key=painter_key,
@@ -307,7 +310,6 @@ def draw(framebuffer: Framebuffer, program: Program, attributes: Mapping[str, An
                      point_size=point_size, line_width=line_width, viewport=viewport,
                      scissor=scissor, polygon_offset=polygon_offset, depth_clamp=depth_clamp,
                      stencil=stencil, instances=instances, point_coord_origin=point_coord_origin)
-    warmup.start()  # a cold machine's first draw: assembly compiles in a second process
     variant = compiler.compile_variant(program.vertex_shader, program.fragment_shader, call.attr_spec,
                                        call.uniforms, call.state)
     stats = DrawStats(triangles=call.indices.shape[0], compiled=variant.compiled_now)
@@ -492,10 +494,12 @@ def _painter_stage(call: DrawCall, tris: assembly.Triangles, stats: DrawStats) -
 def _compile_ahead(call: DrawCall, variant: Variant, u, verts: Vertices) -> None:
     """Compile the tile kernel now, for the types this draw will give it, while the helper
     process compiles assembly and binning (``stages.warmup``): from no triangles and no bins,
-    whose arrays have the types of any."""
+    whose arrays have the types of any. Then the framebuffer's resolve, by running it: it makes
+    the images from the samples as they are, which the draw's own resolve does again after."""
     tris = assembly.no_triangles(verts.var.shape[1])
     args, _ = _raster_args(call, variant, u, verts, tris, binning.no_bins())
     variant.compile_raster(*args)
+    call.framebuffer.resolve()
 
 
 def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
