@@ -200,3 +200,41 @@ def test_kernels_take_the_uniforms_as_a_plain_tuple(tmp_path, monkeypatch):
     assert variants[0].module is not variants[1].module
     for var in variants:
         assert type(var.uniforms({"mvp": tuple(map(tuple, np.eye(4)))})) is tuple
+
+
+@pr.vertex
+def _lit_vs(a, u):
+    return u.mvp @ pr.vec4(a.position, 1.0), pr.varyings(n=u.normal_matrix @ a.position)
+
+
+@pr.fragment
+def _lit_fs(v, u):  # reads two of the four uniforms by name
+    return pr.vec4(u.color * max(pr.dot(pr.normalize(v.n), u.light), 0.0), 1.0)
+
+
+def _tint(u, c):
+    return u.color * c
+
+
+@pr.fragment
+def _lit_whole_fs(v, u):  # the same colour, with the uniforms passed on whole
+    return pr.vec4(_tint(u, max(pr.dot(pr.normalize(v.n), u.light), 0.0)), 1.0)
+
+
+def test_the_fragment_shader_is_given_the_uniforms_it_reads(tmp_path, monkeypatch):
+    """A shader not inlined by LLVM is called with every field of what it is given, per pixel:
+    a fragment shader reading its uniforms by name gets those alone (``_PrFsUniforms``; 7-8%
+    of the textured rows' tile kernels), one using them whole gets them all; the same image."""
+    monkeypatch.setenv("PYRASTER_CACHE_DIR", str(tmp_path))
+    v, f = scene.icosphere(2)
+    mvp = scene.perspective(45.0, 1.0, 0.1, 10.0) @ scene.look_at((0.0, 0.0, 3.0), (0.0, 0.0, 0.0))
+    u = {"mvp": mvp, "normal_matrix": np.eye(3), "color": (0.9, 0.5, 0.2), "light": (0.0, 0.6, 0.8)}
+    images, sources = [], []
+    for fs in (_lit_fs, _lit_whole_fs):
+        fb = pr.Framebuffer(48, 48).clear()
+        pr.draw(fb, pr.Program(_lit_vs, fs), {"position": v}, f, u)
+        images.append(fb.color.copy())
+        sources.append(compiler._loaded[list(compiler._loaded)[-1]].path.read_text())
+    assert np.array_equal(images[0], images[1]) and images[0].any()
+    assert "uf = _PrFsUniforms(u.color, u.light)" in sources[0] and "_pr_fs(v, uf)" in sources[0]
+    assert "_PrFsUniforms" not in sources[1] and "_pr_fs(v, u)" in sources[1]

@@ -90,7 +90,8 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 # The generated module's globals that kernels read (its header and the shader copies define them).
 MODULE_GLOBALS = frozenset({"math", "np", "ROW_BLOCK", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order",
                             "next_tile", "njit", "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes",
-                            "_PrUniforms", "_PrVec2", "_PrVec3", "_PrVec4", "_PrDerivatives"})
+                            "_PrUniforms", "_PrFsUniforms", "_PrVec2", "_PrVec3", "_PrVec4",
+                            "_PrDerivatives"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -138,13 +139,16 @@ _PR_PRESET = globals().get("_PR_PRESET", {{}})
 
 
 def _module_head(items: list[Item], attr_spec, uniform_names: tuple[str, ...], meta: dict, vs_where: str,
-                 fs_where: str) -> list[str]:
+                 fs_where: str, fs_names: Optional[tuple[str, ...]] = None) -> list[str]:
+    def klass(name: str, fields: list[str]) -> str:
+        return f"{name} = _PR_PRESET.get('{name}') or namedtuple('{name}', {fields!r})"
+
     return [
         HEADER.format(vs=vs_where, fs=fs_where, copy=COPY_OPTIONS),
         items_code(items, origins=True),
-        f"_PrAttributes = _PR_PRESET.get('_PrAttributes') or "
-        f"namedtuple('_PrAttributes', {[n for n, _ in attr_spec]!r})",
-        f"_PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', {list(uniform_names)!r})",
+        klass("_PrAttributes", [n for n, _ in attr_spec]),
+        klass("_PrUniforms", list(uniform_names)),
+        *([klass("_PrFsUniforms", list(fs_names))] if fs_names is not None else []),
         f"_PR_META = {meta!r}",
     ]
 
@@ -174,7 +178,7 @@ def module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_names:
     each with a comment naming the user's function, file and line), the input classes,
     ``_PR_META`` (what the draw needs to know) and the two kernels. A draw compiles the same code
     as two modules, ``tile_module_source`` and ``vertex_module_source``."""
-    parts = _module_head(items, attr_spec, uniform_names, _meta(info), vs_where, fs_where)
+    parts = _module_head(items, attr_spec, uniform_names, _meta(info), vs_where, fs_where, info.fs_uniforms)
     parts += [vertex_kernel(attr_spec, info), tile_kernel(info, state)]
     if runs_shader(info, state):
         parts.append(shading_function(info))
@@ -188,7 +192,7 @@ def tile_module_source(info: ShaderInfo, items: list[Item], attr_spec, uniform_n
     the quick tier's shading functions; ``tiers`` (the keys of the quick tier's modules, "quick"
     of the tile kernel's, "quick_vertex" of the vertex kernel's) goes in its meta."""
     parts = _module_head(items, attr_spec, uniform_names, _meta(info, tiers, state.precision), vs_where,
-                         fs_where)
+                         fs_where, info.fs_uniforms)
     parts.append(tile_kernel(info, state))
     if runs_shader(info, state):
         parts.append(shading_function(info))
@@ -834,7 +838,7 @@ def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64", quick
         args = ", ".join(["ut"] + floats + [inputs[x] for x in info.fs_inputs])
         lines.append(f"res = _pr_call(shader, ({args},))")
     else:
-        args = "v, u" + "".join(", " + inputs[x] for x in info.fs_inputs)
+        args = "v, " + fs_uniforms_name(info) + "".join(", " + inputs[x] for x in info.fs_inputs)
         lines.append(f"res = _pr_fs({args})")
     if info.can_discard:
         lines.append(block("if res is None:", "continue"))
@@ -992,6 +996,8 @@ def tile_slots(info: ShaderInfo, state, quick: bool = False) -> dict[str, Code]:
         nextra += 3
     if quick and run_shader:
         extra_bindings += code(f"shader = targets[{nextra}]", title="the quick tier's shading function")
+    elif run_shader:
+        extra_bindings += fs_uniforms_binding(info)
     bary = barycentric_inputs(info)
     stores = output_stores(info, state, builtins.comps, targets)
     # Built-in values are computed where the first consumer needs them: before the depth test for
@@ -1039,6 +1045,20 @@ def tile_kernel(info: ShaderInfo, state, quick: bool = False) -> str:
 # The quick tier (``tiers.py``): the shading function, and the tile kernel calling it
 
 
+def fs_uniforms_name(info: ShaderInfo) -> str:
+    """The name the fragment shader's uniforms have where it is called."""
+    return "u" if info.fs_uniforms is None else "uf"
+
+
+def fs_uniforms_binding(info: ShaderInfo) -> Code:
+    """``uf``, the fragment shader's uniforms (``ShaderInfo.fs_uniforms``), from ``u``; none
+    when it is given them all."""
+    if info.fs_uniforms is None:
+        return Code()
+    return code(f"uf = _PrFsUniforms({', '.join(f'u.{n}' for n in info.fs_uniforms)})",
+                title="the uniforms the fragment shader reads")
+
+
 def shading_function(info: ShaderInfo) -> str:
     """``_pr_shade``, the program's fragment shader as the quick tier's kernel calls it: from
     the uniforms' plain tuple, the interpolated varying floats (and their derivatives, for
@@ -1048,7 +1068,7 @@ def shading_function(info: ShaderInfo) -> str:
     names = {"frag_coord": "fc", "derivatives": "dxl, dyl", "front_facing": "ff", "primitive_id": "gpid",
              "point_coord": "pc", "bary": "gb", "bary_noperspective": "gn", "bary_derivatives": "gbd",
              "bary_noperspective_derivatives": "gnd"}
-    body = ["u = _PrUniforms(*ut)"]
+    body = ["u = _PrUniforms(*ut)", *fs_uniforms_binding(info).lines]
 
     def unpack(prefix: str, src: str) -> None:
         if info.nvar:
@@ -1056,7 +1076,7 @@ def shading_function(info: ShaderInfo) -> str:
             body.append(names + (", = " if info.nvar == 1 else " = ") + src)
     unpack("f", "fl")
     body.append(f"v = {varyings_tuple(info, [f'f{j}' for j in range(info.nvar)])}")
-    args = ["v", "u"]
+    args = ["v", fs_uniforms_name(info)]
     for x in info.fs_inputs:
         if x == "derivatives":
             unpack("dx", "dxl")

@@ -116,6 +116,9 @@ class ShaderInfo:
     can_discard: bool  # the fragment shader may return None
     varyings_type: str  # the Numba type the fragment shader's varyings have
     vs_inputs: tuple[str, ...] = ()  # the vertex shader's built-in inputs ("vertex_id")
+    # The uniforms the fragment shader is given (``_PrFsUniforms``): those it reads by name, when
+    # it reads them only so and not all; None: all of them (``_PrUniforms``).
+    fs_uniforms: Optional[tuple[str, ...]] = None
 
     def stored_varyings(self) -> list[str]:
         """The expressions, over the vertex shader's varyings ``vv``, of the floats stored per
@@ -509,15 +512,34 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     vstruct_t = _float_type(vstruct) if not pos_only else nbtypes.Tuple([])
     # (d/dx, d/dy) of the varyings:
     dv_t = nbtypes.BaseTuple.from_types([vstruct_t, vstruct_t], Derivatives)
+    # The fragment shader gets only the uniforms it reads: when it is not inlined, a call passes
+    # every field of its uniforms (a matrix is 16 floats, an array 7 or more words) at every pixel.
+    fs_unames = _fragment_uniforms(fdef, fparams[1], tuple(sorted(uniform_values)))
+    extra = {}
+    if fs_unames is not None:
+        FU = collections.namedtuple("_PrFsUniforms", fs_unames, module=modname)
+        utype = numba.typeof(FU(**{k: as_shader_value(uniform_values[k]) for k in fs_unames}))
+        extra["_PrFsUniforms"] = FU
     ftypes = [vstruct_t, utype] + [dv_t if x == "derivatives" else FS_INPUT_TYPES[x] for x in fs_inputs]
     fret = _type_function(fs, disps["_pr_fs"], tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret
     fs_outs = check_outputs(fs, fdef, fret, base, outputs)
     info = ShaderInfo(pos_only, vstruct, frozenset(used_groups), fs_inputs, tuple(fs_outs),
-                      can_discard, str(vstruct_t), vs_inputs)
+                      can_discard, str(vstruct_t), vs_inputs, fs_unames)
     classes = {k: v for k, v in ns.items() if k.startswith("_PrVaryings_")}
-    return info, dict(disps, _PrAttributes=AT, _PrUniforms=UT, **classes)
+    return info, dict(disps, _PrAttributes=AT, _PrUniforms=UT, **extra, **classes)
+
+
+def _fragment_uniforms(fdef: ast.FunctionDef, param: str,
+                       names: tuple[str, ...]) -> Optional[tuple[str, ...]]:
+    """The uniforms the fragment shader reads as ``param.NAME``, sorted; None when it uses
+    ``param`` another way (passes it on, unpacks it), reads one that is not given (typing then
+    reports it on the whole uniforms, as before), or reads them all."""
+    read, whole = attribute_uses(fdef, param)
+    if whole or not read <= set(names) or len(read) == len(names):
+        return None
+    return tuple(sorted(read))
 
 
 def _derivative_groups(fdef, param: str, vstruct: Struct) -> set[int]:

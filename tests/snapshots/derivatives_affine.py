@@ -50,6 +50,8 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp'])
 
+_PrFsUniforms = _PR_PRESET.get('_PrFsUniforms') or namedtuple('_PrFsUniforms', [])
+
 _PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4], 'fs_inputs': ['frag_coord', 'derivatives'], 'vs_inputs': [], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
@@ -84,6 +86,8 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                var, ut, color, depth, frags, targets, parent, pos_clip, indices, inv_proj, uvattr,
                draw_id, nprim, work, queue):
     u = _PrUniforms(*ut)
+    # the uniforms the fragment shader reads
+    uf = _PrFsUniforms()
     order = tile_order(work)
     while True:
         t = next_tile(queue, order)  # tiles from the launch's queue, heaviest first
@@ -249,7 +253,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         # derivatives
                         dv = _PrDerivatives((_PrVec3(dx0, dx1, dx2), ), (_PrVec3(dy0, dy1, dy2), ))
                         # fragment shader
-                        res = _pr_fs(v, u, _PrVec4(px + 0.5, fy, z, ws), dv)
+                        res = _pr_fs(v, uf, _PrVec4(px + 0.5, fy, z, ws), dv)
                         o0_0, o0_1, o0_2, o0_3 = res
                         # colour (rgba32f): store
                         color[py, px, 0] = np.float32(o0_0)
@@ -266,12 +270,14 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
 @_pr_njit(nogil=True, **_PR_COPY)
 def _pr_shade(ut, fl, fc, dxl, dyl):
     u = _PrUniforms(*ut)
+    # the uniforms the fragment shader reads
+    uf = _PrFsUniforms()
     f0, f1, f2 = fl
     v = (_PrVec3(f0, f1, f2), )
     dx0, dx1, dx2 = dxl
     dy0, dy1, dy2 = dyl
     dv = _PrDerivatives((_PrVec3(dx0, dx1, dx2), ), (_PrVec3(dy0, dy1, dy2), ))
-    return _pr_fs(v, u, fc, dv)
+    return _pr_fs(v, uf, fc, dv)
 
 
 @_pr_njit(nogil=True, **_PR_COPY)

@@ -44,6 +44,8 @@ _PrAttributes = _PR_PRESET.get('_PrAttributes') or namedtuple('_PrAttributes', [
 
 _PrUniforms = _PR_PRESET.get('_PrUniforms') or namedtuple('_PrUniforms', ['mvp'])
 
+_PrFsUniforms = _PR_PRESET.get('_PrFsUniforms') or namedtuple('_PrFsUniforms', [])
+
 _PR_META = {'nvar': 3, 'can_discard': False, 'fs_outputs': [4], 'fs_inputs': [], 'vs_inputs': [], 'varyings': 'UniTuple(vec3(float64 x 3) x 1)', 'used_groups': [0], 'needs_parent': False, 'point_size_column': None}
 
 @_pr_njit(cache=True, nogil=True)
@@ -84,6 +86,8 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
     stencil = targets[1]
     stencil_state = targets[2]
     sface = targets[3]
+    # the uniforms the fragment shader reads
+    uf = _PrFsUniforms()
     order = tile_order(work)
     while True:
         t = next_tile(queue, order)  # tiles from the launch's queue, heaviest first
@@ -316,7 +320,7 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
                         f2 = b0 * t2_0 + b1 * t2_1 + b2 * t2_2
                         v = (_PrVec3(f0, f1, f2), )
                         # fragment shader
-                        res = _pr_fs(v, u)
+                        res = _pr_fs(v, uf)
                         o0_0, o0_1, o0_2, o0_3 = res
                         # colour (rgba8)
                         ch0 = min(1.0, max(0.0, float(o0_0)))
@@ -337,9 +341,11 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
 @_pr_njit(nogil=True, **_PR_COPY)
 def _pr_shade(ut, fl):
     u = _PrUniforms(*ut)
+    # the uniforms the fragment shader reads
+    uf = _PrFsUniforms()
     f0, f1, f2 = fl
     v = (_PrVec3(f0, f1, f2), )
-    return _pr_fs(v, u)
+    return _pr_fs(v, uf)
 
 
 @_pr_njit(nogil=True, **_PR_COPY)
