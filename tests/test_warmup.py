@@ -89,10 +89,33 @@ def test_a_cold_first_draw_loads_assembly_and_binning_from_the_helper(tmp_path):
     assert warm["sha"] == cold["sha"]
 
 
-def test_the_helper_is_off_with_the_environment_variable(tmp_path):
-    cold = _child(tmp_path, PYRASTER_COMPILE_HELPER="0")
-    assert cold["status"] == []
-    assert [n for n in cold["compiled"] if n.startswith(FIXED)]
+@pytest.mark.parametrize("switch", ["0", "1", None])
+def test_the_helper_starts_once_on_a_cold_cache_unless_turned_off(switch, monkeypatch):
+    started = []
+
+    class Popen:  # records the command instead of starting it
+        def __init__(self, argv, **kw):
+            started.append(argv)
+
+        def wait(self, timeout=None):
+            return 0
+
+    monkeypatch.setattr(warmup.subprocess, "Popen", Popen)
+    monkeypatch.setattr(warmup, "fixed_stages_cached", lambda: False)
+    monkeypatch.setattr(warmup, "_started", False)
+    monkeypatch.setattr(warmup, "_helper", None)
+    monkeypatch.setattr(warmup.os, "cpu_count", lambda: 2)
+    if switch is None:
+        monkeypatch.delenv("PYRASTER_COMPILE_HELPER", raising=False)
+    else:
+        monkeypatch.setenv("PYRASTER_COMPILE_HELPER", switch)
+    warmup.start()
+    warmup.start()  # once per process
+    if switch == "0":
+        assert started == [] and not warmup.running()
+    else:
+        assert len(started) == 1 and started[0][0] == sys.executable and started[0][-1] == warmup.__file__
+        assert warmup.running() and warmup.wait() == 0 and not warmup.running()
 
 
 # ----------------------------------------------------------------------------------------------
