@@ -84,16 +84,19 @@ def wait(timeout: Optional[float] = None) -> Optional[int]:
     way the draw goes on: it loads the stages from the disk cache where the helper wrote them,
     or compiles them."""
     global _helper
-    with _lock:
-        proc, _helper = _helper, None
+    proc = _helper
     if proc is None:
         return None
-    try:
-        return proc.wait(WAIT_S if timeout is None else timeout)
+    try:  # draws on other threads wait for the same helper (Popen.wait is thread-safe)
+        status = proc.wait(WAIT_S if timeout is None else timeout)
     except subprocess.TimeoutExpired:
         proc.kill()  # Numba writes to a temporary name, then renames: nothing half-written
         proc.wait()
-        return None
+        status = None
+    with _lock:
+        if _helper is proc:
+            _helper = None
+    return status
 
 
 def _after_fork_in_child() -> None:
