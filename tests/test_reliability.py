@@ -198,8 +198,10 @@ import test_reliability
 from numba.core.registry import cpu_target
 out = test_reliability.render_all()
 cg = cpu_target.target_context.codegen()
-from pyraster.stages import assembly
-asm = "".join(assembly.project_vertices.inspect_asm().values())
+from pyraster.frontend import compiler
+# the tile kernels, compiled in this process (assembly comes from the helper process's cache,
+# compiled under the same NUMBA_CPU_NAME: its bytes are checked with the rest)
+asm = "".join(a for v in compiler._loaded.values() for a in v.module._pr_raster.inspect_asm().values())
 out["cpu"] = [cg._get_host_cpu_name(), cg._get_host_cpu_features(), "ymm" in asm or "zmm" in asm, len(asm)]
 print(json.dumps(out))
 """

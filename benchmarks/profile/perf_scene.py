@@ -170,8 +170,10 @@ def main() -> None:
     args = ap.parse_args()
     if args.cmd == "run":
         # Numba keeps the object code (symbol sizes, for the map) only of what it compiles in this
-        # process, not of what it loads from its cache: compile everything afresh.
+        # process, not of what it loads from its cache: compile everything afresh, here (no helper
+        # process compiling assembly and binning beside the first draw: pyraster/stages/warmup.py).
         tmp = tempfile.mkdtemp(prefix="pyraster-perf-")
+        os.environ["PYRASTER_COMPILE_HELPER"] = "0"
         os.environ["NUMBA_CACHE_DIR"] = os.path.join(tmp, "numba")
         os.environ["PYRASTER_CACHE_DIR"] = os.path.join(tmp, "pyraster")
         run(args)

@@ -44,6 +44,7 @@ that every name a kernel assigns is in this table.
 name                        meaning (space, units)                                        defined by
 ==========================  ============================================================  ===============
 u                           the uniforms, a ``_PrUniforms`` made from the tuple ``ut``     template
+uf                          the uniforms the fragment shader reads, a ``_PrFsUniforms``   fs_uniforms_binding
 order                       the tiles with work, heaviest first (``tile_order``)          template
 t, tx, ty                   tile index, its column and row                                template
 tx0, ty0, tx1, ty1          the tile's first and last pixel (window px)                   template
