@@ -814,6 +814,20 @@ def interpolated_types(info: ShaderInfo, precision: str) -> list[str]:
     return ["float64" if q.startswith("flat") else "float32" for q in info.stored_qualifiers()]
 
 
+def fs_uniforms_name(info: ShaderInfo) -> str:
+    """The name the fragment shader's uniforms have where it is called."""
+    return "u" if info.fs_uniforms is None else "uf"
+
+
+def fs_uniforms_binding(info: ShaderInfo) -> Code:
+    """``uf``, the fragment shader's uniforms (``ShaderInfo.fs_uniforms``), from ``u``; none
+    when it is given them all."""
+    if info.fs_uniforms is None:
+        return Code()
+    return code(f"uf = _PrFsUniforms({', '.join(f'u.{n}' for n in info.fs_uniforms)})",
+                title="the uniforms the fragment shader reads")
+
+
 def fragment_shader(info: ShaderInfo, outputs, precision: str = "float64", quick: bool = False) -> Code:
     """The fragment shader's call (with gl_FragCoord and the derivatives if it takes them), the
     discard, and the outputs that are written unpacked into o{n}_{c}.
@@ -1043,20 +1057,6 @@ def tile_kernel(info: ShaderInfo, state, quick: bool = False) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # The quick tier (``tiers.py``): the shading function, and the tile kernel calling it
-
-
-def fs_uniforms_name(info: ShaderInfo) -> str:
-    """The name the fragment shader's uniforms have where it is called."""
-    return "u" if info.fs_uniforms is None else "uf"
-
-
-def fs_uniforms_binding(info: ShaderInfo) -> Code:
-    """``uf``, the fragment shader's uniforms (``ShaderInfo.fs_uniforms``), from ``u``; none
-    when it is given them all."""
-    if info.fs_uniforms is None:
-        return Code()
-    return code(f"uf = _PrFsUniforms({', '.join(f'u.{n}' for n in info.fs_uniforms)})",
-                title="the uniforms the fragment shader reads")
 
 
 def shading_function(info: ShaderInfo) -> str:

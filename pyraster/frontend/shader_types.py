@@ -515,12 +515,12 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     # The fragment shader gets only the uniforms it reads: when it is not inlined, a call passes
     # every field of its uniforms (a matrix is 16 floats, an array 7 or more words) at every pixel.
     fs_unames = _fragment_uniforms(fdef, fparams[1], tuple(sorted(uniform_values)))
-    extra = {}
+    extra, fs_utype = {}, utype
     if fs_unames is not None:
         FU = collections.namedtuple("_PrFsUniforms", fs_unames, module=modname)
-        utype = numba.typeof(FU(**{k: as_shader_value(uniform_values[k]) for k in fs_unames}))
+        fs_utype = numba.typeof(FU(**{k: as_shader_value(uniform_values[k]) for k in fs_unames}))
         extra["_PrFsUniforms"] = FU
-    ftypes = [vstruct_t, utype] + [dv_t if x == "derivatives" else FS_INPUT_TYPES[x] for x in fs_inputs]
+    ftypes = [vstruct_t, fs_utype] + [dv_t if x == "derivatives" else FS_INPUT_TYPES[x] for x in fs_inputs]
     fret = _type_function(fs, disps["_pr_fs"], tuple(ftypes), "fragment")
     can_discard = isinstance(fret, nbtypes.Optional)
     base = fret.type if can_discard else fret

@@ -68,7 +68,7 @@ def start() -> None:
         try:
             _helper = subprocess.Popen([sys.executable, "-c", _HELPER, __file__],
                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                       stderr=subprocess.DEVNULL, env=dict(os.environ))
+                                       stderr=subprocess.DEVNULL)  # this environment: NUMBA_* flags too
         except OSError:  # no interpreter to start (a frozen app): the draw compiles as before
             _helper = None
 
