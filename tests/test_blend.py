@@ -196,3 +196,45 @@ def test_rgba8_store_clamps_and_rounds_every_value(mask, color, want):
             depth_func=None, color_mask=mask)
     want = np.where(mask, want, unorm(DST))
     assert np.array_equal(fb.color, np.broadcast_to(want.astype(np.uint8), (N, N, 4))), fb.color[0, 0]
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_vector_pack_is_the_scalar_rgba8_store(precision):
+    """``blend.pack_rgba8_float32/64`` (the colour store of span loops that stay scalar) gives the
+    same uint32 as the scalar lines of every other rgba8 store, for NaN, infinities, -0.0, values
+    outside [0, 1], the rounding ties of each code and their neighbours, ints and random values."""
+    from types import SimpleNamespace
+
+    from numba import njit
+
+    from pyraster.frontend import codegen
+    from pyraster.stages.emitter import emit
+    from pyraster.targets import blend
+
+    def kernel(scalar_loop: bool):
+        state = SimpleNamespace(color_format="rgba8", color_mask=(True,) * 4, precision=precision, blend=None)
+        store = codegen.color_store([f"x[i, {c}]" for c in range(4)], state, "i", scalar_loop)
+        body = [f"        {line}" for line in emit(store.values.lines + store.writes.lines)]
+        ns = {"np": np, "_pr_pack_rgba8_float32": blend.pack_rgba8_float32,
+              "_pr_pack_rgba8_float64": blend.pack_rgba8_float64}
+        exec("def run(x, color):\n    for i in range(x.shape[0]):\n" + "\n".join(body) + "\n", ns)
+        return njit(error_model="numpy")(ns["run"]), body
+
+    ties = (np.arange(256) + 0.5) / 255.0
+    near = np.concatenate([np.nextafter(ties, 2.0), np.nextafter(ties, -1.0),
+                           np.nextafter(ties.astype(np.float32), np.float32(2)).astype(np.float64),
+                           np.nextafter(ties.astype(np.float32), np.float32(-1)).astype(np.float64)])
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, -1.0, 1.5, 255.0, 1e300, -1e-300, 5e-324,
+                        np.nextafter(1.0, 2.0), np.nextafter(0.0, -1.0)])
+    values = np.concatenate([special, ties, near, np.arange(256) / 255.0,
+                             np.random.default_rng(9).uniform(-0.2, 1.2, 4000)])
+    x = np.stack([np.roll(values, k) for k in range(4)], axis=1)
+    out = []
+    for scalar_loop in (False, True):
+        run, body = kernel(scalar_loop)
+        assert ("_pr_pack_rgba8_" in "".join(body)) is scalar_loop
+        color = np.zeros(len(x), np.uint32)
+        run(x, color)
+        out.append(color)
+    assert np.array_equal(out[0], out[1])
+    assert (out[0] & 0xFF).min() == 0 and (out[0] & 0xFF).max() == 255

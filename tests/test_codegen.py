@@ -26,7 +26,7 @@ import pytest
 
 import pyraster as pr
 from pyraster import scene
-from pyraster.frontend import compiler
+from pyraster.frontend import codegen, compiler
 
 # The shaders first, so that editing the tests below does not move their line numbers (which
 # the snapshots show).
@@ -76,6 +76,12 @@ def gradient_fs(v, u, frag_coord, d):
     return (offset(c[0], dx[0][0]), offset(c[1], dy[0][1]), frag_coord[2], 1.0)
 
 
+@pr.fragment
+def textured_fs(v, u):
+    t = pr.texture(u.texture, pr.vec2(v[0][0], v[0][1]))
+    return (t[0], t[1], t[2], t[3])
+
+
 HERE = Path(__file__).parent
 ROOT = HERE.parent
 SNAPSHOTS = HERE / "snapshots"
@@ -93,6 +99,7 @@ COLORS = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
 PROJ = scene.perspective(60.0, 1.0, 0.5, 10.0)
 ATTRS = {"position": POS, "color": COLORS}
 U = {"mvp": PROJ}
+TEXTURE = pr.Texture(np.arange(64, dtype=np.uint8).reshape(4, 4, 4), filter="linear", wrap="repeat")
 
 # state name -> the draw whose generated module is its snapshot
 STATES = {
@@ -115,6 +122,10 @@ STATES = {
     # the float32 precision: setup rounded once per triangle and row, float32 per pixel;
     # frag_coord and derivatives read the float32 values
     "float32_derivatives": lambda: pr.draw(pr.Framebuffer(8, 8, depth="depth24"), GRADIENT32, ATTRS, None, U),
+    # a shader sampling a texture (the default float32 tier): its span loop stays scalar, and its
+    # colour is packed with one vector of the four channels (codegen.vector_pack)
+    "textured": lambda: pr.draw(pr.Framebuffer(8, 8), pr.Program(plain_vs, textured_fs), ATTRS, None,
+                                dict(U, texture=TEXTURE)),
     # polygon offset (float32 depth: r from the triangle's largest z) and the stencil test
     "offset_stencil": lambda: pr.draw(pr.Framebuffer(8, 8, stencil=True), PLAIN, ATTRS, None, U,
                                       polygon_offset=(1.0, 1.0), stencil=pr.Stencil("equal", ref=1)),
@@ -238,3 +249,50 @@ def test_the_fragment_shader_is_given_the_uniforms_it_reads(tmp_path, monkeypatc
     assert np.array_equal(images[0], images[1]) and images[0].any()
     assert "uf = _PrFsUniforms(u.color, u.light)" in sources[0] and "_pr_fs(v, uf)" in sources[0]
     assert "_PrFsUniforms" not in sources[1] and "_pr_fs(v, u)" in sources[1]
+
+
+@pr.vertex
+def _uv_vs(a, u):
+    return pr.vec4(a.position, 1.0), pr.varyings(uv=a.uv)
+
+
+@pr.fragment
+def _sampling_fs(v, u):  # channels below 0 and above 1 too, for the clamps
+    t = pr.texture(u.texture, v.uv)
+    return pr.vec4(t[0] * 3.0 - 1.0, t[1], 1.0 - 2.0 * t[2], t[3] * 1.5)
+
+
+@pytest.mark.parametrize("precision", ["float32", "float64"])
+def test_a_sampling_shader_packs_its_colour_as_one_vector(tmp_path, monkeypatch, precision):
+    """A span loop that samples a texture stays scalar, and packs its RGBA8 colour with one vector
+    of the four channels (``blend.pack_rgba8_*``: 13-34% of the textured rows' tile kernels); an
+    untextured loop keeps the scalar lines, which LLVM vectorises across pixels. The same image
+    either way."""
+    rng = np.random.default_rng(3)
+    tex = pr.Texture(rng.integers(0, 256, (32, 32, 4), dtype=np.uint8), filter="linear", wrap="repeat")
+    pos = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
+    uv = np.array([[-0.3, 0.0], [2.7, 0.1], [2.9, 3.1], [0.2, 2.2]])
+    program = pr.Program(_uv_vs, _sampling_fs, precision=precision)
+    images, sources = [], []
+    for vector in (True, False):
+        monkeypatch.setenv("PYRASTER_CACHE_DIR", str(tmp_path / str(vector)))
+        if not vector:
+            monkeypatch.setattr(codegen, "vector_pack", lambda info, quick: False)
+        fb = pr.Framebuffer(61, 47).clear()
+        pr.draw(fb, program, {"position": pos, "uv": uv}, np.array([[0, 1, 2], [0, 2, 3]]), {"texture": tex})
+        key = list(compiler._loaded)[-1]
+        sources.append(compiler._loaded[key].path.read_text())
+        compiler.forget_variant(key)
+        images.append(fb.color.copy())
+    call = f"pk = _pr_pack_rgba8_{precision}(o0_0, o0_1, o0_2, o0_3)"
+    assert call in sources[0] and "_pr_pack_rgba8_" + precision + "(" not in sources[1]
+    assert np.array_equal(images[0], images[1])
+    assert len(np.unique(images[0].reshape(-1, 4), axis=0)) > 1000
+    assert (images[0][..., 0] == 0).any() and (images[0][..., 0] == 255).any()
+    # a shader that samples nothing: the scalar lines (its span loop may vectorise)
+    monkeypatch.undo()
+    monkeypatch.setenv("PYRASTER_CACHE_DIR", str(tmp_path / "plain"))
+    fb = pr.Framebuffer(16, 16).clear()
+    pr.draw(fb, pr.Program(plain_vs, plain_fs, precision=precision), ATTRS, None, U)
+    plain = compiler._loaded[list(compiler._loaded)[-1]].path.read_text()
+    assert "_pr_pack_rgba8_" + precision + "(" not in plain

@@ -43,7 +43,14 @@ from typing import NamedTuple, Optional
 from ..stages.assembly import SUBPIXEL
 from ..stages.emitter import Code, block, check_reads, code, emit, fill
 from ..stages.raster import MSAA4_POSITIONS, RASTER_TEMPLATE
-from ..targets.blend import UNORM8_FORMATS, blend_code, srgb_encode_code, unorm8_code, unorm_code
+from ..targets.blend import (
+    UNORM8_FORMATS,
+    blend_code,
+    pack_rgba8_code,
+    srgb_encode_code,
+    unorm8_code,
+    unorm_code,
+)
 from ..targets.framebuffer import ATTACHMENT_FORMATS
 from ..targets.stencil import op_code as stencil_op_code
 from ..targets.stencil import test_code as stencil_test_code
@@ -91,7 +98,7 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 MODULE_GLOBALS = frozenset({"math", "np", "ROW_BLOCK", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order",
                             "next_tile", "njit", "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes",
                             "_PrUniforms", "_PrFsUniforms", "_PrVec2", "_PrVec3", "_PrVec4",
-                            "_PrDerivatives"})
+                            "_PrDerivatives", "_pr_pack_rgba8_float32", "_pr_pack_rgba8_float64"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -110,6 +117,8 @@ from numba import njit as _numba_njit
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
 from pyraster.stages.raster import ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
+from pyraster.targets.blend import pack_rgba8_float32 as _pr_pack_rgba8_float32
+from pyraster.targets.blend import pack_rgba8_float64 as _pr_pack_rgba8_float64
 
 
 def _pr_njit(fn=None, **options):
@@ -880,11 +889,12 @@ class Store(NamedTuple):
     writes: Code
 
 
-def color_store(comps: list[str], state, idx: str) -> Store:
+def color_store(comps: list[str], state, idx: str, scalar_loop: bool = False) -> Store:
     """Store RGBA ``comps`` into the colour attachment at ``color[idx]``, blended when
     ``state.blend`` is set: clamped and rounded for rgba8 (one uint32 per pixel when
     ``packed_rgba8``), rounded once to float32 for rgba32f, encoded to sRGB first for srgb8 (RGB,
-    not alpha); only the channels of the colour mask."""
+    not alpha); only the channels of the colour mask. ``scalar_loop``: the span loop is known to
+    stay scalar (``vector_pack``), so an rgba8 pixel is packed with one vector of its channels."""
     packed = packed_rgba8(state.color_format, state.color_mask)
     prec = state.precision
 
@@ -897,7 +907,10 @@ def color_store(comps: list[str], state, idx: str) -> Store:
         blend = blend_code(state.blend, comps, idx, state.color_format, packed)
         comps = blend.result
     pieces = []  # per store: (lines converting the value, lines writing it)
-    if packed:
+    if packed and scalar_loop and state.color_format == "rgba8":
+        # The same uint32 as the lines below, in a quarter of the instructions
+        pieces.append(([f"pk = {pack_rgba8_code(comps, prec)}"], [f"color[{idx}] = pk"]))
+    elif packed:
         # One 32-bit store per pixel into the uint32 view of the RGBA8 buffer (little-endian: R first).
         conv = [x for c in range(4) for x in unorm8(c)]
         packed_px = " | ".join(f"({unorm_code(f'ch{c}', '255.0', 32, prec)} << np.uint32({8 * c}))"
@@ -938,8 +951,18 @@ def target_store(name: str, tg: str, fmt: str, comps: list[str], idx: str,
     return Store(Code(), code(*writes, title=title))
 
 
+def vector_pack(info: ShaderInfo, quick: bool) -> bool:
+    """Whether the span loop is known to stay scalar, so that its colour is packed as a vector
+    (``color_store``): the quick tier calls the shader through a pointer, and a fragment shader
+    that samples a texture reads texels at computed indices (LLVM's loop vectoriser cannot bound
+    them, docs/performance.md section 9) with vector instructions of its own. Elsewhere the loop
+    may vectorise across pixels, which a vector inside the loop would stop (fill-8x's kernel: 4x
+    slower, section 13)."""
+    return quick or info.fs_samples
+
+
 def output_stores(info: ShaderInfo, state, builtin_comps: dict[str, list[str]],
-                  targets: dict[str, str]) -> Code:
+                  targets: dict[str, str], quick: bool = False) -> Code:
     """Every output's store, in the order of ``state.outputs``: the values once per pixel (one
     shading), then, under MSAA, the writes per covered sample that passed (``m``)."""
     idx = "py, px" if state.samples == 1 else "py, px, s"
@@ -955,7 +978,7 @@ def output_stores(info: ShaderInfo, state, builtin_comps: dict[str, list[str]],
         else:
             comps = builtin_comps[name]
         if name == "color":
-            store = color_store(comps, state, idx)
+            store = color_store(comps, state, idx, vector_pack(info, quick))
         else:
             store = target_store(name, targets[name], fmt, comps, idx, state.precision)
         values += store.values
@@ -1013,7 +1036,7 @@ def tile_slots(info: ShaderInfo, state, quick: bool = False) -> dict[str, Code]:
     elif run_shader:
         extra_bindings += fs_uniforms_binding(info)
     bary = barycentric_inputs(info)
-    stores = output_stores(info, state, builtins.comps, targets)
+    stores = output_stores(info, state, builtins.comps, targets, quick)
     # Built-in values are computed where the first consumer needs them: before the depth test for
     # the K-nearest list (it sees every fragment), else only for fragments that pass.
     if "knn" in builtin_names:

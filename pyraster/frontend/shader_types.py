@@ -30,7 +30,7 @@ from typing import Any, Optional
 import numba
 from numba import types as nbtypes
 
-from . import vectors
+from . import glsl, vectors
 from .analysis import (
     BARY_INPUTS,
     Func,
@@ -119,6 +119,7 @@ class ShaderInfo:
     # The uniforms the fragment shader is given (``_PrFsUniforms``): those it reads by name, when
     # it reads them only so and not all; None: all of them (``_PrUniforms``).
     fs_uniforms: Optional[tuple[str, ...]] = None
+    fs_samples: bool = False  # the fragment shader calls a texture sampler itself (``_samples``)
 
     def stored_varyings(self) -> list[str]:
         """The expressions, over the vertex shader's varyings ``vv``, of the floats stored per
@@ -526,9 +527,22 @@ def type_program(vs, fs, items: list[Item], attr_spec, uniform_values: dict, out
     base = fret.type if can_discard else fret
     fs_outs = check_outputs(fs, fdef, fret, base, outputs)
     info = ShaderInfo(pos_only, vstruct, frozenset(used_groups), fs_inputs, tuple(fs_outs),
-                      can_discard, str(vstruct_t), vs_inputs, fs_unames)
+                      can_discard, str(vstruct_t), vs_inputs, fs_unames,
+                      _samples(disps["_pr_fs"], tuple(ftypes)))
     classes = {k: v for k, v in ns.items() if k.startswith("_PrVaryings_")}
     return info, dict(disps, _PrAttributes=AT, _PrUniforms=UT, **extra, **classes)
+
+
+def _samples(disp, argtypes: tuple) -> bool:
+    """Whether the typed fragment shader calls one of the texture samplers in its own body (the
+    samplers are inlined there, so their calls are in its type map; a call inside a function of
+    the user's is not seen, which only leaves that kernel's colour packed the scalar way)."""
+    cres = disp.overloads.get(tuple(argtypes))
+    if cres is None or cres.type_annotation is None:
+        return False
+    samplers = {glsl.texture, glsl.texture_lod, glsl.texture_grad, glsl.shadow_pcf}
+    return any(isinstance(t, nbtypes.Function) and getattr(t, "typing_key", None) in samplers
+               for t in cres.type_annotation.typemap.values())
 
 
 def _fragment_uniforms(fdef: ast.FunctionDef, param: str,

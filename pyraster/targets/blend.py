@@ -2,9 +2,10 @@
 
 Stage: output merger, the last per-pixel step (after the depth test). This module holds only the
 state, the ``Blend`` dataclass (OpenGL's factor/equation model, as ``glBlendFuncSeparate``,
-``glBlendEquationSeparate`` and ``glBlendColor``), its presets and its validation, and the code
-generator of the blend sub-stage (``blend_code``), which ``frontend/codegen.py``'s colour store
-places in the tile kernel of ``raster.py``: a blend state is part of a compiled variant's key, so
+``glBlendEquationSeparate`` and ``glBlendColor``), its presets and its validation, the code
+generator of the blend sub-stage (``blend_code``) and of the RGBA8 conversions every colour store
+uses (``unorm8_code``, ``unorm_code``; ``pack_rgba8_*``, their vector form for span loops that stay
+scalar), which ``frontend/codegen.py``'s colour store places in the tile kernel of ``raster.py``: a blend state is part of a compiled variant's key, so
 each distinct ``Blend`` (its constant colour included) compiles once.
 
 Arithmetic (as OpenGL for the two colour formats):
@@ -26,11 +27,15 @@ import dataclasses
 import math
 from typing import NamedTuple, Optional, Union
 
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
 from ..stages.emitter import Code, code
 
 __all__ = ["Blend", "FACTORS", "EQUATIONS", "PRESETS", "as_blend", "BlendCode", "blend_code",
            "blend_factor", "unorm8_code", "unorm_code", "srgb_encode_code", "srgb_decode_code",
-           "UNORM8_FORMATS"]
+           "UNORM8_FORMATS", "pack_rgba8_float32", "pack_rgba8_float64", "pack_rgba8_code"]
 
 UNORM8_FORMATS = ("rgba8", "srgb8")  # colour formats stored as 8-bit unsigned normalized
 
@@ -165,6 +170,58 @@ def unorm_code(value: str, scale: str, bits: int, precision: str = "float64") ->
     if precision == "float32":
         return f"np.uint{bits}(np.int32(np.rint({value} * np.float32({scale}))))"
     return f"np.uint{bits}(np.int32(np.rint({value} * {scale})))"
+
+
+def _pack_rgba8(fty):
+    """The intrinsic ``pack(c0, c1, c2, c3)``: the four channels clamped, scaled and rounded as
+    ``unorm8_code`` and ``unorm_code`` write them in precision ``fty``, packed into one uint32
+    (little-endian: R in the low byte), in one vector of four lanes. Each lane is the scalar
+    code's operations in its order (the conversion to ``fty``; Numba's ``max(0, x)`` and
+    ``min(1, x)``, the selects ``x > 0 ? x : 0`` and ``x < 1 ? x : 1``, so NaN and -0.0 give 0;
+    the product by 255; ``rint``; the conversion through int32), so the bytes are the same. The
+    point is the instruction count: LLVM's SLP vectoriser leaves the scalar form's 20 conversions,
+    clamps and products and its shifts unpacked, which a span loop that stays scalar pays per pixel
+    (docs/performance.md, section 13). A loop LLVM would vectorise across pixels must not use it:
+    the loop vectoriser refuses vector-typed instructions."""
+    def generic(typingctx, c0, c1, c2, c3):
+        sig_args = (c0, c1, c2, c3)
+        if not all(isinstance(a, (types.Float, types.Integer, types.Boolean)) for a in sig_args):
+            return None
+
+        def codegen(context, builder, sig, args):
+            from llvmlite import ir
+
+            fl = context.get_value_type(fty)
+            vt = ir.VectorType(fl, 4)
+            i32 = ir.IntType(32)
+            vec = ir.Constant(vt, None)
+            for c in range(4):
+                x = context.cast(builder, args[c], sig.args[c], fty)
+                vec = builder.insert_element(vec, x, ir.Constant(i32, c))
+            zero, one = ir.Constant(vt, [0.0] * 4), ir.Constant(vt, [1.0] * 4)
+            t = builder.select(builder.fcmp_ordered(">", vec, zero), vec, zero)
+            t = builder.select(builder.fcmp_ordered("<", t, one), t, one)
+            t = builder.fmul(t, ir.Constant(vt, [255.0] * 4))
+            rint = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vt, [vt]),
+                                                  f"llvm.rint.v4f{fty.bitwidth}")  # np.rint's
+            t = builder.call(rint, [t])
+            q = builder.trunc(builder.fptosi(t, ir.VectorType(i32, 4)), ir.VectorType(ir.IntType(8), 4))
+            return builder.bitcast(q, i32)
+
+        return types.uint32(*sig_args), codegen
+
+    generic.__name__ = f"pack_rgba8_{fty}"
+    return intrinsic(generic)
+
+
+pack_rgba8_float32 = _pack_rgba8(types.float32)
+pack_rgba8_float64 = _pack_rgba8(types.float64)
+
+
+def pack_rgba8_code(comps: list[str], precision: str = "float64") -> str:
+    """The expression of the four channels' RGBA8 pixel (``unorm8_code`` and ``unorm_code``, packed
+    R first) through the vector intrinsic ``pack_rgba8_float32/64``: the same uint32."""
+    return f"_pr_pack_rgba8_{precision}({', '.join(comps)})"
 
 
 def srgb_encode_code(v: str) -> list[str]:

@@ -12,6 +12,8 @@ from numba import njit as _numba_njit
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
 from pyraster.stages.raster import ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
+from pyraster.targets.blend import pack_rgba8_float32 as _pr_pack_rgba8_float32
+from pyraster.targets.blend import pack_rgba8_float64 as _pr_pack_rgba8_float64
 
 
 def _pr_njit(fn=None, **options):
