@@ -5,8 +5,9 @@ state, the ``Blend`` dataclass (OpenGL's factor/equation model, as ``glBlendFunc
 ``glBlendEquationSeparate`` and ``glBlendColor``), its presets and its validation, the code
 generator of the blend sub-stage (``blend_code``) and of the RGBA8 conversions every colour store
 uses (``unorm8_code``, ``unorm_code``; ``pack_rgba8_*``, their vector form for span loops that stay
-scalar), which ``frontend/codegen.py``'s colour store places in the tile kernel of ``raster.py``: a blend state is part of a compiled variant's key, so
-each distinct ``Blend`` (its constant colour included) compiles once.
+scalar), which ``frontend/codegen.py``'s colour store places in the tile kernel of ``raster.py``:
+a blend state is part of a compiled variant's key, so each distinct ``Blend`` (its constant colour
+included) compiles once.
 
 Arithmetic (as OpenGL for the two colour formats):
 - ``rgba8`` (unsigned normalized): the source colour and the constant colour are clamped to
@@ -194,10 +195,18 @@ def _pack_rgba8(fty):
             fl = context.get_value_type(fty)
             vt = ir.VectorType(fl, 4)
             i32 = ir.IntType(32)
-            vec = ir.Constant(vt, None)
-            for c in range(4):
-                x = context.cast(builder, args[c], sig.args[c], fty)
-                vec = builder.insert_element(vec, x, ir.Constant(i32, c))
+            if fty == types.float32 and all(a == types.float64 for a in sig.args):
+                # float64 channels (vec4's) narrowed as one vector: LLVM folds the four extracts
+                # of the shader's vec4 and their inserts away, and the lanes narrow as the scalars do
+                wide = ir.Constant(ir.VectorType(ir.DoubleType(), 4), None)
+                for c in range(4):
+                    wide = builder.insert_element(wide, args[c], ir.Constant(i32, c))
+                vec = builder.fptrunc(wide, vt)
+            else:
+                vec = ir.Constant(vt, None)
+                for c in range(4):
+                    x = context.cast(builder, args[c], sig.args[c], fty)
+                    vec = builder.insert_element(vec, x, ir.Constant(i32, c))
             zero, one = ir.Constant(vt, [0.0] * 4), ir.Constant(vt, [1.0] * 4)
             t = builder.select(builder.fcmp_ordered(">", vec, zero), vec, zero)
             t = builder.select(builder.fcmp_ordered("<", t, one), t, one)
