@@ -96,9 +96,9 @@ BUILTINS = tuple(BUILTIN_NEEDS)
 
 # The generated module's globals that kernels read (its header and the shader copies define them).
 MODULE_GLOBALS = frozenset({"math", "np", "ROW_BLOCK", "SUBPIXEL", "edge_setup", "edge_walk", "tile_order",
-                            "next_tile", "njit", "_pr_njit", "_PR_COPY", "_pr_vs", "_pr_fs", "_PrAttributes",
-                            "_PrUniforms", "_PrFsUniforms", "_PrVec2", "_PrVec3", "_PrVec4",
-                            "_PrDerivatives", "_pr_pack_rgba8_float32", "_pr_pack_rgba8_float64"})
+                            "next_tile", "prefetch_triangles", "njit", "_pr_njit", "_PR_COPY", "_pr_vs",
+                            "_pr_fs", "_PrAttributes", "_PrUniforms", "_PrFsUniforms", "_PrVec2", "_PrVec3",
+                            "_PrVec4", "_PrDerivatives", "_pr_pack_rgba8_float32", "_pr_pack_rgba8_float64"})
 
 
 def packed_rgba8(color_format: str, color_mask) -> bool:
@@ -116,7 +116,8 @@ from numba import njit as _numba_njit
 
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
-from pyraster.stages.raster import ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
+from pyraster.stages.raster import (ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, prefetch_triangles,
+                                    tile_order)
 from pyraster.targets.blend import pack_rgba8_float32 as _pr_pack_rgba8_float32
 from pyraster.targets.blend import pack_rgba8_float64 as _pr_pack_rgba8_float64
 

@@ -51,6 +51,7 @@ tx0, ty0, tx1, ty1          the tile's first and last pixel (window px)         
 nfrag                       fragments written in the tile                                 template
 nrow                        fragments written in the row (int32: 8 float32 lanes)         template
 k, ti                       bin entry; its triangle, a row of ``tri``                     template
+kn                          the tile's last bin entry (``prefetch_triangles`` looks ahead) template
 xt                          the triangle's first pixel column, its box's (window px)      template
 bx0, by0, bx1, by1          the triangle's pixel box within the tile (window px)          template
 i{k}                        the triangle's vertices (rows of fix, win, var)               template
@@ -133,6 +134,7 @@ import math
 import numpy as np
 from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 from .assembly import SUBPIXEL, SUBPIXEL_BITS
@@ -265,6 +267,52 @@ def _claim(typingctx, queue):
     return types.int64(queue), codegen
 
 
+@intrinsic
+def _prefetch_row(typingctx, arr, i):
+    """A hint to the CPU to fetch row ``i`` of ``arr`` (clamped into the array) into its caches:
+    ``llvm.prefetch`` (read, high locality), which reads nothing and cannot fault."""
+    if not (isinstance(arr, types.Array) and isinstance(i, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        a = context.make_array(sig.args[0])(context, builder, args[0])
+        i64 = ir.IntType(64)
+        idx = context.cast(builder, args[1], sig.args[1], types.int64)
+        last = builder.sub(builder.extract_value(a.shape, 0), ir.Constant(i64, 1))
+        idx = builder.select(builder.icmp_signed("<", idx, last), idx, last)
+        idx = builder.select(builder.icmp_signed("<", idx, ir.Constant(i64, 0)), ir.Constant(i64, 0), idx)
+        offset = builder.mul(idx, builder.extract_value(a.strides, 0))
+        byte = ir.IntType(8).as_pointer()
+        addr = builder.gep(builder.bitcast(a.data, byte), [offset])
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [byte, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0i8")
+        builder.call(fn, [addr, ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return types.none(arr, i), codegen
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def prefetch_triangles(k, kn, bin_items, tbox, tri, fix, win, var):
+    """Ask for the records of the triangles a few entries down the tile's bin list (``k``: this
+    entry, ``kn``: the list's last): the box and vertex indices of the one 8 ahead, the vertices of
+    the one 4 ahead (its indices fetched 4 entries ago). A bin lists its triangles in submission
+    order, so for many small triangles (lines, a random scene) each one's data is a cache miss:
+    two loads held 18% of the lines row's tile kernel in ``perf``. llvmpipe's bins carry each
+    triangle's set-up inline instead; fetching ahead gets most of that (docs/performance.md,
+    section 13)."""
+    tp = bin_items[min(k + 8, kn)]
+    _prefetch_row(tbox, tp)
+    _prefetch_row(tri, tp)
+    tq = bin_items[min(k + 4, kn)]
+    for j in range(3):
+        v = tri[tq, j]
+        _prefetch_row(fix, v)
+        _prefetch_row(win, v)
+        _prefetch_row(var, v)
+
+
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def next_tile(queue, order):
     """The next tile for this part from the launch's shared ``queue`` (``tile_queue``), -1 when
@@ -362,7 +410,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
         tx1 = min(tx0 + tile, width) - 1
         ty1 = min(ty0 + tile, height) - 1
         nfrag = 0
+        kn = bin_start[t + 1] - 1
         for k in range(bin_start[t], bin_start[t + 1]):
+            prefetch_triangles(k, kn, bin_items, tbox, tri, fix, win, var)
             ti = bin_items[k]
             xt = tbox[ti, 0]
             bx0 = max(xt, tx0)

@@ -11,7 +11,8 @@ from numba import njit as _numba_njit
 
 from pyraster.frontend.vectors import Derivatives as _PrDerivatives
 from pyraster.frontend.vectors import vec2 as _PrVec2, vec3 as _PrVec3, vec4 as _PrVec4
-from pyraster.stages.raster import ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, tile_order
+from pyraster.stages.raster import (ROW_BLOCK, SUBPIXEL, edge_setup, edge_walk, next_tile, prefetch_triangles,
+                                    tile_order)
 from pyraster.targets.blend import pack_rgba8_float32 as _pr_pack_rgba8_float32
 from pyraster.targets.blend import pack_rgba8_float64 as _pr_pack_rgba8_float64
 
@@ -96,7 +97,9 @@ def _pr_raster(part, nparts, tile, ntx, nty, width, height, bin_start, bin_items
         tx1 = min(tx0 + tile, width) - 1
         ty1 = min(ty0 + tile, height) - 1
         nfrag = 0
+        kn = bin_start[t + 1] - 1
         for k in range(bin_start[t], bin_start[t + 1]):
+            prefetch_triangles(k, kn, bin_items, tbox, tri, fix, win, var)
             ti = bin_items[k]
             xt = tbox[ti, 0]
             bx0 = max(xt, tx0)
