@@ -95,3 +95,37 @@ def test_scratch_is_not_reused_under_a_running_draw():
     assert small.shape == (3, 4) and not np.shares_memory(small, a)
     assert outer.empty("x", (0, 4)).shape == (0, 4)
     assert scratch.release() > 0 and scratch.release() == 0
+
+
+@pytest.mark.parametrize("ntri", [200, 20000])
+def test_one_thread_set_up_is_one_call_only_for_small_draws(ntri):
+    """On one thread a draw whose set-up arrays come to ``assembly.ONE_CALL_BYTES`` or more takes
+    them from ``alloc`` (the draw's scratch; the one compiled call allocated its own, fresh pages
+    every frame); a smaller one is set up in one call. The same triangles either way."""
+    rng = np.random.default_rng(ntri)
+    n = 3 * ntri
+    pos = np.c_[rng.uniform(-1.5, 1.5, (n, 3)), rng.uniform(-0.2, 1.5, n)]  # some behind the eye
+    pos[:, 2] *= pos[:, 3]
+    var = rng.random((n, 3))
+    idx = np.arange(n, dtype=np.int64).reshape(-1, 3)
+    asked = []
+
+    def alloc(name, shape, dtype=np.float64):
+        asked.append(name)
+        return np.empty(shape, dtype)
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        got = assembly.assemble(pos, var, idx, W, H, assembly.CULL_NONE, True, parents=True, alloc=alloc)
+    finally:
+        numba.set_num_threads(before)
+    nbytes = n * (48 + 8 * var.shape[1]) + ntri * 28
+    assert bool(asked) is (nbytes >= assembly.ONE_CALL_BYTES)
+    gx, gy = assembly.guard_band_factors(W, H)
+    one = assembly._assemble_one_part(pos, var, idx, W, H, gx, gy, assembly.CULL_NONE, True,
+                                      *assembly.CENTRE_RANGE, True)
+    assert got.tri.shape[0] > ntri // 2 and got.status_counts.sum() == ntri
+    assert got.win.shape[0] > n  # clipping added vertices
+    for name, a, b in zip(assembly.Triangles._fields, got, one):
+        assert np.array_equal(a, b), name

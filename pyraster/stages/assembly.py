@@ -48,6 +48,10 @@ ST_OK, ST_CULLED, ST_DEGENERATE, ST_NONFINITE, ST_OUTSIDE, ST_CLIPPED = 0, 1, 2,
 CULL_NONE, CULL_BACK, CULL_FRONT = 0, 1, 2
 CENTRE_RANGE = (SUBPIXEL // 2, SUBPIXEL // 2)  # single-sampled: the pixel centre, in 1/256 px
 PARALLEL_GRAIN = 8192  # vertices or triangles below which a second thread costs more than it saves
+# Bytes of set-up arrays below which assembly runs as one call on one part (its three kernels
+# and their glue cost a small draw 0.06-0.15 ms more): arrays of this size come from the C
+# library's heap without fresh pages (docs/performance.md, section 13).
+ONE_CALL_BYTES = 1 << 20
 BLOCK = 4096  # input triangles per block of setup's sums: parts take whole blocks, in order
 
 
@@ -503,7 +507,11 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     n = pos_clip.shape[0]
     gx, gy = guard_band_factors(width, height)
     m = indices.shape[0]
-    if parallel.parts(max(n, m), PARALLEL_GRAIN) == 1:
+    # One call for a small draw; a large one takes its arrays from ``alloc`` (the draw's scratch)
+    # even on one thread: _assemble_one_part allocates its own, which for tens of MiB were fresh
+    # pages every frame (instancing's assembly: 58 ms on 1 thread against 19 from scratch).
+    nbytes = n * (48 + 8 * var.shape[1]) + m * 28  # win, fix, var; tri, tbox
+    if nbytes < ONE_CALL_BYTES and parallel.parts(max(n, m), PARALLEL_GRAIN) == 1:
         return Triangles(*_assemble_one_part(pos_clip, var, indices, width, height, gx, gy, cull,
                                              front_ccw, slo, shi, parents))
     win = alloc("assembly.win", (n, 4), np.float64)
