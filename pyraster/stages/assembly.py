@@ -473,6 +473,13 @@ def guard_band_factors(width: int, height: int) -> tuple[float, float]:
     return 1.0 + 2.0 * GUARD_BAND / width, 1.0 + 2.0 * GUARD_BAND / height
 
 
+def _extended(alloc: Callable[..., np.ndarray], name: str, a: np.ndarray, extra: int) -> np.ndarray:
+    """``a`` with ``extra`` uninitialised rows after its own, from ``alloc``."""
+    out = alloc(name, (a.shape[0] + extra,) + a.shape[1:], a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
 def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: int, height: int,
              cull: int, front_ccw: bool, sample_range: tuple[int, int] = CENTRE_RANGE,
              parents: bool = False, alloc: Callable[..., np.ndarray] = scratch.fresh) -> Triangles:
@@ -529,10 +536,11 @@ def assemble(pos_clip: np.ndarray, var: np.ndarray, indices: np.ndarray, width: 
     sums = blk[:, :2]
     blk_off = np.cumsum(sums, axis=0) - sums  # each block's first triangle and new vertex
     T, extra = (int(x) for x in sums.sum(axis=0))
-    if extra:
-        win = np.concatenate([win, np.empty((extra, 4))])
-        fix = np.concatenate([fix, np.empty((extra, 2), np.int64)])
-        var = np.concatenate([var, np.empty((extra, var.shape[1]))])
+    if extra:  # room for the clipped polygons' new vertices, in scratch too (np.concatenate's fresh
+        # pages cost the lines row 11 ms a frame for its 39 MB)
+        win = _extended(alloc, "assembly.win_all", win, extra)
+        fix = _extended(alloc, "assembly.fix_all", fix, extra)
+        var = _extended(alloc, "assembly.var_all", var, extra)
     tri = alloc("assembly.tri", (T, 3), np.int32)
     tbox = alloc("assembly.tbox", (T, 4), np.int32)
     parent = alloc("assembly.parent", T if parents else 0, np.int32)
