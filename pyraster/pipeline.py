@@ -356,7 +356,7 @@ def _stages(call: DrawCall, variant: Variant, stats: DrawStats, alloc) -> None:
     if stats.drawn == 0:
         return
     bins = binning.bin_triangles(tris.tbox, width, height, alloc=alloc)
-    stats.fragments = _raster_stage(call, variant, u, verts, tris, bins)
+    stats.fragments = _raster_stage(call, variant, u, verts, tris, bins, alloc)
     framebuffer.resolve()
 
 
@@ -503,17 +503,17 @@ def _compile_ahead(call: DrawCall, variant: Variant, u, verts: Vertices) -> None
 
 
 def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
-                  bins: binning.Bins) -> int:
+                  bins: binning.Bins, alloc=scratch.fresh) -> int:
     """Run the tile kernel over the bins; returns the number of fragments written."""
-    args, frags = _raster_args(call, variant, u, verts, tris, bins)
+    args, frags = _raster_args(call, variant, u, verts, tris, bins, alloc)
     variant.raster(*args, tiles=bins.busy)
     return int(frags.sum())
 
 
 def _raster_args(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
-                 bins: binning.Bins) -> tuple[tuple, np.ndarray]:
+                 bins: binning.Bins, alloc=scratch.fresh) -> tuple[tuple, np.ndarray]:
     """The tile kernel's arguments after (part, nparts), and among them the per-tile fragment
-    counts it fills."""
+    counts it fills; ``alloc`` as ``_stages``'."""
     fb = call.framebuffer
 
     def target(name: str) -> np.ndarray:
@@ -542,18 +542,22 @@ def _raster_args(call: DrawCall, variant: Variant, u, verts: Vertices, tris: ass
     frags = np.zeros(bins.ntx * bins.nty, np.int64)
     return (bins.tile, bins.ntx, bins.nty, width, height, bins.start, bins.items, tris.tri, tris.tbox,
             tris.fix, tris.win, tris.var, u, color, depth, frags, tuple(targets), tris.parent, verts.pos_clip,
-            _kernel_indices(call), call.inv_proj, uv, call.draw_id, call.nprim or 2**62, bins.work,
+            _kernel_indices(call, alloc), call.inv_proj, uv, call.draw_id, call.nprim or 2**62, bins.work,
             raster.tile_queue()), frags
 
 
-def _kernel_indices(call: DrawCall) -> np.ndarray:
+def _kernel_indices(call: DrawCall, alloc=scratch.fresh) -> np.ndarray:
     """The tile kernel's ``indices``: the draw's triangles, and for points and lines a 4th
     column, the point's or segment's index of each expanded triangle (``codegen``'s gl_PrimitiveID
-    and triangle_id read it when there is one)."""
+    and triangle_id read it when there is one); in ``alloc``'s memory (a fresh 6 MiB a frame for
+    the bench's 100,000 segments)."""
     if call.primitive_ids is None:
         return call.indices
-    ids = call.primitive_ids.astype(call.indices.dtype)[:, None]
-    return np.ascontiguousarray(np.concatenate([call.indices, ids], axis=1))
+    m = call.indices.shape[0]
+    out = alloc("pipeline.kernel_indices", (m, call.indices.shape[1] + 1), call.indices.dtype)
+    out[:, :-1] = call.indices
+    out[:, -1] = call.primitive_ids
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
