@@ -513,7 +513,7 @@ def _raster_stage(call: DrawCall, variant: Variant, u, verts: Vertices, tris: as
 def _raster_args(call: DrawCall, variant: Variant, u, verts: Vertices, tris: assembly.Triangles,
                  bins: binning.Bins, alloc=scratch.fresh) -> tuple[tuple, np.ndarray]:
     """The tile kernel's arguments after (part, nparts), and among them the per-tile fragment
-    counts it fills; ``alloc`` as ``_stages``'."""
+    counts it fills; ``alloc`` gives the large arrays, as in ``_stages``."""
     fb = call.framebuffer
 
     def target(name: str) -> np.ndarray:
